@@ -1,0 +1,1 @@
+"""omni_polar_control: the pure core and the thin ROS nodes."""

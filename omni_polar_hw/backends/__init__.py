@@ -1,0 +1,1 @@
+"""Hardware backends behind one interface (base.py)."""

@@ -1,0 +1,19 @@
+cmake_minimum_required(VERSION 3.8)
+project(omni_polar_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/PolarPose.msg"
+  "msg/PolarReference.msg"
+  "msg/WheelState.msg"
+  "msg/WheelVoltages.msg"
+  "msg/ControllerState.msg"
+  "srv/SetPose.srv"
+  DEPENDENCIES std_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

@@ -1,0 +1,30 @@
+# What the controller did in one cycle, for monitoring and bags.
+uint8 STATUS_IDLE = 0        # waiting for inputs: 0 V
+uint8 STATUS_RUNNING = 1     # law running
+uint8 STATUS_HOLD_ZERO = 2   # an input is missing, stale or invalid: 0 V
+uint8 STATUS_ERROR = 3       # the law raised or produced non-finite values: 0 V
+
+uint32 FLAG_VOLTAGE_SATURATED = 1
+uint32 FLAG_OMEGA_STAR_LIMITED = 2
+uint32 FLAG_SMALL_R_GUARD = 4
+uint32 FLAG_ALPHA_PROJECTED = 8
+uint32 FLAG_BETA_PROJECTED = 16
+uint32 FLAG_SOFT_START = 32
+uint32 FLAG_REFERENCE_INFEASIBLE = 64
+uint32 FLAG_INPUT_STALE = 128
+
+std_msgs/Header header     # stamp: start of the control cycle
+string controller          # kinematic | robust | adaptive | cartesian_pi
+string preset              # paper | practical
+uint8 status               # one of STATUS_*
+float64[3] pose_error      # Z_e = z - z_d [m, rad, rad]
+float64[3] eta             # T^-1 (omega - omega*) [m/s, rad/s, rad/s]
+float64[3] omega_star      # [rad/s] kinematic wheel-speed command
+float64[3] voltage         # [V] commanded U (after limits)
+string[] estimate_names    # e.g. [alpha_hat, beta_hat]
+float64[] estimate_values  # same order; alpha_hat [rad/(s^2 V)], beta_hat [1/s]
+uint32 flags               # bit set of FLAG_*
+float64 speed_scale        # [0, 1] path-parameter speed the wheels allow
+float64 compute_time       # [s] time spent in the law this cycle
+uint64 overruns            # cycles that started late by more than one period, since start
+uint64 cycle               # cycles since start

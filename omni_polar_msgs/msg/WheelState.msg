@@ -1,0 +1,18 @@
+# One cycle of the hardware node: counters as read, what they mean, what was applied.
+uint32 FAULT_NONE = 0
+uint32 FAULT_COUNTER_JUMP = 1        # a count jump larger than the wheel can make in one cycle
+uint32 FAULT_COUNTER_FROZEN = 2      # counters frozen while the applied voltage must move the wheel
+uint32 FAULT_BACKEND = 4             # the backend raised or stopped answering
+uint32 FAULT_COMMAND_TIMEOUT = 8     # no fresh command: 0 V applied
+uint32 FAULT_COMMAND_INVALID = 16    # last command refused (non-finite or wrong size): 0 V applied
+uint32 FAULT_ESTOP = 32              # latched e-stop: 0 V, commands ignored
+uint32 FAULT_OVERRUN = 64            # this cycle started late by more than one period
+
+std_msgs/Header header     # stamp: time the counters were read; frame_id: base_link
+uint64 cycle               # the node's cycle count since activation
+uint32[3] raw_counts       # counter values exactly as read from the chips (32 bits)
+int64[3] counts            # unwrapped accumulated counts since activation (sign-corrected)
+float64[3] angle           # [rad] wheel angles, from counts
+float64[3] velocity        # [rad/s] wheel speeds, from count differences (filtered if configured)
+float64[3] applied_voltage # [V] model voltages actually written this cycle
+uint32 faults              # bit set of FAULT_*
