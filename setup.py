@@ -20,6 +20,7 @@ EXECUTABLES = {
     "sim": "omni_polar_control.sim_cli:main",
     "bag_report": "omni_polar_control.report:main",
     "dds_check": "omni_polar_control.dds_check:main",
+    "record": "omni_polar_control.recorder:main",
 }
 
 setup(

@@ -1,0 +1,148 @@
+"""One parameter table per node: declaration with ranges, units, validation.
+
+Each node lists its parameters once as `Param` rows; `declare_all` declares
+them with a ``ParameterDescriptor`` (type, description with unit and default,
+range, read-only) and `check_update` refuses NaN, inf, out-of-range and
+read-only changes with a reason that names the parameter and the value.
+"""
+
+import math
+from dataclasses import dataclass
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+
+
+@dataclass(frozen=True)
+class Param:
+    """One row of a node's parameter table.
+
+    Attributes
+    ----------
+    name : str
+        Parameter name.
+    default : bool, int, float, str or list
+        Default value; its Python type fixes the ROS type.
+    description : str
+        What it means.
+    unit : str
+        SI unit, or ``"-"`` for none.
+    low, high : float or None
+        Inclusive range for numbers (each element for arrays).
+    read_only : bool
+        Geometry and wiring: fixed after start.
+    choices : tuple of str
+        Allowed values of a string parameter (empty: any).
+    length : int or None
+        Required length of an array parameter.
+    """
+
+    name: str
+    default: object
+    description: str
+    unit: str = "-"
+    low: float | None = None
+    high: float | None = None
+    read_only: bool = False
+    choices: tuple = ()
+    length: int | None = None
+
+    def ros_type(self):
+        """Return the ``ParameterType`` constant of the default's type."""
+        d = self.default
+        if isinstance(d, bool):
+            return ParameterType.PARAMETER_BOOL
+        if isinstance(d, int):
+            return ParameterType.PARAMETER_INTEGER
+        if isinstance(d, float):
+            return ParameterType.PARAMETER_DOUBLE
+        if isinstance(d, str):
+            return ParameterType.PARAMETER_STRING
+        if isinstance(d, (list, tuple)) and d and isinstance(d[0], str):
+            return ParameterType.PARAMETER_STRING_ARRAY
+        if isinstance(d, (list, tuple)) and d and isinstance(d[0], int):
+            return ParameterType.PARAMETER_INTEGER_ARRAY
+        return ParameterType.PARAMETER_DOUBLE_ARRAY
+
+    def descriptor(self):
+        """Return the ``ParameterDescriptor`` shown by ``ros2 param describe``."""
+        rng = ""
+        if self.low is not None or self.high is not None:
+            rng = f"; range [{self.low}, {self.high}]"
+        if self.choices:
+            rng = f"; one of {', '.join(self.choices)}"
+        desc = ParameterDescriptor(
+            name=self.name, type=self.ros_type(), read_only=self.read_only,
+            description=f"{self.description} [{self.unit}] (default {self.default!r}{rng})",
+        )
+        scalar = self.ros_type() in (ParameterType.PARAMETER_DOUBLE,
+                                     ParameterType.PARAMETER_INTEGER)
+        if scalar and self.low is not None and self.high is not None:
+            if self.ros_type() == ParameterType.PARAMETER_DOUBLE:
+                desc.floating_point_range = [FloatingPointRange(
+                    from_value=float(self.low), to_value=float(self.high), step=0.0)]
+            else:
+                desc.integer_range = [IntegerRange(
+                    from_value=int(self.low), to_value=int(self.high), step=1)]
+        return desc
+
+    def check(self, value):
+        """Return None if ``value`` is acceptable, else the reason it is not."""
+        values = list(value) if isinstance(value, (list, tuple)) else [value]
+        if self.length is not None and isinstance(value, (list, tuple)) \
+                and len(values) != self.length:
+            return f"{self.name} must have {self.length} entries, got {len(values)}"
+        if self.choices and value not in self.choices:
+            return f"{self.name} must be one of {', '.join(self.choices)}, got {value!r}"
+        for v in values:
+            if isinstance(v, bool) or isinstance(v, str):
+                continue
+            if isinstance(v, float) and not math.isfinite(v):
+                return f"{self.name} must be finite, got {value!r}"
+            if self.low is not None and v < self.low:
+                return f"{self.name} must be >= {self.low} {self.unit}, got {value!r}"
+            if self.high is not None and v > self.high:
+                return f"{self.name} must be <= {self.high} {self.unit}, got {value!r}"
+        return None
+
+
+def declare_all(node, table):
+    """Declare every row of ``table`` on ``node``; return ``{name: value}``.
+
+    Raises
+    ------
+    ValueError
+        If a value given at start (params file, ``--ros-args -p``) is invalid;
+        the message names the parameter and the value.
+    """
+    values = {}
+    for p in table:
+        value = node.declare_parameter(p.name, p.default, p.descriptor()).value
+        if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
+            value = list(value)
+        reason = p.check(value)
+        if reason:
+            raise ValueError(f"parameter {reason}")
+        values[p.name] = value
+    return values
+
+
+def check_update(table, params):
+    """Validate a parameter update against ``table``: a ``SetParametersResult``."""
+    rows = {p.name: p for p in table}
+    for param in params:
+        row = rows.get(param.name)
+        if row is None:
+            continue
+        value = param.value
+        if hasattr(value, "tolist"):
+            value = value.tolist()
+        reason = row.check(value)
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+    return SetParametersResult(successful=True)
