@@ -234,19 +234,20 @@ class ControllerNode(Node):
         self.state_pub.publish(state)
 
     def _step(self, now, dt):
-        ref_stamp, (sample, name) = self.ref
+        ref_stamp, (raw, name) = self.ref
+        # Restart detection on the published time base, not the extrapolated one.
+        key = (name, raw.t)
+        restarted = self._ref_key is None or name != self._ref_key[0] \
+            or raw.t < self._ref_key[1] - 1e-6
+        self._ref_key = key
         d = max(0.0, now - ref_stamp)
-        z_d = sample.z_d + sample.z_d_dot * d + 0.5 * sample.z_d_ddot * d * d
-        sample = ReferenceSample(sample.t + d, z_d, sample.z_d_dot + sample.z_d_ddot * d,
-                                 sample.z_d_ddot, sample.kind, sample.path_parameter,
-                                 sample.feasible)
+        z_d = raw.z_d + raw.z_d_dot * d + 0.5 * raw.z_d_ddot * d * d
+        sample = ReferenceSample(raw.t + d, z_d, raw.z_d_dot + raw.z_d_ddot * d,
+                                 raw.z_d_ddot, raw.kind, raw.path_parameter, raw.feasible)
         meas = Measurement(now, self.pose[1], self.wheels[1])
-        key = (name, sample.t)
-        if not self.running or self._ref_key is None or name != self._ref_key[0] \
-                or sample.t < self._ref_key[1] - 1e-6:
+        if not self.running or restarted:
             self.controller.reset(meas)
             self.running = True
-        self._ref_key = key
         out = self.controller.step(meas, sample, dt)
         status = ControllerState.STATUS_RUNNING
         if self.controller.last_fault:

@@ -80,3 +80,79 @@ def wait_for(predicate, timeout, interval=0.02):
         time.sleep(interval)
         value = predicate()
     return value
+
+
+def children_of(pid):
+    """Return ``{pid: cmdline}`` of the direct children of ``pid`` (from /proc)."""
+    out = {}
+    for entry in pathlib.Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            ppid = int(stat.rsplit(")", 1)[1].split()[1])
+            if ppid == pid:
+                out[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ")
+        except (OSError, ValueError, IndexError):
+            continue
+    return {k: v.decode(errors="replace") for k, v in out.items()}
+
+
+def alive(pid):
+    """Return True while ``pid`` exists and is not a zombie."""
+    try:
+        stat = pathlib.Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+class Listener:
+    """An in-process rclpy node on ``domain_id`` that records topics with stamps.
+
+    ``records[topic]`` is a list of ``(receive_time_s, msg)``.
+    """
+
+    def __init__(self, domain_id, topics):
+        import threading
+
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import qos_profile_sensor_data
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node("test_listener", context=self.context)
+        self.records = {t: [] for t in topics}
+        self.lock = threading.Lock()
+        for topic, msg_type in topics.items():
+            qos = qos_profile_sensor_data if topic == "wheel_states" else 10
+            self.node.create_subscription(
+                msg_type, topic, lambda m, t=topic: self._on(t, m), qos)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._run = True
+        self._thread.start()
+
+    def _on(self, topic, msg):
+        with self.lock:
+            self.records[topic].append((time.monotonic(), msg))
+
+    def _spin(self):
+        while self._run and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def get(self, topic):
+        """Return a copy of the records of ``topic``."""
+        with self.lock:
+            return list(self.records[topic])
+
+    def close(self):
+        """Stop spinning and shut the context down."""
+        import rclpy
+
+        self._run = False
+        self._thread.join(2.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)

@@ -1,0 +1,169 @@
+"""The controllers the simulator and ``controller_node`` run: `make_controller`.
+
+Each controller has ``reset(measurement)`` and ``step(measurement, reference,
+dt) -> ControlOutput``. The shared machinery (soft start, input/output guards,
+the limit rules and ``speed_scale``) is in `omni_polar_control.limits`; the
+configuration and presets in `omni_polar_control.presets`; the estimate
+update in `omni_polar_control.adaptation`.
+
+Per step of a polar controller:
+
+1. soft start of the reference (``SOFT_START`` while blending);
+2. the law (`omni_polar_control.law.evaluate`) with the small-r guard
+   (``T``, ``T^-1`` and their rates at ``max(r, r_min)``, ``SMALL_R_GUARD``
+   when ``r < r_min``; so ``phi'`` is estimated as if ``r = r_min`` and the
+   ``1/r`` terms stay bounded by ``1/r_min``)
+   and the uniform ``omega*`` limit (``OMEGA_STAR_LIMITED``);
+3. ``REFERENCE_INFEASIBLE`` when the reference says so, or, outside path
+   following, when its feed-forward alone ``max |T z_d'| / R`` exceeds the
+   ``omega*`` limit or the steady speed ``U_max alpha/beta`` the nominal drive
+   reaches: the command is limited, the reference is kept;
+4. the uniform voltage limit (``VOLTAGE_SATURATED``);
+5. ``speed_scale = min(1, omega* scale, U scale)``;
+6. the adaptive controller then advances ``alpha_hat``, ``beta_hat``
+   (`adaptation.adaptation_step`); the published estimates are the ones for
+   the next period.
+"""
+
+import enum
+import math
+
+from omni_polar_control.adaptation import adaptation_step
+from omni_polar_control.law import evaluate
+from omni_polar_control.limits import ControllerBase, all_finite, scale_uniform
+from omni_polar_control.presets import (  # noqa: F401 - re-exported, the contract's home
+    AdaptationRule,
+    ControllerConfig,
+    Preset,
+    RobustnessReport,
+    robustness_check,
+)
+from omni_polar_control.types import ControlOutput, LimitFlags, ReferenceKind
+
+__all__ = [
+    "AdaptationRule",
+    "ControllerConfig",
+    "ControllerKind",
+    "Preset",
+    "RobustnessReport",
+    "make_controller",
+    "robustness_check",
+]
+
+
+class ControllerKind(enum.Enum):
+    """Which control law."""
+
+    KINEMATIC = "kinematic"
+    ROBUST = "robust"
+    ADAPTIVE = "adaptive"
+    CARTESIAN_PI = "cartesian_pi"
+
+
+class PolarController(ControllerBase):
+    """The kinematic (Eq. 14), robust (Eq. 20) or adaptive robust (Eq. 26) controller.
+
+    Parameters
+    ----------
+    kind : ControllerKind
+        ``KINEMATIC``, ``ROBUST`` or ``ADAPTIVE``.
+    config : ControllerConfig
+    """
+
+    def __init__(self, kind, config):
+        if kind not in (ControllerKind.KINEMATIC, ControllerKind.ROBUST, ControllerKind.ADAPTIVE):
+            raise ValueError(f"PolarController: unsupported kind {kind!r}")
+        self.kind = kind
+        super().__init__(config)
+
+    def _reset_state(self):
+        self.alpha_hat = float(self.config.alpha_hat0)
+        self.beta_hat = float(self.config.beta_hat0)
+
+    def estimates(self):
+        """Return ``{"alpha_hat", "beta_hat"}`` for the adaptive law, else ``{}``."""
+        if self.kind is ControllerKind.ADAPTIVE:
+            return {"alpha_hat": self.alpha_hat, "beta_hat": self.beta_hat}
+        return {}
+
+    def _compute(self, z, omega, ref, dt):
+        cfg = self.config
+        adaptive = self.kind is ControllerKind.ADAPTIVE
+        if adaptive:
+            a, b = self.alpha_hat, self.beta_hat
+        else:
+            a, b = cfg.alpha_nominal, cfg.beta_nominal
+        w_lim = cfg.omega_star_limit_value
+        u_lim = cfg.voltage_limit_value
+        res = evaluate(
+            z, omega, ref.z_d, ref.z_d_dot, ref.z_d_ddot, a, b,
+            L=cfg.geometry.L, R=cfg.geometry.R, kp=cfg.kp, k1=cfg.k1, k2=cfg.k2,
+            lambda_alpha=cfg.lambda_alpha if adaptive else 0.0,
+            lambda_beta=cfg.lambda_beta if adaptive else 0.0,
+            boundary_layer=cfg.boundary_layer, r_min=cfg.r_min,
+            omega_star_limit=w_lim, kinematic_only=self.kind is ControllerKind.KINEMATIC,
+        )  # fmt: skip
+        flags = LimitFlags.NONE
+        if z[0] < cfg.r_min:
+            flags |= LimitFlags.SMALL_R_GUARD
+        if res.omega_star_scale < 1.0:
+            flags |= LimitFlags.OMEGA_STAR_LIMITED
+        # Steady wheel speed the nominal drive reaches at the limit (unbounded if beta = 0).
+        steady_max = u_lim * cfg.alpha_nominal / cfg.beta_nominal if cfg.beta_nominal else math.inf
+        if not ref.feasible or (
+            ref.kind is not ReferenceKind.PATH_FOLLOWING
+            and res.omega_feedforward_max > min(w_lim, steady_max)
+        ):
+            flags |= LimitFlags.REFERENCE_INFEASIBLE
+        u, s_u = scale_uniform(res.voltage, u_lim)
+        saturated = s_u < 1.0
+        if saturated:
+            flags |= LimitFlags.VOLTAGE_SATURATED
+        speed_scale = min(1.0, res.omega_star_scale, s_u)
+        ok = all_finite(u, res.omega_star, res.eta, res.pose_error)
+        if adaptive and ok:
+            if not all_finite((res.alpha_hat_dot, res.beta_hat_dot)):
+                ok = False
+            else:
+                na, nb, pflags = adaptation_step(cfg, a, b, res, dt, saturated)
+                if all_finite((na, nb)):
+                    self.alpha_hat, self.beta_hat = na, nb
+                    flags |= pflags
+                else:
+                    ok = False
+        out = ControlOutput(
+            voltage=u,
+            omega_star=res.omega_star,
+            eta=res.eta,
+            pose_error=res.pose_error,
+            estimates=self.estimates(),
+            flags=flags,
+            speed_scale=speed_scale,
+        )
+        return out, ok
+
+
+def make_controller(kind, config):
+    """Return a fresh controller of ``kind`` configured by ``config``.
+
+    Parameters
+    ----------
+    kind : ControllerKind
+    config : ControllerConfig
+        Validated here (raises `ParameterError` naming the bad field).
+
+    Returns
+    -------
+    object
+        With ``reset(measurement)`` and ``step(measurement, reference, dt)``
+        returning `ControlOutput`, plus ``last_fault`` / ``fault_count``.
+    """
+    if kind is ControllerKind.CARTESIAN_PI:
+        from omni_polar_control.baseline import CartesianPIController
+
+        return CartesianPIController(config)
+    if not isinstance(kind, ControllerKind):
+        from omni_polar_control.errors import ParameterError
+
+        raise ParameterError("kind", kind, "must be a ControllerKind")
+    return PolarController(kind, config)

@@ -1,0 +1,117 @@
+"""controller_node alone, fed by this test over real DDS: bad inputs never move the motors.
+
+The test publishes polar_pose, wheel_states and reference at 100 Hz from its
+own process and records wheel_voltage_cmd. A valid set (robot 5 cm short of
+a regulation goal) must give a non-zero command — so the zero checks below
+can fail. Then each bad input in turn (NaN, inf, wrong frame, old stamp) is
+published instead of the good one; every command received from 50 ms after
+the switch (two periods of slack for messages in flight) must be exactly 0 V.
+"""
+
+import math
+import threading
+import time
+
+import pytest
+
+from omni_polar_msgs.msg import PolarPose, PolarReference, WheelState, WheelVoltages
+from rosproc import Listener, executable, start, stop, wait_for
+
+DOMAIN = 21
+pytestmark = pytest.mark.graph
+
+
+def _now_stamp(offset=0.0):
+    from builtin_interfaces.msg import Time
+
+    t = time.time() + offset
+    return Time(sec=int(t), nanosec=int((t - int(t)) * 1e9))
+
+
+def good():
+    pose = PolarPose(r=0.2, phi=0.0, theta=math.pi / 2, x=0.2, y=0.0)
+    pose.header.frame_id = "odom"
+    wheels = WheelState(angle=[0.0, 0.0, 0.0], velocity=[0.0, 0.0, 0.0])
+    wheels.header.frame_id = "base_link"
+    ref = PolarReference(kind=PolarReference.KIND_REGULATION, z_d=[0.25, 0.0, math.pi / 2],
+                         z_d_dot=[0.0, 0.0, 0.0], z_d_ddot=[0.0, 0.0, 0.0], feasible=True,
+                         name="test-goal", path_parameter=math.nan)
+    ref.header.frame_id = "odom"
+    return {"pose": pose, "wheels": wheels, "ref": ref}
+
+
+def bad_cases():
+    def case(slot, mutate, offset=0.0):
+        return slot, mutate, offset
+
+    return {
+        "pose NaN r": case("pose", lambda m: setattr(m, "r", math.nan)),
+        "pose inf theta": case("pose", lambda m: setattr(m, "theta", math.inf)),
+        "pose wrong frame": case("pose", lambda m: setattr(m.header, "frame_id", "map")),
+        "pose old stamp": case("pose", lambda m: None, -1.0),
+        "wheels NaN speed": case("wheels", lambda m: m.velocity.__setitem__(1, math.nan)),
+        "wheels old stamp": case("wheels", lambda m: None, -1.0),
+        "reference NaN rate": case("ref", lambda m: m.z_d_dot.__setitem__(0, math.nan)),
+        "reference inf accel": case("ref", lambda m: m.z_d_ddot.__setitem__(2, math.inf)),
+        "reference wrong frame": case("ref", lambda m: setattr(m.header, "frame_id", "map")),
+        "reference old stamp": case("ref", lambda m: None, -1.0),
+    }
+
+
+class Feeder:
+    """Publishes the three inputs at 100 Hz; ``bad`` selects a corrupted one."""
+
+    def __init__(self, listener):
+        node = listener.node
+        self.pubs = {"pose": node.create_publisher(PolarPose, "polar_pose", 10),
+                     "wheels": node.create_publisher(WheelState, "wheel_states", 10),
+                     "ref": node.create_publisher(PolarReference, "reference", 10)}
+        self.bad = None
+        self.run = True
+        self.thread = threading.Thread(target=self.loop, daemon=True)
+        self.thread.start()
+
+    def loop(self):
+        while self.run:
+            msgs = good()
+            offsets = {"pose": 0.0, "wheels": 0.0, "ref": 0.0}
+            if self.bad is not None:
+                slot, mutate, offset = self.bad
+                mutate(msgs[slot])
+                offsets[slot] = offset
+            for slot, msg in msgs.items():
+                msg.header.stamp = _now_stamp(offsets[slot])
+                self.pubs[slot].publish(msg)
+            time.sleep(0.01)
+
+
+def test_bad_inputs_never_give_a_nonzero_command(tmp_path):
+    proc = start([executable("controller_node"), "--ros-args", "-p", "controller:=robust",
+                  "-p", "preset:=practical", "-p", "input_timeout_s:=0.1"], DOMAIN,
+                 log_path=tmp_path / "controller.log")
+    listener = Listener(DOMAIN, {"wheel_voltage_cmd": WheelVoltages})
+    feeder = Feeder(listener)
+    try:
+        def nonzero_recent():
+            recs = listener.get("wheel_voltage_cmd")[-5:]
+            return len(recs) == 5 and all(max(abs(v) for v in m.voltage) > 0.1
+                                          for _, m in recs)
+
+        assert wait_for(nonzero_recent, 20.0), "valid inputs never gave a non-zero command"
+        failures = []
+        for name, bad in bad_cases().items():
+            feeder.bad = bad
+            t_switch = time.monotonic()
+            time.sleep(0.4)
+            cmds = [m for t, m in listener.get("wheel_voltage_cmd") if t > t_switch + 0.05]
+            nonzero = [list(m.voltage) for m in cmds if any(v != 0.0 for v in m.voltage)]
+            if not cmds or nonzero:
+                failures.append(f"{name}: {len(cmds)} commands, non-zero: {nonzero[:3]}")
+            feeder.bad = None
+            assert wait_for(nonzero_recent, 5.0), f"no recovery after {name}"
+        assert not failures, failures
+    finally:
+        feeder.run = False
+        feeder.thread.join(1.0)
+        listener.close()
+        stop(proc)

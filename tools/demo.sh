@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The main job: the full node graph on the simulated plant runs the paper's
+# robot ellipse (Fig. 8), recorded into a rosbag2 (MCAP) bag, then the bag
+# becomes metrics and figures; the offline simulator runs the same scenario
+# beside it for comparison. About a minute. Output: out/demo/.
+set -euo pipefail
+REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$REPO"
+# The demo keeps DDS on this machine unless you say otherwise.
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-73}"
+export MPLBACKEND=Agg
+SCENARIO="${SCENARIO:-ellipse-robot}"
+DURATION="${DURATION:-40}"
+bash tools/setup.sh
+set +u; source tools/env.sh; set -u
+OUT=out/demo
+rm -rf "$OUT"; mkdir -p "$OUT"
+echo "demo: graph on the simulated plant, $SCENARIO for $DURATION s, recording $OUT/bag"
+bringup --sim --record "$OUT/bag" --duration "$DURATION" --status-period 5 \
+  -p "trajectory_node:scenario:=$SCENARIO"
+echo "demo: bag -> figures"
+bag_report "$OUT/bag" --out "$OUT/graph"
+echo "demo: the same scenario in the offline simulator"
+sim --scenario "$SCENARIO" --controller adaptive --preset practical --real-encoders \
+  --duration "$DURATION" --out "$OUT/offline"
+echo "demo: done. Figures: $OUT/graph/*.png (recorded graph), $OUT/offline/*.png (offline)"
