@@ -11,4 +11,6 @@ if [ ! -f /opt/ros/jazzy/setup.bash ]; then
 fi
 source "$_OP_REPO/install/setup.bash"
 export OMNI_POLAR_INSTALL="$_OP_REPO/install"
+# No ros2 CLI from the wheels: put what `ros2 run omni_polar X` would run on PATH.
+export PATH="$_OP_REPO/install/omni_polar/lib/omni_polar:$PATH"
 unset _OP_REPO
