@@ -10,6 +10,7 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from omni_polar_control.bringup import NODES, executable, node_overrides, spawn, stop_process
@@ -122,7 +123,9 @@ class Graph:
 
     def run(self, stop):
         """Start, supervise until stop or death; return the exit code."""
-        rclpy.init(args=["bringup", "--ros-args", *self.ros_args])
+        # bringup owns SIGINT/SIGTERM (its safe stop needs a live context).
+        rclpy.init(args=["bringup", "--ros-args", *self.ros_args],
+                   signal_handler_options=SignalHandlerOptions.NO)
         self.monitor = Monitor()
         self._start_children()
         up = self.args.startup_timeout

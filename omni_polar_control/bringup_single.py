@@ -12,6 +12,7 @@ import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 
 def run_single(args, ros_args):
@@ -26,7 +27,10 @@ def run_single(args, ros_args):
     for name in NODES:
         extra = node_overrides(args, name)
         overrides[name] = [_param(extra[i + 1]) for i in range(0, len(extra), 2)]
-    rclpy.init(args=["bringup", "--ros-args", "--params-file", str(args.params), *ros_args])
+    # Our own SIGINT (KeyboardInterrupt) and SIGTERM: the context must outlive
+    # them so the hardware can be deactivated (0 V) before the nodes go.
+    rclpy.init(args=["bringup", "--ros-args", "--params-file", str(args.params), *ros_args],
+               signal_handler_options=SignalHandlerOptions.NO)
     stop = {"flag": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
     nodes = []

@@ -1,0 +1,85 @@
+"""The one interface every hardware backend implements.
+
+A backend owns the device: ``open`` it, ``read_counts`` (three raw 32-bit
+counter values), ``write_outputs`` (a `DacCommand`: codes and direction
+bits), ``health`` and ``close``. Hardware-specific imports stay inside each
+backend module. Errors that mean "the device is gone or lying" are
+`BackendError`; the node turns them into a BACKEND fault and 0 V.
+"""
+
+import abc
+import enum
+from dataclasses import dataclass
+
+
+class BackendError(RuntimeError):
+    """The backend cannot do what was asked (device missing, silent, garbled)."""
+
+
+class BackendStatus(enum.Enum):
+    """Coarse state reported in diagnostics."""
+
+    CLOSED = "closed"
+    OK = "ok"
+    DEGRADED = "degraded"  # answered, but only after retries / resyncs
+    FAILED = "failed"
+
+
+@dataclass(frozen=True)
+class BackendHealth:
+    """A backend's view of itself.
+
+    Attributes
+    ----------
+    status : BackendStatus
+    message : str
+        Human-readable detail for /diagnostics.
+    errors : int
+        Errors seen since open (retries, CRC failures, ...).
+    details : dict of str to str
+        Extra key/values for /diagnostics.
+    """
+
+    status: BackendStatus
+    message: str = ""
+    errors: int = 0
+    details: dict = None
+
+
+class Backend(abc.ABC):
+    """Abstract hardware backend (see module docstring)."""
+
+    #: Short name used in parameters and diagnostics.
+    name = "abstract"
+
+    @abc.abstractmethod
+    def open(self):
+        """Acquire the device; raise `BackendError` with a clear reason if impossible."""
+
+    @abc.abstractmethod
+    def read_counts(self):
+        """Return the three raw counter values (ints in [0, 2**32)) as a tuple."""
+
+    @abc.abstractmethod
+    def write_outputs(self, command):
+        """Write a `omni_polar_hw.outputs.DacCommand` to the three channels."""
+
+    @abc.abstractmethod
+    def health(self):
+        """Return a `BackendHealth`."""
+
+    @abc.abstractmethod
+    def close(self):
+        """Release the device (callers write 0 V first). Safe to call twice."""
+
+    def true_pose(self):
+        """Return the true pose ``(x, y, theta)`` [m, m, rad], or None off the simulator."""
+        return None
+
+    def __enter__(self):
+        self.open()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False

@@ -1,0 +1,1 @@
+"""Emulated hardware for tests and benchmarks: register-level cards, a serial board."""

@@ -1,0 +1,212 @@
+"""Counter values to wheel angles and speeds (HCTL-2032 32-bit counters).
+
+The counters give unsigned 32-bit values that wrap. Increments are taken as
+the modular difference ``((raw - prev + 2**31) mod 2**32) - 2**31``, i.e. the
+two's-complement reading of the chips' counts (HARDWARE.md notes this is an
+inference from the public drivers, which return unsigned 32 bits); it is
+exact as long as a wheel moves less than 2**31 counts in one cycle, which the
+jump check below guarantees by a wide margin.
+
+Counts per wheel turn: ``pulses_per_rev * 4 (4X decoding) * gear_ratio``, the
+encoders sitting on the motor shafts (EQUATIONS.md: 300 pulses, r_g = 20 by
+default, 24,000 counts/turn).
+"""
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from omni_polar_control.errors import ParameterError, require_range
+
+_WRAP = 1 << 32
+_HALF = 1 << 31
+
+
+class EncoderFault(enum.IntFlag):
+    """Per-reading faults of the decoder."""
+
+    NONE = 0
+    JUMP = 1  # an increment larger than the wheel can make in the elapsed time
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    """How the counters relate to the wheels.
+
+    Attributes
+    ----------
+    pulses_per_rev : int
+        Encoder lines per motor turn (300 on the paper's robot).
+    quadrature : int
+        Counts per line: 4 in the HCTL-2032's 4X mode.
+    gear_ratio : float
+        Motor turns per wheel turn, r_g (20 by default, EQUATIONS.md).
+    signs : tuple of 3 ints
+        +1 or -1 per wheel, so that a positive count increment means a
+        positive wheel speed in the model's convention.
+    max_wheel_speed : float
+        Fastest physically possible wheel speed [rad/s]; an increment above
+        ``max_wheel_speed * dt`` (plus ``jump_margin_counts``) is a fault.
+    jump_margin_counts : int
+        Allowance [counts] for timing jitter of the read.
+    filter_tau : float
+        Time constant [s] of a first-order low-pass on the speed; 0 = off.
+    """
+
+    pulses_per_rev: int = 300
+    quadrature: int = 4
+    gear_ratio: float = 20.0
+    signs: tuple = (1, 1, 1)
+    max_wheel_speed: float = 60.0
+    jump_margin_counts: int = 50
+    filter_tau: float = 0.0
+
+    def __post_init__(self):
+        require_range("pulses_per_rev", self.pulses_per_rev, 1)
+        if self.quadrature not in (1, 2, 4):
+            raise ParameterError("quadrature", self.quadrature, "must be 1, 2 or 4")
+        require_range("gear_ratio", self.gear_ratio, 0.0, low_open=True)
+        if len(self.signs) != 3 or any(s not in (1, -1) for s in self.signs):
+            raise ParameterError("signs", self.signs, "must be three entries of +1 or -1")
+        require_range("max_wheel_speed", self.max_wheel_speed, 0.0, low_open=True)
+        require_range("jump_margin_counts", self.jump_margin_counts, 0)
+        require_range("filter_tau", self.filter_tau, 0.0)
+
+    @property
+    def counts_per_rev(self):
+        """Counts per wheel turn (float, since the gear ratio need not be whole)."""
+        return self.pulses_per_rev * self.quadrature * self.gear_ratio
+
+    @property
+    def rad_per_count(self):
+        """Wheel angle of one count [rad]."""
+        return 2.0 * math.pi / self.counts_per_rev
+
+
+def wrap_difference(new, old):
+    """Return the signed 32-bit modular difference ``new - old``.
+
+    Parameters
+    ----------
+    new, old : array_like of int, shape (n,)
+        Raw unsigned 32-bit counter values.
+
+    Returns
+    -------
+    numpy.ndarray of int64, shape (n,)
+        Increments in [-2**31, 2**31).
+    """
+    n = np.asarray(new, dtype=np.int64) & (_WRAP - 1)
+    o = np.asarray(old, dtype=np.int64) & (_WRAP - 1)
+    return ((n - o + _HALF) % _WRAP) - _HALF
+
+
+@dataclass(frozen=True)
+class EncoderReading:
+    """One decoded reading of the three counters.
+
+    Attributes
+    ----------
+    raw : numpy.ndarray of uint32, shape (3,)
+        Counter values as read.
+    counts : numpy.ndarray of int64, shape (3,)
+        Unwrapped sign-corrected counts since `EncoderDecoder.reset`.
+    angle : numpy.ndarray, shape (3,)
+        Wheel angles [rad].
+    velocity : numpy.ndarray, shape (3,)
+        Wheel speeds [rad/s] (filtered if configured).
+    delta : numpy.ndarray of int64, shape (3,)
+        Sign-corrected increments accepted in this reading (0 where a jump
+        was rejected).
+    faults : EncoderFault
+        JUMP if any wheel's increment was impossible.
+    jump_mask : numpy.ndarray of bool, shape (3,)
+        Which wheels jumped.
+    """
+
+    raw: np.ndarray
+    counts: np.ndarray
+    angle: np.ndarray
+    velocity: np.ndarray
+    delta: np.ndarray
+    faults: EncoderFault
+    jump_mask: np.ndarray
+
+
+class EncoderDecoder:
+    """Turn successive raw counter readings into angles and speeds.
+
+    A rejected jump is not accumulated (the count keeps its last good value
+    and the new raw value becomes the reference), so one glitch does not
+    corrupt the odometry by thousands of counts; the fault is reported and
+    the node decides what to do.
+
+    Parameters
+    ----------
+    config : EncoderConfig
+    """
+
+    def __init__(self, config=None):
+        self.config = config or EncoderConfig()
+        self._signs = np.asarray(self.config.signs, dtype=np.int64)
+        self._prev = None
+        self._counts = np.zeros(3, dtype=np.int64)
+        self._vel = np.zeros(3)
+
+    def reset(self, raw):
+        """Take ``raw`` (shape (3,)) as the zero of the accumulated counts."""
+        self._prev = np.asarray(raw, dtype=np.int64) & (_WRAP - 1)
+        self._counts = np.zeros(3, dtype=np.int64)
+        self._vel = np.zeros(3)
+
+    def max_increment(self, dt):
+        """Largest plausible |increment| [counts] within ``dt`` [s]."""
+        c = self.config
+        return c.max_wheel_speed * max(dt, 0.0) / c.rad_per_count + c.jump_margin_counts
+
+    def update(self, raw, dt):
+        """Decode one reading taken ``dt`` seconds after the previous one.
+
+        Parameters
+        ----------
+        raw : array_like of int, shape (3,)
+            Raw 32-bit counter values.
+        dt : float
+            Elapsed time since the previous reading [s], > 0.
+
+        Returns
+        -------
+        EncoderReading
+        """
+        raw64 = np.asarray(raw, dtype=np.int64) & (_WRAP - 1)
+        if raw64.shape != (3,):
+            raise ParameterError("raw", raw, "must have 3 entries")
+        if self._prev is None:
+            self.reset(raw64)
+        delta = wrap_difference(raw64, self._prev) * self._signs
+        jump = np.abs(delta) > self.max_increment(dt)
+        delta = np.where(jump, 0, delta)
+        self._prev = raw64
+        self._counts = self._counts + delta
+        rpc = self.config.rad_per_count
+        if dt > 0:
+            speed = np.where(jump, self._vel, delta * rpc / dt)
+            tau = self.config.filter_tau
+            if tau > 0:
+                # Exact discretisation of a first-order lag for a sample held over dt.
+                a = 1.0 - math.exp(-dt / tau)
+                self._vel = self._vel + a * (speed - self._vel)
+            else:
+                self._vel = speed
+        faults = EncoderFault.JUMP if jump.any() else EncoderFault.NONE
+        return EncoderReading(
+            raw=raw64.astype(np.uint32),
+            counts=self._counts.copy(),
+            angle=self._counts * rpc,
+            velocity=self._vel.copy(),
+            delta=delta,
+            faults=faults,
+            jump_mask=jump,
+        )

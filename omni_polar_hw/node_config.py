@@ -1,0 +1,244 @@
+"""The hardware node's parameter table and what it builds, free of ROS.
+
+`PARAMETERS` is the one table: name, default, unit/description, range. The
+node declares each with a ParameterDescriptor made from it; `build` turns
+a ``{name: value}`` dict into the configured objects (and raises
+`ParameterError` naming the parameter), so the mapping is tested without
+ROS. Register offsets are plain integers (ROS parameters have no hex).
+"""
+
+import enum
+from dataclasses import dataclass
+
+from omni_polar_control.errors import ParameterError
+from omni_polar_control.kinematics import Geometry
+from omni_polar_control.motor import MotorParams
+from omni_polar_hw.backends.hctl2032 import Hctl2032Wiring
+from omni_polar_hw.backends.pio import PioConfig
+from omni_polar_hw.backends.pio_da import PioDaWiring
+from omni_polar_hw.backends.serial_bridge import SerialConfig
+from omni_polar_hw.backends.sim import SimConfig
+from omni_polar_hw.encoders import EncoderConfig
+from omni_polar_hw.outputs import ChannelMap, OutputMode, OutputStage
+from omni_polar_hw.safety import SafetyConfig
+
+
+class BackendKind(enum.Enum):
+    """Which backend the node runs."""
+
+    SIM = "sim"
+    PIO = "pio"
+    SERIAL = "serial"
+
+    @classmethod
+    def parse(cls, text):
+        """Return the kind named ``text`` or raise `ParameterError`."""
+        try:
+            return cls(str(text).strip().lower())
+        except ValueError:
+            raise ParameterError("backend", text, "must be one of sim, pio, serial") from None
+
+
+@dataclass(frozen=True)
+class Param:
+    """One row of the parameter table."""
+
+    name: str
+    default: object
+    description: str
+    low: float = None
+    high: float = None
+
+
+P = Param
+PARAMETERS = (
+    P("backend", "sim", "hardware backend: sim, pio or serial"),
+    P("rate_hz", 100.0, "[Hz] loop rate", 1.0, 2000.0),
+    P("auto_activate", False, "configure and activate at start (standalone use)"),
+    P("exit_on_error", True, "leave the process with code 1 after a fault (0 V written)"),
+    P("command_timeout_s", 0.2, "[s] command age beyond which 0 V is applied", 0.001, 10.0),
+    P("check_command_stamp", True, "count the command's header stamp age against the timeout"),
+    P("slew_rate_v_per_s", 480.0, "[V/s] slew limit of normal commands; 0 = off", 0.0, 1e6),
+    P("frozen_voltage_v", 6.0, "[V] |U| that must move a wheel (frozen-counter check)",
+      0.01, 1000.0),
+    P("frozen_cycles", 50, "cycles of frozen counter at that |U| that make a fault; 0 = off",
+      0, 100000),
+    P("diagnostics_period_s", 1.0, "[s] /diagnostics period", 0.05, 60.0),
+    P("frame_id", "base_link", "frame of the wheel state header"),
+    P("write_log_path", "", "if set, append every DAC write (codes, volts) to this file"),
+    P("encoder.pulses_per_rev", 300, "encoder lines per motor turn", 1, 1000000),
+    P("encoder.quadrature", 4, "counts per line (4X mode)", 1, 4),
+    P("encoder.gear_ratio", 20.0, "motor turns per wheel turn r_g", 0.001, 10000.0),
+    P("encoder.signs", [1, 1, 1], "+1/-1 per wheel: count direction vs model"),
+    P("encoder.max_wheel_speed", 60.0, "[rad/s] above this an increment is a jump fault",
+      0.1, 10000.0),
+    P("encoder.filter_tau_s", 0.0, "[s] wheel-speed low-pass time constant; 0 = off",
+      0.0, 10.0),
+    P("output.mode", "bipolar", "bipolar or magnitude_direction"),
+    P("output.model_limit_v", 24.0, "[V] |U| clamp (model volts)", 0.01, 1000.0),
+    P("output.card_full_scale_v", 10.0, "[V] card output at the model limit", 0.01, 100.0),
+    P("output.card_min_v", -10.0, "[V] card output at code 0", -100.0, 100.0),
+    P("output.card_max_v", 10.0, "[V] card output at code 2^bits", -100.0, 100.0),
+    P("output.bits", 14, "DAC resolution [bits]", 1, 24),
+    P("output.signs", [1, 1, 1], "+1/-1 per wheel: driver wiring polarity"),
+    P("output.direction_high_is_negative", True, "direction bit set means U < 0"),
+    P("pio.device", "/dev/port", "port I/O device (needs root or CAP_SYS_RAWIO)"),
+    P("pio.dio_base", 0, "DIO card I/O base; 0 = from PCI sysfs", 0, 65535),
+    P("pio.da_base", 0, "DAC card I/O base; 0 = from PCI sysfs", 0, 65535),
+    P("pio.dio_pci_slot", "", "DIO card PCI slot for the sysfs lookup (e.g. 0000:03:01.0)"),
+    P("pio.da_pci_slot", "", "DAC card PCI slot for the sysfs lookup"),
+    P("pio.settle_s", 0.0, "[s] extra wait per counter control step", 0.0, 0.001),
+    P("pio.dio.data_port", 0xC0, "offset of the data-bus input port", 0, 255),
+    P("pio.dio.control_port", 0xC4, "offset of the SEL/XY/OE output port", 0, 255),
+    P("pio.dio.aux_port", 0xC8, "offset of the reset/EN output port", 0, 255),
+    P("pio.dio.config_port", 0xCC, "offset of the 8255 control word", 0, 255),
+    P("pio.dio.wheels", [0, 0, 0, 1, 1, 0], "(chip, axis) of wheels 1, 2, 3, flattened"),
+    P("pio.da.dal", 0xF0, "offset of the DA low byte", 0, 255),
+    P("pio.da.dah", 0xF4, "offset of the DA high byte", 0, 255),
+    P("pio.da.strobe_base", 0xE0, "offset of DAC chip select 0", 0, 255),
+    P("pio.da.dout_low", 0xF8, "offset of the digital output (direction bits)", 0, 255),
+    P("pio.da.channels", [0, 1, 2], "DAC channel of wheels 1, 2, 3"),
+    P("pio.da.direction_bits", [0, 1, 2], "digital output bit of each wheel's direction"),
+    P("serial.port", "/dev/ttyACM0", "serial bridge tty"),
+    P("serial.baudrate", 115200, "[Bd]", 1200, 4000000),
+    P("serial.timeout_s", 0.02, "[s] response wait per attempt", 0.001, 1.0),
+    P("serial.retries", 2, "extra attempts per request", 0, 20),
+    P("serial.watchdog_ms", 250, "[ms] board-side watchdog", 10, 60000),
+    P("sim.alpha", 0.4, "[rad/(s^2 V)] Eq. 11 alpha", 1e-6, 1000.0),
+    P("sim.beta", 0.4, "[1/s] Eq. 11 beta", 0.0, 1000.0),
+    P("sim.f", [0.3, 0.3, 0.3], "[rad/s^2] Eq. 11 f per wheel"),
+    P("sim.coulomb_friction", True, "f opposes motion and holds a wheel at rest"),
+    P("sim.schedule", "", "alpha/beta intervals 't0 t1 alpha beta; ...' [s, s, ., .]"),
+    P("sim.initial_pose", [0.0, 0.0, 0.0], "[m, m, rad] x, y, theta at configure"),
+    P("sim.slip", [0.0, 0.0, 0.0], "fraction of rim speed lost per wheel"),
+    P("sim.accel_noise", 0.0, "[rad/s^2] std of wheel acceleration noise", 0.0, 100.0),
+    P("sim.count_noise", 0, "[counts] uniform jitter on readings", 0, 1000),
+    P("sim.wheel_radius", 0.0508, "[m] R", 0.001, 10.0),
+    P("sim.wheel_base", 0.23, "[m] L, centre to wheel", 0.001, 10.0),
+    P("sim.seed", 0, "noise seed", 0, 2**31 - 1),
+)
+DEFAULTS = {p.name: p.default for p in PARAMETERS}
+
+
+def _signs(name, v):
+    v = [int(x) for x in v]
+    if len(v) != 3 or any(s not in (1, -1) for s in v):
+        raise ParameterError(name, v, "must be three entries of +1 or -1")
+    return tuple(v)
+
+
+def _vec3(name, v):
+    v = [float(x) for x in v]
+    if len(v) != 3:
+        raise ParameterError(name, v, "must have 3 entries")
+    return tuple(v)
+
+
+def parse_schedule(text):
+    """Parse ``'t0 t1 alpha beta; ...'`` into a tuple of 4-tuples."""
+    out = []
+    for i, part in enumerate(p for p in str(text).split(";") if p.strip()):
+        try:
+            vals = tuple(float(x) for x in part.split())
+        except ValueError:
+            vals = ()
+        if len(vals) != 4:
+            raise ParameterError(f"sim.schedule[{i}]", part, "must be 't0 t1 alpha beta'")
+        out.append(vals)
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """Everything the node builds from its parameters."""
+
+    backend: BackendKind
+    rate_hz: float
+    safety: SafetyConfig
+    encoder: EncoderConfig
+    stage: OutputStage
+    pio: PioConfig
+    serial: SerialConfig
+    sim: SimConfig
+
+
+def build(values):
+    """Build a `NodeConfig` from ``{parameter name: value}`` (missing: defaults)."""
+    v = dict(DEFAULTS)
+    v.update(values)
+    for p in PARAMETERS:
+        x = v[p.name]
+        if isinstance(p.default, float):  # accept 100 for 100.0 (YAML / -p typing)
+            try:
+                x = v[p.name] = float(x)
+            except (TypeError, ValueError):
+                raise ParameterError(p.name, x, "must be a number") from None
+        if p.low is not None and not (p.low <= x <= p.high):
+            raise ParameterError(p.name, x, f"must be in [{p.low}, {p.high}]")
+    mode = OutputMode.parse(v["output.mode"])
+    maps = [
+        ChannelMap(mode=mode, model_limit=v["output.model_limit_v"],
+                   card_full_scale=v["output.card_full_scale_v"],
+                   card_min=v["output.card_min_v"], card_max=v["output.card_max_v"],
+                   bits=int(v["output.bits"]), sign=s,
+                   direction_high_is_negative=bool(v["output.direction_high_is_negative"]))
+        for s in _signs("output.signs", v["output.signs"])
+    ]
+    enc = EncoderConfig(
+        pulses_per_rev=int(v["encoder.pulses_per_rev"]), quadrature=int(v["encoder.quadrature"]),
+        gear_ratio=float(v["encoder.gear_ratio"]), signs=_signs("encoder.signs",
+                                                                v["encoder.signs"]),
+        max_wheel_speed=float(v["encoder.max_wheel_speed"]),
+        filter_tau=float(v["encoder.filter_tau_s"]),
+    )
+    w = [int(x) for x in v["pio.dio.wheels"]]
+    if len(w) != 6:
+        raise ParameterError("pio.dio.wheels", w, "must be 6 entries (chip, axis) x 3")
+    pio = PioConfig(
+        device=v["pio.device"], dio_base=int(v["pio.dio_base"]), da_base=int(v["pio.da_base"]),
+        dio_pci_slot=v["pio.dio_pci_slot"], da_pci_slot=v["pio.da_pci_slot"],
+        settle_s=float(v["pio.settle_s"]),
+        counters=Hctl2032Wiring(
+            data_port=int(v["pio.dio.data_port"]), control_port=int(v["pio.dio.control_port"]),
+            aux_port=int(v["pio.dio.aux_port"]), config_port=int(v["pio.dio.config_port"]),
+            wheels=((w[0], w[1]), (w[2], w[3]), (w[4], w[5]))),
+        dac=PioDaWiring(
+            dal=int(v["pio.da.dal"]), dah=int(v["pio.da.dah"]),
+            strobe_base=int(v["pio.da.strobe_base"]), dout_low=int(v["pio.da.dout_low"]),
+            channels=tuple(int(x) for x in v["pio.da.channels"]),
+            direction_bits=tuple(int(x) for x in v["pio.da.direction_bits"]),
+            bits=int(v["output.bits"])),
+    )
+    ser = SerialConfig(port=v["serial.port"], baudrate=int(v["serial.baudrate"]),
+                       timeout_s=float(v["serial.timeout_s"]), retries=int(v["serial.retries"]),
+                       watchdog_ms=int(v["serial.watchdog_ms"]))
+    sim = SimConfig(
+        motor=MotorParams(float(v["sim.alpha"]), float(v["sim.beta"])),
+        schedule=parse_schedule(v["sim.schedule"]), f=_vec3("sim.f", v["sim.f"]),
+        coulomb_friction=bool(v["sim.coulomb_friction"]),
+        geometry=Geometry(L=float(v["sim.wheel_base"]), R=float(v["sim.wheel_radius"])),
+        encoder=enc, initial_pose=_vec3("sim.initial_pose", v["sim.initial_pose"]),
+        slip=_vec3("sim.slip", v["sim.slip"]), accel_noise=float(v["sim.accel_noise"]),
+        count_noise=int(v["sim.count_noise"]), seed=int(v["sim.seed"]),
+    )
+    safety = SafetyConfig(
+        command_timeout_s=float(v["command_timeout_s"]),
+        slew_rate=float(v["slew_rate_v_per_s"]),
+        frozen_voltage=float(v["frozen_voltage_v"]), frozen_cycles=int(v["frozen_cycles"]))
+    return NodeConfig(BackendKind.parse(v["backend"]), float(v["rate_hz"]), safety, enc,
+                      OutputStage(maps), pio, ser, sim)
+
+
+def make_backend(cfg):
+    """Instantiate (not open) the configured backend."""
+    if cfg.backend is BackendKind.SIM:
+        from omni_polar_hw.backends.sim import SimBackend
+
+        return SimBackend(cfg.sim, cfg.stage)
+    if cfg.backend is BackendKind.PIO:
+        from omni_polar_hw.backends.pio import PioBackend
+
+        return PioBackend(cfg.pio)
+    from omni_polar_hw.backends.serial_bridge import SerialBackend
+
+    return SerialBackend(cfg.serial, cfg.stage.zero())

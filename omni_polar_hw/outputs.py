@@ -1,0 +1,256 @@
+"""Model volts to DAC codes: per-channel maps, clamping, slew limit, validation.
+
+The controller speaks in the model voltage U of Eq. 11 (±24 V on the paper's
+robot). The card speaks in its own output range (e.g. ±10 V on a PIO-DA
+channel, 14-bit codes) and the drivers may want either a bipolar voltage or
+a magnitude with a separate direction input (common on brushless drivers
+taking speed commands). This module is the one place where that map lives;
+every backend receives a `DacCommand` built here, so the sim sees the same
+quantisation as the card.
+"""
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from omni_polar_control.errors import ParameterError, require_range
+
+
+class OutputMode(enum.Enum):
+    """How a channel drives its motor driver."""
+
+    BIPOLAR = "bipolar"
+    MAGNITUDE_DIRECTION = "magnitude_direction"
+
+    @classmethod
+    def parse(cls, text):
+        """Return the mode named ``text`` or raise `ParameterError`."""
+        try:
+            return cls(str(text).strip().lower())
+        except ValueError:
+            names = ", ".join(m.value for m in cls)
+            raise ParameterError("output_mode", text, f"must be one of {names}") from None
+
+
+class CommandRefusal(enum.Enum):
+    """Why a voltage command was refused (or NONE)."""
+
+    NONE = 0
+    WRONG_LENGTH = 1
+    NOT_NUMERIC = 2
+    NON_FINITE = 3
+
+
+@dataclass(frozen=True)
+class ChannelMap:
+    """The map of one channel from model volts to a DAC code.
+
+    Attributes
+    ----------
+    mode : OutputMode
+    model_limit : float
+        |U| is clamped to this [V, model]; it maps to ``card_full_scale``.
+    card_full_scale : float
+        Card output [V] for ``U = model_limit`` (> 0).
+    card_min, card_max : float
+        Card output [V] at code 0 and at code ``2**bits`` (the jumpered
+        range: ±10 V bipolar, 0–10 V unipolar, ...).
+    bits : int
+        DAC resolution (14 on the PIO-DA cards).
+    sign : int
+        +1, or -1 when the driver's wiring reverses the motor.
+    direction_high_is_negative : bool
+        In MAGNITUDE_DIRECTION mode: the direction bit is set for U < 0 if
+        True (else for U > 0).
+    """
+
+    mode: OutputMode = OutputMode.BIPOLAR
+    model_limit: float = 24.0
+    card_full_scale: float = 10.0
+    card_min: float = -10.0
+    card_max: float = 10.0
+    bits: int = 14
+    sign: int = 1
+    direction_high_is_negative: bool = True
+
+    def __post_init__(self):
+        require_range("model_limit", self.model_limit, 0.0, low_open=True)
+        require_range("card_full_scale", self.card_full_scale, 0.0, low_open=True)
+        require_range("bits", self.bits, 1, 24)
+        if not self.card_max > self.card_min:
+            raise ParameterError("card_max", self.card_max, f"must be > card_min {self.card_min}")
+        if self.sign not in (1, -1):
+            raise ParameterError("sign", self.sign, "must be +1 or -1")
+        low = 0.0 if self.mode is OutputMode.MAGNITUDE_DIRECTION else -self.card_full_scale
+        if low < self.card_min or self.card_full_scale > self.card_max:
+            raise ParameterError(
+                "card_full_scale", self.card_full_scale,
+                f"must fit the card range [{self.card_min}, {self.card_max}] V",
+            )
+
+    @property
+    def max_code(self):
+        """Largest valid code, ``2**bits - 1``."""
+        return (1 << self.bits) - 1
+
+    def code_of_card_volts(self, v):
+        """Return the nearest valid code for a card voltage ``v`` [V]."""
+        span = self.card_max - self.card_min
+        code = round((v - self.card_min) / span * (1 << self.bits))
+        return min(max(code, 0), self.max_code)
+
+    def card_volts_of_code(self, code):
+        """Return the card voltage [V] of ``code``."""
+        return self.card_min + (self.card_max - self.card_min) * code / (1 << self.bits)
+
+
+@dataclass(frozen=True)
+class DacCommand:
+    """What a backend writes: one code and one direction bit per channel.
+
+    Attributes
+    ----------
+    codes : tuple of 3 int
+        DAC codes, each in ``[0, 2**bits - 1]``.
+    directions : tuple of 3 bool
+        Direction bits (always False in BIPOLAR mode).
+    volts : numpy.ndarray, shape (3,)
+        Model voltages [V] these codes represent (after clamping and
+        quantisation): what is reported as applied.
+    """
+
+    codes: tuple
+    directions: tuple
+    volts: np.ndarray
+
+
+class OutputStage:
+    """Encode model voltages with one `ChannelMap` per wheel.
+
+    Parameters
+    ----------
+    maps : sequence of 3 ChannelMap
+    """
+
+    def __init__(self, maps=None):
+        maps = tuple(maps) if maps is not None else (ChannelMap(),) * 3
+        if len(maps) != 3:
+            raise ParameterError("maps", maps, "must have 3 channel maps")
+        self.maps = maps
+        self.limits = np.array([m.model_limit for m in maps])
+
+    def encode(self, volts):
+        """Return the `DacCommand` for ``volts`` (shape (3,), model V).
+
+        Values are clamped to each channel's ``model_limit``; a non-finite
+        entry becomes 0 V (callers validate first; this is the last line).
+        """
+        u = np.asarray(volts, dtype=float).reshape(3)
+        u = np.where(np.isfinite(u), u, 0.0)
+        u = np.clip(u, -self.limits, self.limits)
+        codes, dirs, applied = [], [], np.zeros(3)
+        for i, m in enumerate(self.maps):
+            ui = m.sign * u[i]
+            scale = m.card_full_scale / m.model_limit
+            if m.mode is OutputMode.BIPOLAR:
+                code = m.code_of_card_volts(ui * scale)
+                d = False
+            else:
+                code = m.code_of_card_volts(abs(ui) * scale)
+                d = ui != 0 and (ui < 0) == m.direction_high_is_negative
+            codes.append(int(code))
+            dirs.append(bool(d))
+            applied[i] = self.decode_channel(i, code, d)
+        return DacCommand(tuple(codes), tuple(dirs), applied)
+
+    def decode_channel(self, i, code, direction):
+        """Return the model voltage [V] that ``code`` and ``direction`` apply on wheel ``i``."""
+        m = self.maps[i]
+        card = m.card_volts_of_code(code)
+        u = card * m.model_limit / m.card_full_scale
+        if m.mode is OutputMode.MAGNITUDE_DIRECTION:
+            negative = bool(direction) == m.direction_high_is_negative
+            u = -abs(u) if negative else abs(u)
+        return m.sign * u
+
+    def decode(self, command):
+        """Return the model voltages [V], shape (3,), that a `DacCommand` applies."""
+        return np.array(
+            [self.decode_channel(i, c, d)
+             for i, (c, d) in enumerate(zip(command.codes, command.directions))]
+        )
+
+    def zero(self):
+        """Return the command for 0 V on every wheel."""
+        return self.encode(np.zeros(3))
+
+
+def validate_command(values, n=3):
+    """Check a voltage command before anything uses it.
+
+    Parameters
+    ----------
+    values : object
+        Whatever arrived (a sequence of numbers, normally).
+    n : int
+        Required length.
+
+    Returns
+    -------
+    (numpy.ndarray or None, CommandRefusal)
+        The command as floats (shape (n,)) and NONE, or None and the reason.
+    """
+    try:
+        seq = list(values)
+    except TypeError:
+        return None, CommandRefusal.NOT_NUMERIC
+    if len(seq) != n:
+        return None, CommandRefusal.WRONG_LENGTH
+    out = np.empty(n)
+    for i, v in enumerate(seq):
+        if isinstance(v, (bool, np.bool_)):
+            return None, CommandRefusal.NOT_NUMERIC
+        try:
+            x = float(v)
+        except (TypeError, ValueError, OverflowError):
+            return None, CommandRefusal.NOT_NUMERIC
+        if not math.isfinite(x):
+            return None, CommandRefusal.NON_FINITE
+        out[i] = x
+    return out, CommandRefusal.NONE
+
+
+class SlewLimiter:
+    """Limit the rate of change of normal commands [V/s].
+
+    Safety stops do not go through `step`: they call `reset` with zeros, so
+    0 V is applied at once.
+
+    Parameters
+    ----------
+    rate : float
+        Largest |dU/dt| [V/s]; ``inf`` or 0 disables the limit.
+    """
+
+    def __init__(self, rate):
+        rate = float(rate)
+        if math.isnan(rate) or rate < 0:
+            raise ParameterError("slew_rate", rate, "must be >= 0 (0 or inf: off)")
+        self.rate = math.inf if rate == 0 else rate
+        self.value = np.zeros(3)
+
+    def reset(self, value=None):
+        """Jump to ``value`` (default zeros) without limiting."""
+        self.value = np.zeros(3) if value is None else np.asarray(value, dtype=float).copy()
+
+    def step(self, target, dt):
+        """Move toward ``target`` by at most ``rate * dt`` and return the new value."""
+        target = np.asarray(target, dtype=float)
+        if math.isinf(self.rate):
+            self.value = target.copy()
+        else:
+            d = self.rate * max(float(dt), 0.0)
+            self.value = self.value + np.clip(target - self.value, -d, d)
+        return self.value.copy()

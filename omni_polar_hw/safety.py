@@ -1,0 +1,239 @@
+"""The hardware node's command handling and safety logic, free of ROS.
+
+`CommandGate` decides, once per cycle, which voltages reach the DAC. Every
+path that is not a fresh, valid command while active and not stopped gives
+0 V at once (bypassing the slew limit): no command yet, a command older than
+``command_timeout_s``, a refused command, the latched e-stop, a latched fault.
+Being pure, it is fuzzed in-process (test_hw_safety.py).
+"""
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from omni_polar_control.errors import require_range
+from omni_polar_hw.outputs import CommandRefusal, OutputStage, SlewLimiter, validate_command
+
+
+class Fault(enum.IntFlag):
+    """Fault bits; the numbers are ``WheelState.FAULT_*``."""
+
+    NONE = 0
+    COUNTER_JUMP = 1
+    COUNTER_FROZEN = 2
+    BACKEND = 4
+    COMMAND_TIMEOUT = 8
+    COMMAND_INVALID = 16
+    ESTOP = 32
+    OVERRUN = 64
+
+
+#: Faults that stop the node (0 V, error state) until it is reconfigured.
+LATCHING = Fault.COUNTER_FROZEN | Fault.BACKEND
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Limits of the command path.
+
+    Attributes
+    ----------
+    command_timeout_s : float
+        Age [s] beyond which the last command is replaced by 0 V.
+    slew_rate : float
+        Largest |dU/dt| [V/s] of normal commands; 0 = no limit.
+    frozen_voltage : float
+        |U| [V] at or above which a wheel must turn (not a holding voltage).
+    frozen_cycles : int
+        Consecutive cycles with |U| >= ``frozen_voltage`` and no count
+        change on that wheel that make a COUNTER_FROZEN fault; 0 = off.
+    """
+
+    command_timeout_s: float = 0.2
+    slew_rate: float = 480.0
+    frozen_voltage: float = 6.0
+    frozen_cycles: int = 50
+
+    def __post_init__(self):
+        require_range("command_timeout_s", self.command_timeout_s, 0.0, low_open=True)
+        require_range("slew_rate", self.slew_rate, 0.0)
+        require_range("frozen_voltage", self.frozen_voltage, 0.0, low_open=True)
+        require_range("frozen_cycles", self.frozen_cycles, 0)
+
+
+@dataclass(frozen=True)
+class CycleOutput:
+    """What one cycle writes and why.
+
+    Attributes
+    ----------
+    command : omni_polar_hw.outputs.DacCommand
+        Codes to write; ``command.volts`` are the applied model volts [V].
+    faults : Fault
+        Bits describing this cycle.
+    safety_stop : bool
+        True when 0 V was forced (slew limit bypassed).
+    """
+
+    command: object
+    faults: Fault
+    safety_stop: bool
+
+
+class CommandGate:
+    """Validate, age and limit voltage commands; latch e-stop and faults.
+
+    Parameters
+    ----------
+    config : SafetyConfig
+    stage : OutputStage
+        The volts-to-codes map, used for every write including 0 V.
+    """
+
+    def __init__(self, config=None, stage=None):
+        self.config = config or SafetyConfig()
+        self.stage = stage or OutputStage()
+        self.slew = SlewLimiter(self.config.slew_rate)
+        self.active = False
+        self.estopped = False
+        self.latched = Fault.NONE
+        self._cmd = None
+        self._cmd_time = -math.inf
+        self._invalid = False
+        self._timed_out = True
+        self._frozen_run = np.zeros(3, dtype=np.int64)
+        self._last_volts = np.zeros(3)
+        self.counts = {"commands": 0, "refused": 0, "timeouts": 0, "ignored": 0, "estops": 0}
+
+    # -- inputs ---------------------------------------------------------------
+    def submit(self, values, now, stamp_age=None):
+        """Offer a command received at monotonic time ``now`` [s].
+
+        Parameters
+        ----------
+        values : object
+            The voltages as they arrived.
+        now : float
+            Receipt time [s] on the loop's monotonic clock.
+        stamp_age : float or None
+            How old the command's own stamp was at receipt [s], if known;
+            a positive age makes the command that much older.
+
+        Returns
+        -------
+        CommandRefusal
+            NONE if accepted; the reason otherwise (the command is then
+            replaced by 0 V until a valid one arrives).
+        """
+        if not self.active or self.estopped or self.latched:
+            self.counts["ignored"] += 1
+            return CommandRefusal.NONE
+        u, why = validate_command(values)
+        if why is not CommandRefusal.NONE:
+            self.counts["refused"] += 1
+            self._invalid = True
+            self._cmd = None
+            return why
+        age = 0.0
+        if stamp_age is not None and math.isfinite(stamp_age) and stamp_age > 0:
+            age = stamp_age
+        self.counts["commands"] += 1
+        self._invalid = False
+        self._cmd = u
+        self._cmd_time = now - age
+        return CommandRefusal.NONE
+
+    def estop(self):
+        """Latch the e-stop: 0 V from the next write on, commands ignored."""
+        if not self.estopped:
+            self.counts["estops"] += 1
+        self.estopped = True
+        self._drop_command()
+
+    def clear_estop(self):
+        """Release the e-stop (the only way out); the robot stays at 0 V until a new command."""
+        self.estopped = False
+        self._drop_command()
+
+    def latch_fault(self, fault):
+        """Latch a fault (e.g. BACKEND): 0 V until `reset`."""
+        self.latched |= Fault(fault)
+        self._drop_command()
+
+    def set_active(self, active):
+        """Enter or leave the active state; either way the last command is dropped."""
+        self.active = bool(active)
+        self._drop_command()
+
+    def reset(self):
+        """Forget latched faults and state (on reconfigure)."""
+        self.latched = Fault.NONE
+        self._frozen_run[:] = 0
+        self._drop_command()
+
+    def _drop_command(self):
+        self._cmd = None
+        self._cmd_time = -math.inf
+        self.slew.reset()
+
+    # -- one cycle ------------------------------------------------------------
+    def check_frozen(self, counts_delta):
+        """Update the frozen-counter watch with this cycle's count increments.
+
+        The voltages judged are those applied in the previous cycle, which
+        the counts just read reflect. Returns the wheels that froze.
+        """
+        n = self.config.frozen_cycles
+        delta = np.asarray(counts_delta).reshape(3)
+        driven = np.abs(self._last_volts) >= self.config.frozen_voltage
+        still = delta == 0
+        self._frozen_run = np.where(driven & still, self._frozen_run + 1, 0)
+        frozen = self._frozen_run >= n if n > 0 else np.zeros(3, dtype=bool)
+        if frozen.any():
+            self.latch_fault(Fault.COUNTER_FROZEN)
+        return frozen
+
+    def step(self, now, dt):
+        """Decide this cycle's write.
+
+        Parameters
+        ----------
+        now : float
+            Monotonic time [s] of this cycle.
+        dt : float
+            Time since the previous cycle [s] (for the slew limit).
+
+        Returns
+        -------
+        CycleOutput
+        """
+        faults = Fault.NONE
+        stop = True
+        if self.estopped:
+            faults |= Fault.ESTOP
+        if self.latched:
+            faults |= self.latched
+        if self._invalid:
+            faults |= Fault.COMMAND_INVALID
+        fresh = self._cmd is not None and (now - self._cmd_time) <= self.config.command_timeout_s
+        if self.active and not self.estopped and not self.latched and not self._invalid:
+            if fresh:
+                stop = False
+                self._timed_out = False
+            else:
+                faults |= Fault.COMMAND_TIMEOUT
+                if not self._timed_out:
+                    self.counts["timeouts"] += 1
+                self._timed_out = True
+                self._cmd = None
+        if stop:
+            self.slew.reset()
+            cmd = self.stage.zero()
+        else:
+            dt = float(dt) if math.isfinite(dt) and dt > 0 else 0.0
+            lim = self.stage.limits  # clamp before the slew so it never winds up
+            cmd = self.stage.encode(self.slew.step(np.clip(self._cmd, -lim, lim), dt))
+        self._last_volts = cmd.volts.copy()
+        return CycleOutput(cmd, faults, stop)

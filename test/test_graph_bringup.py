@@ -1,0 +1,119 @@
+"""bringup on the sim backend: a recorded ellipse run, and a clean stop every way.
+
+Graphs run one after another (2-core machines), each on its own domain.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+from omni_polar_msgs.msg import WheelState
+from rosproc import Listener, alive, children_of, executable, start, stop, wait_for
+
+pytestmark = pytest.mark.graph
+
+# Measured here: 1.2 mm RMS position error over 10-20 s of the robot ellipse
+# (adaptive, practical, 100 Hz, sim plant with f = 0.3 and 24 V limit, odometry
+# from the quantized encoders). Bound with a 5x margin.
+ELLIPSE_RMS_BOUND_M = 0.006
+
+
+def test_recorded_ellipse_run_tracks_and_bag_opens_with_mcap(tmp_path):
+    bag = tmp_path / "bag"
+    out = subprocess.run([str(executable("bringup")), "--sim", "--record", str(bag),
+                          "--duration", "20", "--status-period", "0"],
+                         env={**os.environ, "ROS_DOMAIN_ID": "41",
+                              "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"},
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert (bag / "metadata.yaml").is_file()
+    # An independent reader (the mcap package, not rosbags which wrote it).
+    from mcap.reader import make_reader
+
+    files = list(bag.glob("*.mcap"))
+    assert len(files) == 1
+    counts = {}
+    with open(files[0], "rb") as fh:
+        reader = make_reader(fh)
+        for schema, channel, _msg in reader.iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            assert schema.encoding == "ros2msg" and schema.data
+    # 20 s at 100 Hz: about 2000 of each, whatever the startup took.
+    for topic in ("/wheel_states", "/wheel_voltage_cmd", "/polar_pose", "/reference",
+                  "/controller_state", "/sim/true_pose", "/odom"):
+        assert counts.get(topic, 0) > 1500, (topic, counts)
+    rep = subprocess.run([str(executable("bag_report")), str(bag), "--out",
+                          str(tmp_path / "report")], capture_output=True, text=True, timeout=120)
+    assert rep.returncode == 0, rep.stdout + rep.stderr
+    metrics = json.loads((tmp_path / "report" / "metrics.json").read_text())
+    assert metrics["diverged"] is False
+    assert metrics["rms_position_error_m"] < ELLIPSE_RMS_BOUND_M
+    assert (tmp_path / "report" / "xy.png").stat().st_size > 10_000
+
+
+def _start_bringup(tmp_path, domain):
+    # The hardware node appends every DAC write to a file: its last line is
+    # what the motors were left with.
+    proc = start([executable("bringup"), "--sim", "--status-period", "0", "-p",
+                  f"hardware_node:write_log_path:={tmp_path / 'writes.log'}"], domain,
+                 log_path=tmp_path / "bringup.log")
+    listener = Listener(domain, {"wheel_states": WheelState})
+
+    def driving():
+        recs = listener.get("wheel_states")[-5:]
+        return len(recs) == 5 and any(abs(v) > 0.05 for _, m in recs for v in m.applied_voltage)
+
+    assert wait_for(driving, 40.0), (tmp_path / "bringup.log").read_text()
+    kids = children_of(proc.pid)
+    assert len(kids) == 4, kids
+    return proc, listener, kids
+
+
+def assert_last_write_zero(tmp_path):
+    lines = (tmp_path / "writes.log").read_text().splitlines()
+    # Line: time, three DAC codes, three volts. The motors were driven before…
+    assert any(abs(float(v)) > 0.05 for ln in lines for v in ln.split()[4:7])
+    # …and the last write is 0 V on every channel.
+    assert [float(v) for v in lines[-1].split()[4:7]] == [0.0, 0.0, 0.0], lines[-3:]
+
+
+@pytest.mark.parametrize("sig,domain", [(signal.SIGINT, 42), (signal.SIGTERM, 43)])
+def test_signal_stops_everything_motors_last_at_zero(tmp_path, sig, domain):
+    proc, listener, kids = _start_bringup(tmp_path, domain)
+    try:
+        os.kill(proc.pid, sig)
+        assert proc.wait(30) == 0, (tmp_path / "bringup.log").read_text()
+        assert not [p for p in kids if alive(p)], "children left behind"
+        assert_last_write_zero(tmp_path)
+    finally:
+        listener.close()
+        stop(proc)
+
+
+def test_child_death_is_reported_and_graph_stopped(tmp_path):
+    proc, listener, kids = _start_bringup(tmp_path, 44)
+    try:
+        victim = next(p for p, cmd in kids.items() if "trajectory_node" in cmd)
+        os.kill(victim, signal.SIGKILL)
+        assert proc.wait(30) == 1
+        log = (tmp_path / "bringup.log").read_text()
+        assert "trajectory_node died" in log
+        time.sleep(0.2)
+        assert not [p for p in kids if alive(p)], "children left behind"
+        assert_last_write_zero(tmp_path)
+    finally:
+        listener.close()
+        stop(proc)
+
+
+def test_bad_arguments_are_refused_with_the_name():
+    out = subprocess.run([str(executable("bringup")), "--sim", "--duration", "-1"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "--duration must be >= 0" in out.stderr
+    out = subprocess.run([str(executable("bringup")), "--sim", "-p", "nobody:x:=1"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "--param must be NODE:NAME:=VALUE" in out.stderr

@@ -1,0 +1,53 @@
+"""The hardware node's parameter table and the objects built from it (no ROS)."""
+
+import pathlib
+
+import pytest
+import yaml
+
+from omni_polar_control.errors import ParameterError
+from omni_polar_hw.node_config import DEFAULTS, PARAMETERS, BackendKind, build, parse_schedule
+from omni_polar_hw.outputs import OutputMode
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+
+
+def test_defaults_build():
+    cfg = build({})
+    assert cfg.backend is BackendKind.SIM and cfg.rate_hz == 100.0
+    assert cfg.safety.command_timeout_s == 0.2
+    assert cfg.encoder.counts_per_rev == 24000
+    assert cfg.stage.zero().codes == (8192, 8192, 8192)
+    assert cfg.pio.counters.data_port == 0xC0 and cfg.pio.dac.dal == 0xF0
+
+
+def test_every_parameter_documented_with_unit_or_meaning():
+    names = [p.name for p in PARAMETERS]
+    assert len(names) == len(set(names))
+    assert all(p.description for p in PARAMETERS)
+
+
+@pytest.mark.parametrize("name", ["sim.yaml", "robot.yaml"])
+def test_config_files_use_known_parameters(name):
+    params = yaml.safe_load((REPO / "config" / name).read_text())["hardware_node"][
+        "ros__parameters"]
+    unknown = set(params) - set(DEFAULTS)
+    assert not unknown
+    build(params)  # and they build
+
+
+def test_errors_name_the_parameter():
+    with pytest.raises(ParameterError, match="backend"):
+        build({"backend": "usb"})
+    with pytest.raises(ParameterError, match="rate_hz"):
+        build({"rate_hz": 0.0})
+    with pytest.raises(ParameterError, match="encoder.signs"):
+        build({"encoder.signs": [1, 2, 1]})
+    with pytest.raises(ParameterError, match=r"sim.schedule\[1\]"):
+        parse_schedule("30 35 0.41 0.41; 40 x")
+
+
+def test_int_for_float_and_modes():
+    cfg = build({"rate_hz": 200, "output.mode": "magnitude_direction", "output.card_min_v": 0})
+    assert cfg.rate_hz == 200.0 and cfg.stage.maps[0].mode is OutputMode.MAGNITUDE_DIRECTION
+    assert parse_schedule("30 35 0.41 0.41") == ((30.0, 35.0, 0.41, 0.41),)

@@ -1,0 +1,91 @@
+"""hardware_node faults over real DDS with the serial backend on an emulated board.
+
+A board that goes silent (backend error) and a board whose counters never move
+under a driving voltage (frozen counters) must both stop the node: fault bit
+published, 0 V, lifecycle error, process exit code 1.
+"""
+
+import os
+import sys
+import time
+
+import pytest
+from test_hw_node import ZERO_CODES, Commander, moving, states_after
+
+from omni_polar_hw.emulation.board import BoardEmulator
+from omni_polar_msgs.msg import WheelState
+from rosproc import REPO, Listener, start, stop, wait_for
+
+DOMAIN = 62
+pytestmark = pytest.mark.graph
+
+
+@pytest.fixture(scope="module")
+def listener():
+    lis = Listener(DOMAIN, {"wheel_states": WheelState})
+    yield lis
+    lis.close()
+
+
+def start_node(tmp_path, name, board, *extra):
+    log = tmp_path / f"{name}.writes"
+    cmd = [sys.executable, "-m", "omni_polar_hw.hardware_node", "--ros-args",
+           "-p", "backend:=serial", "-p", f"serial.port:={board.port}",
+           "-p", "auto_activate:=true", "-p", "slew_rate_v_per_s:=0.0",
+           "-p", "serial.timeout_s:=0.01", "-p", "serial.watchdog_ms:=100",
+           "-p", f"write_log_path:={log}", *extra]
+    proc = start(cmd, DOMAIN, log_path=tmp_path / f"{name}.log",
+                 PYTHONPATH=f"{REPO}:{os.environ.get('PYTHONPATH', '')}")
+    return proc, log
+
+
+def test_silent_board_stops_node_with_exit_1(listener, tmp_path):
+    with BoardEmulator(counts_per_code_s=10.0) as board:
+        proc, log = start_node(tmp_path, "silent", board)
+        cmd = Commander(listener.node, (9.0, 9.0, 9.0))
+        try:
+            assert wait_for(lambda: any(moving(m) for m in states_after(listener, 0)), 15.0)
+            board.silent = True
+            assert wait_for(lambda: proc.poll() is not None, 10.0), "node kept running"
+            rc = proc.returncode
+            # The board's own watchdog brings its outputs to the zero codes.
+            assert wait_for(lambda: board.outputs()[0] == (8192, 8192, 8192), 2.0)
+        finally:
+            cmd.stop()
+            stop(proc)
+    assert rc == 1
+    assert "backend error" in (tmp_path / "silent.log").read_text()
+
+
+def test_frozen_counters_fault(listener, tmp_path):
+    with BoardEmulator(counts_per_code_s=0.0) as board:  # the wheels never turn
+        proc, log = start_node(tmp_path, "frozen", board, "-p", "frozen_cycles:=20")
+        t0 = time.time()
+        cmd = Commander(listener.node, (9.0, 9.0, 9.0))
+        try:
+            assert wait_for(lambda: proc.poll() is not None, 15.0), "no frozen-counter fault"
+            rc = proc.returncode
+            outputs = board.outputs()[0]
+        finally:
+            cmd.stop()
+            stop(proc)
+    assert rc == 1
+    states = states_after(listener, t0)
+    assert any(moving(m) for m in states)  # 9 V was applied first
+    assert states[-1].faults & WheelState.FAULT_COUNTER_FROZEN
+    assert outputs == (8192, 8192, 8192)  # the node wrote 0 V on its way out
+    assert log.read_text().splitlines()[-1].split()[1:4] == ZERO_CODES
+
+
+def test_holding_voltage_is_not_frozen(listener, tmp_path):
+    # 2 V is below frozen_voltage_v (6 V): a standing wheel under it is normal.
+    with BoardEmulator(counts_per_code_s=0.0) as board:
+        proc, _ = start_node(tmp_path, "hold", board, "-p", "frozen_cycles:=20")
+        cmd = Commander(listener.node, (2.0, 2.0, 2.0))
+        try:
+            t0 = time.time()
+            assert wait_for(lambda: len(states_after(listener, t0)) > 60, 10.0)
+            assert proc.poll() is None
+        finally:
+            cmd.stop()
+            stop(proc)

@@ -1,0 +1,116 @@
+"""The sim backend: Eq. 11 plant, Eq. 2 pose, quantised encoders, real-time stepping."""
+
+import math
+
+import numpy as np
+import pytest
+
+from omni_polar_control.kinematics import Geometry, wheel_speeds_from_body
+from omni_polar_control.motor import MotorParams
+from omni_polar_hw.backends.sim import SimBackend, SimConfig
+from omni_polar_hw.encoders import EncoderConfig
+from omni_polar_hw.outputs import OutputStage
+
+STAGE = OutputStage()
+
+
+class FakeClock:
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self):
+        return self.t
+
+
+def run(cfg, volts, seconds, dt=0.01):
+    clk = FakeClock()
+    sim = SimBackend(cfg, STAGE, clock=clk)
+    sim.open()
+    sim.write_outputs(STAGE.encode(volts))
+    for _ in range(round(seconds / dt)):
+        clk.t += dt
+        raw = sim.read_counts()
+    return sim, raw
+
+
+def test_wheel_follows_eq11_and_counts_are_quantised():
+    cfg = SimConfig(f=(0.0, 0.0, 0.0), coulomb_friction=False)
+    sim, raw = run(cfg, [12.0, -6.0, 0.0], 2.0)
+    a, b, t = 0.4, 0.4, 2.0
+    # omega(t) = (a U / b)(1 - e^{-bt}); angle = ws t - ws (1 - e^{-bt}) / b.
+    for i, u in enumerate([12.0, -6.0, 0.0]):
+        ws = a * u / b
+        assert sim.omega[i] == pytest.approx(ws * (1 - math.exp(-b * t)), rel=1e-9, abs=1e-12)
+        ang = ws * t - ws * (1 - math.exp(-b * t)) / b
+        expect = math.floor(ang / (2 * math.pi / 24000)) % (1 << 32)
+        assert raw[i] == expect
+
+
+def test_equal_voltages_turn_on_the_spot():
+    cfg = SimConfig(f=(0.0, 0.0, 0.0), coulomb_friction=False)
+    sim, _ = run(cfg, [6.0, 6.0, 6.0], 1.0)
+    x, y, th = sim.true_pose()
+    # theta' = R omega / L (third row of P^-1 is 1/(3L) on each wheel); x, y stay 0.
+    g = Geometry()
+    expect = g.R / g.L * float(np.sum(sim.angle)) / 3.0
+    assert th == pytest.approx(expect, rel=1e-9)
+    assert abs(x) < 1e-12 and abs(y) < 1e-12
+
+
+def test_straight_line_from_inverse_kinematics():
+    cfg = SimConfig(f=(0.0, 0.0, 0.0), coulomb_friction=False)
+    g = Geometry()
+    omega = wheel_speeds_from_body(0.0, [0.2, 0.0, 0.0], g)  # 0.2 m/s along x
+    volts = omega * 0.4 / 0.4  # steady state: U = (beta / alpha) omega
+    sim, _ = run(cfg, volts, 3.0)
+    x, y, th = sim.true_pose()
+    assert x > 0.2 and abs(y) < 1e-3 and abs(th) < 1e-3
+
+
+def test_coulomb_friction_holds_small_voltages():
+    # alpha U = 0.4 * 0.5 = 0.2 < f = 0.3: the wheel does not start.
+    sim, raw = run(SimConfig(), [0.5, -0.5, 0.0], 1.0)
+    assert raw == (0, 0, 0) and np.all(sim.omega == 0)
+    # 12 V: speeds settle at (alpha U - f) / beta = 11.25 rad/s, not reversed by friction.
+    sim, _ = run(SimConfig(), [12.0, 0.0, 0.0], 20.0)
+    assert sim.omega[0] == pytest.approx(11.25, rel=1e-3)
+    sim.write_outputs(STAGE.zero())
+    for _ in range(2000):
+        sim.clock.t += 0.01
+        sim.read_counts()
+    assert sim.omega[0] == 0.0  # stopped, did not go backwards
+
+
+def test_stall_is_capped():
+    clk = FakeClock()
+    sim = SimBackend(SimConfig(max_step_s=0.05), STAGE, clock=clk)
+    sim.open()
+    clk.t = 1.0
+    sim.read_counts()
+    assert sim.t == pytest.approx(0.05) and sim.lagged_s == pytest.approx(0.95)
+
+
+def test_schedule_changes_alpha():
+    base = SimConfig(f=(0, 0, 0), coulomb_friction=False)
+    jump = SimConfig(f=(0, 0, 0), coulomb_friction=False, schedule=((0.0, 10.0, 0.8, 0.4),))
+    s1, _ = run(base, [4.0, 0, 0], 0.5)
+    s2, _ = run(jump, [4.0, 0, 0], 0.5)
+    assert s2.omega[0] == pytest.approx(2 * s1.omega[0])
+    assert isinstance(jump.motor, MotorParams)
+
+
+def test_sign_and_dac_resolution():
+    cfg = SimConfig(f=(0, 0, 0), coulomb_friction=False,
+                    encoder=EncoderConfig(signs=(-1, 1, 1)))
+    sim, raw = run(cfg, [3.0, 1e-4, 0.0], 0.5)
+    assert raw[0] > 1 << 31  # a positive wheel reads as counting down on a reversed chip
+    # 1e-4 V is below one DAC step (24 V / 8192 = 2.9 mV): it applies exactly 0 V.
+    assert sim.u[1] == 0.0 and raw[1] == 0
+
+
+def test_slip_moves_less():
+    g = Geometry()
+    omega = wheel_speeds_from_body(0.0, [0.2, 0.0, 0.0], g)
+    s0, _ = run(SimConfig(f=(0, 0, 0), coulomb_friction=False), omega, 1.0)
+    s1, _ = run(SimConfig(f=(0, 0, 0), coulomb_friction=False, slip=(0.5, 0.5, 0.5)), omega, 1.0)
+    assert s1.true_pose()[0] == pytest.approx(0.5 * s0.true_pose()[0], rel=1e-6)

@@ -1,0 +1,67 @@
+"""The ``sim`` command: outputs, and argparse errors (exit 2) naming the option."""
+
+import json
+import math
+
+import pytest
+
+from omni_polar_control.sim_cli import main
+
+
+def test_list(capsys):
+    assert main(["--list"]) == 0
+    out = capsys.readouterr().out
+    assert "rose-1/3-jump" in out and "limacon-x10-payload" in out
+
+
+def test_scenario_run_writes_outputs(tmp_path):
+    out = tmp_path / "run"
+    rc = main(["--scenario", "limacon-x10", "--controller", "robust", "--preset", "practical",
+               "--duration", "3", "--settle", "1", "--out", str(out), "--quiet"])
+    assert rc == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["scenario"] == "limacon-x10" and m["controller"] == "robust"
+    assert m["diverged"] is False
+    assert m["n_steps"] == 300
+    assert m["rms_path_error_m"] < 0.05
+    lines = (out / "timeseries.csv").read_text().splitlines()
+    assert lines[0].startswith("t_s,z_r,z_phi,z_theta")
+    assert len(lines) == 301
+    for name in ("xy", "errors", "voltages", "estimates", "speed_scale"):
+        assert (out / f"{name}.png").stat().st_size > 1000
+
+
+def test_curve_run_with_realism(tmp_path):
+    out = tmp_path / "curve"
+    rc = main(["--curve", "r = 0.2 + 0.1*cos(phi)", "--mode", "path", "--v-d", "0.05",
+               "--controller", "adaptive", "--real-encoders", "--delay", "--dac-bits", "14",
+               "--duration", "2", "--out", str(out), "--no-figures", "--quiet"])
+    assert rc == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["kind"] == "path_following"
+    assert m["settle_time_s"] == pytest.approx(0.5)
+    assert math.isfinite(m["rms_position_error_m"])
+    assert not list(out.glob("*.png"))
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--curve", "__import__('os')"], "--curve"),
+        (["--curve", "0.2 + x"], "unknown name 'x'"),
+        (["--scenario", "rose-5"], "--scenario"),
+        (["--scenario", "payload", "--rate", "-1"], "--rate"),
+        (["--scenario", "payload", "--duration", "abc"], "--duration"),
+        (["--scenario", "payload", "--controller", "pid"], "--controller"),
+        (["--scenario", "payload", "--v-d", "0.1"], "--v-d"),
+        (["--curve", "0.3", "--v-d", "0.1"], "--v-d"),
+        (["--curve", "0.3", "--slip", "1.5"], "--slip"),
+        (["--scenario", "payload", "--dac-bits", "0"], "--dac-bits"),
+        ([], "--scenario"),
+    ],
+)
+def test_bad_input_exits_2_naming_the_option(argv, needle, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert needle in capsys.readouterr().err
