@@ -27,12 +27,15 @@ def run_single(args, ros_args):
     for name in NODES:
         extra = node_overrides(args, name)
         overrides[name] = [_param(extra[i + 1]) for i in range(0, len(extra), 2)]
-    # Our own SIGINT (KeyboardInterrupt) and SIGTERM: the context must outlive
-    # them so the hardware can be deactivated (0 V) before the nodes go.
+    # Our own SIGINT and SIGTERM: the context must outlive them so the
+    # hardware can be deactivated (0 V) before the nodes go. SIGINT is set
+    # explicitly: started from a script (``&``) it is inherited as ignored,
+    # and Python then raises no KeyboardInterrupt.
     rclpy.init(args=["bringup", "--ros-args", "--params-file", str(args.params), *ros_args],
                signal_handler_options=SignalHandlerOptions.NO)
     stop = {"flag": False}
-    signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.update(flag=True))
     nodes = []
     code = 0
     hw = None

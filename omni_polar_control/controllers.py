@@ -20,15 +20,15 @@ Per step of a polar controller:
    reaches: the command is limited, the reference is kept;
 4. the uniform voltage limit (``VOLTAGE_SATURATED``);
 5. ``speed_scale = min(1, omega* scale, U scale)``;
-6. the adaptive controller then advances ``alpha_hat``, ``beta_hat``
-   (`adaptation.adaptation_step`); the published estimates are the ones for
-   the next period.
+6. the adaptive controller then advances ``alpha_hat``, ``beta_hat`` (and
+   ``f_hat`` when ``lambda_f > 0``; `adaptation.adaptation_update`); the
+   published estimates are the ones for the next period.
 """
 
 import enum
 import math
 
-from omni_polar_control.adaptation import adaptation_step
+from omni_polar_control.adaptation import Estimates, adaptation_update
 from omni_polar_control.law import evaluate
 from omni_polar_control.limits import ControllerBase, all_finite, scale_uniform
 from omni_polar_control.presets import (  # noqa: F401 - re-exported, the contract's home
@@ -79,20 +79,24 @@ class PolarController(ControllerBase):
     def _reset_state(self):
         self.alpha_hat = float(self.config.alpha_hat0)
         self.beta_hat = float(self.config.beta_hat0)
+        self.f_hat = float(self.config.f_hat_initial)
 
     def estimates(self):
-        """Return ``{"alpha_hat", "beta_hat"}`` for the adaptive law, else ``{}``."""
+        """Return ``alpha_hat``, ``beta_hat`` (and ``f_hat`` if estimated) of the adaptive law."""
         if self.kind is ControllerKind.ADAPTIVE:
-            return {"alpha_hat": self.alpha_hat, "beta_hat": self.beta_hat}
+            out = {"alpha_hat": self.alpha_hat, "beta_hat": self.beta_hat}
+            if self.config.lambda_f > 0.0:
+                out["f_hat"] = self.f_hat
+            return out
         return {}
 
     def _compute(self, z, omega, ref, dt):
         cfg = self.config
         adaptive = self.kind is ControllerKind.ADAPTIVE
         if adaptive:
-            a, b = self.alpha_hat, self.beta_hat
+            a, b, fh = self.alpha_hat, self.beta_hat, self.f_hat
         else:
-            a, b = cfg.alpha_nominal, cfg.beta_nominal
+            a, b, fh = cfg.alpha_nominal, cfg.beta_nominal, 0.0
         w_lim = cfg.omega_star_limit_value
         u_lim = cfg.voltage_limit_value
         res = evaluate(
@@ -102,6 +106,7 @@ class PolarController(ControllerBase):
             lambda_beta=cfg.lambda_beta if adaptive else 0.0,
             boundary_layer=cfg.boundary_layer, r_min=cfg.r_min,
             omega_star_limit=w_lim, kinematic_only=self.kind is ControllerKind.KINEMATIC,
+            f_hat=fh,
         )  # fmt: skip
         flags = LimitFlags.NONE
         if z[0] < cfg.r_min:
@@ -119,15 +124,21 @@ class PolarController(ControllerBase):
         saturated = s_u < 1.0
         if saturated:
             flags |= LimitFlags.VOLTAGE_SATURATED
-        speed_scale = min(1.0, res.omega_star_scale, s_u)
+        # With a margin < 1 the path slows before U reaches the limit (headroom for feedback).
+        s_speed = s_u
+        if cfg.speed_voltage_margin < 1.0:
+            peak = max(abs(float(v)) for v in res.voltage)
+            margin_v = cfg.speed_voltage_margin * u_lim
+            s_speed = margin_v / peak if peak > margin_v else 1.0
+        speed_scale = min(1.0, res.omega_star_scale, s_speed)
         ok = all_finite(u, res.omega_star, res.eta, res.pose_error)
         if adaptive and ok:
             if not all_finite((res.alpha_hat_dot, res.beta_hat_dot)):
                 ok = False
             else:
-                na, nb, pflags = adaptation_step(cfg, a, b, res, dt, saturated)
-                if all_finite((na, nb)):
-                    self.alpha_hat, self.beta_hat = na, nb
+                est, pflags = adaptation_update(cfg, Estimates(a, b, fh), res, dt, s_u)
+                if all_finite((est.alpha, est.beta, est.f)):
+                    self.alpha_hat, self.beta_hat, self.f_hat = est.alpha, est.beta, est.f
                     flags |= pflags
                 else:
                     ok = False

@@ -61,6 +61,14 @@ class LawResult:
         ``max |omega*_i|`` before any scaling [rad/s].
     omega_feedforward_max : float
         ``max |(T z_d')_i| / R`` [rad/s]: what the reference alone asks of the wheels.
+    regressor_alpha, regressor_beta : tuple of 3 float
+        ``T^-1 W`` and ``T^-1 omega*`` (``W`` as in the module notes, including
+        ``f_hat``): the directions in which ``alpha_hat``, ``beta_hat`` move
+        ``eta``'; `omni_polar_control.adaptation` normalises with them. Zeros
+        for the kinematic law.
+    position_error_norm : float
+        ``|p - p_d|`` [m], the Euclidean distance between the measured and the
+        reference positions (``r^2 + r_d^2 - 2 r r_d cos(phi - phi_d)``).
     """
 
     voltage: np.ndarray
@@ -74,6 +82,9 @@ class LawResult:
     omega_star_scale: float = 1.0
     omega_star_unlimited_max: float = 0.0
     omega_feedforward_max: float = 0.0
+    regressor_alpha: tuple = (0.0, 0.0, 0.0)
+    regressor_beta: tuple = (0.0, 0.0, 0.0)
+    position_error_norm: float = 0.0
 
 
 def _floats(v):
@@ -111,6 +122,7 @@ def evaluate(
     r_min=0.0,
     omega_star_limit=_INF,
     kinematic_only=False,
+    f_hat=0.0,
 ):
     """Evaluate the backstepping law with every option (the engine of the public laws).
 
@@ -142,6 +154,10 @@ def evaluate(
     kinematic_only : bool
         If True, ``voltage = (beta_hat / alpha_hat) omega*`` (Eq. 14 through a
         velocity drive) and the adaptation rates are 0.
+    f_hat : float
+        Estimate of the constant part of the disturbance ``f`` [rad/s^2], the
+        same on every wheel (not in the paper): ``W`` gains ``+ f_hat`` per
+        wheel, so ``U`` cancels it. 0 is the printed law.
 
     Returns
     -------
@@ -216,6 +232,7 @@ def evaluate(
     eta1 = (2.0 / 3.0) * inv_r * c_wt
     eta2 = (wt0 + wt1 + wt2) / (3.0 * L)
 
+    reg_a = reg_b = (0.0, 0.0, 0.0)
     if kinematic_only:
         k = beta_hat / alpha_hat if alpha_hat != 0.0 else _INF
         u = (k * ws0, k * ws1, k * ws2)
@@ -231,9 +248,9 @@ def evaluate(
         tq1 = s1 * q0 + c1 * rq1 + L * q2
         tq2 = s2 * q0 + c2 * rq1 + L * q2
         # W = beta^ omega* + omega*' - T q; U = W / alpha^ - T (k1 eta + k2 sgn eta).
-        wv0 = beta_hat * ws0 + wsd0 - tq0
-        wv1 = beta_hat * ws1 + wsd1 - tq1
-        wv2 = beta_hat * ws2 + wsd2 - tq2
+        wv0 = beta_hat * ws0 + wsd0 - tq0 + f_hat
+        wv1 = beta_hat * ws1 + wsd1 - tq1 + f_hat
+        wv2 = beta_hat * ws2 + wsd2 - tq2 + f_hat
         n0 = k1 * eta0 + k2 * _sign(eta0, boundary_layer)
         n1 = k1 * eta1 + k2 * _sign(eta1, boundary_layer)
         n2 = k1 * eta2 + k2 * _sign(eta2, boundary_layer)
@@ -245,16 +262,24 @@ def evaluate(
             inv_a * wv2 - (s2 * n0 + c2 * rn1 + L * n2),
         )
         if lambda_alpha or lambda_beta:
-            # eta^T T^-1 x = (2/3) eta0 s.x + (2/(3 rg)) eta1 c.x + eta2 sum(x) / (3L).
-            def eta_tinv(x0, x1, x2):
+            # T^-1 x = ((2/3) s.x, (2/(3 rg)) c.x, sum(x) / (3L)).
+            def tinv(x0, x1, x2):
                 return (
-                    (2.0 / 3.0) * eta0 * (s0 * x0 + s1 * x1 + s2 * x2)
-                    + (2.0 / 3.0) * inv_r * eta1 * (c0 * x0 + c1 * x1 + c2 * x2)
-                    + eta2 * (x0 + x1 + x2) / (3.0 * L)
+                    (2.0 / 3.0) * (s0 * x0 + s1 * x1 + s2 * x2),
+                    (2.0 / 3.0) * inv_r * (c0 * x0 + c1 * x1 + c2 * x2),
+                    (x0 + x1 + x2) / (3.0 * L),
                 )
 
-            ad = lambda_alpha * inv_a * eta_tinv(wv0, wv1, wv2) if lambda_alpha else 0.0
-            bd = -lambda_beta * eta_tinv(ws0, ws1, ws2) if lambda_beta else 0.0
+            reg_a = tinv(wv0, wv1, wv2)
+            reg_b = tinv(ws0, ws1, ws2)
+            if lambda_alpha:
+                ad = lambda_alpha * inv_a * (eta0 * reg_a[0] + eta1 * reg_a[1] + eta2 * reg_a[2])
+            else:
+                ad = 0.0
+            if lambda_beta:
+                bd = -lambda_beta * (eta0 * reg_b[0] + eta1 * reg_b[1] + eta2 * reg_b[2])
+            else:
+                bd = 0.0
         else:
             ad = bd = 0.0
 
@@ -270,6 +295,9 @@ def evaluate(
         omega_star_scale=scale,
         omega_star_unlimited_max=ws_max,
         omega_feedforward_max=ff_max,
+        regressor_alpha=reg_a,
+        regressor_beta=reg_b,
+        position_error_norm=math.sqrt(max(0.0, r * r + rd * rd - 2.0 * r * rd * math.cos(e1))),
     )
 
 

@@ -21,6 +21,13 @@ Rules (documented here once, used by `controllers` and `baseline`):
   derivatives, so the law starts with zero pose error and the transition
   has continuous velocity and acceleration. Angles blend as the unwrapped
   numbers they are (no re-wrapping), as the law uses them.
+- **Smoothed speed_scale** (``speed_scale_time_constant > 0``). The raw
+  factor reacts within one period to a ``U`` that itself reacts within one
+  period to the reference's rate: sampled, that loop can oscillate
+  (``speed_scale`` 1 -> 0.6 -> 1 ... and ``U`` swinging between the limits).
+  The published factor is then the raw one passed through a first-order lag
+  ``s += (dt / tau) (s_raw - s)`` (``dt / tau`` capped at 1), so the path's
+  rate changes smoothly. 0 = the raw factor.
 """
 
 import math
@@ -154,6 +161,7 @@ class ControllerBase:
         self.config = config.validate()
         self._z0 = None
         self._t0 = 0.0
+        self._speed_scale = 1.0
         self.last_fault = None
         self.fault_count = 0
         self._reset_state()
@@ -175,6 +183,7 @@ class ControllerBase:
         z = np.asarray(measurement.z, dtype=float)
         self._z0 = z.copy() if all_finite(z) else None
         self._t0 = float(measurement.t)
+        self._speed_scale = 1.0
         self.last_fault = None
         self._reset_state()
 
@@ -236,4 +245,9 @@ class ControllerBase:
             return self._fault("law produced non-finite values", out.pose_error, out.flags)
         if blending:
             out = replace(out, flags=out.flags | LimitFlags.SOFT_START)
+        tau = getattr(self.config, "speed_scale_time_constant", 0.0)
+        if tau > 0.0:
+            k = min(1.0, dt / tau)
+            self._speed_scale += k * (out.speed_scale - self._speed_scale)
+            out = replace(out, speed_scale=self._speed_scale)
         return out

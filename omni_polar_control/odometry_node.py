@@ -21,6 +21,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 
 from omni_polar_control import conversions as conv
+from omni_polar_control.errors import require_finite
 from omni_polar_control.kinematics import Geometry
 from omni_polar_control.odometry import DeadReckoning
 from omni_polar_control.ros_params import Param, check_update, declare_all
@@ -111,7 +112,10 @@ class OdometryNode(Node):
     def on_set_pose(self, request, response):
         """Set the pose; refuse non-finite values with a reason."""
         try:
-            self.odo.set_pose(request.x, request.y, request.theta)
+            # All three checked before any is set: a refused request changes nothing.
+            pose = [require_finite(n, v) for n, v in (("x", request.x), ("y", request.y),
+                                                       ("theta", request.theta))]
+            self.odo.set_pose(*pose)
         except ValueError as exc:
             response.success, response.message = False, str(exc)
             return response

@@ -5,9 +5,13 @@
 - ``Preset.PAPER``: exactly the printed laws with the paper's numbers
   (``K_p = 7.5 I``, ``k1 = k2 = 3``, ``lambda = 2``, ``alpha = beta = 0.4``),
   no limit, no guard, ``sgn`` without boundary layer.
-- ``Preset.PRACTICAL``: the same gains with every practical feature on
-  (24 V limit, ``omega*`` limit, boundary layer, projection of the estimates,
-  anti-windup, soft start, small-r guard).
+- ``Preset.PRACTICAL``: the same ``K_p``, ``k1``, ``k2``, ``lambda_alpha``
+  with every practical feature on (24 V limit, ``omega*`` limit, boundary
+  layer, projection of the estimates, anti-windup, soft start, small-r
+  guard) and the adaptation of issue 4 (``docs/adaptive.md``): normalised
+  gradient (``mu = 3``), ``lambda_beta = 6``, a third estimate ``f_hat``
+  (``lambda_f = 10``), estimates held while the position error exceeds
+  5 cm, a smoothed path slowdown (0.1 s) with 20 % voltage headroom.
 
 `robustness_check` evaluates Theorem 1's condition ``k2 >= k_max / alpha``.
 """
@@ -37,6 +41,33 @@ class AdaptationRule(enum.Enum):
     """
 
     GRADIENT = "gradient"
+    #: Backward (implicit) Euler of the coupling between the estimates and
+    #: ``eta``: ``delta = (I + dt^2 Lambda G^T G)^-1 Lambda dt G^T eta`` (see
+    #: `omni_polar_control.adaptation.discrete_rule`).
+    DISCRETE = "discrete"
+
+
+class Leakage(enum.Enum):
+    """Leakage of the estimates towards their nominal values (robust adaptive control).
+
+    ``SIGMA``: ``theta' -= sigma (theta - theta_nominal)``; ``E_MODIFICATION``:
+    ``theta' -= sigma |eta| (theta - theta_nominal)``.
+    """
+
+    NONE = "none"
+    SIGMA = "sigma"
+    E_MODIFICATION = "e_modification"
+
+
+class EstimateWindup(enum.Enum):
+    """What the estimates do while the voltage limit acts (with ``anti_windup``).
+
+    ``FREEZE``: rates zeroed while saturated. ``SCALE``: rates multiplied by
+    the fraction of ``U`` that was applied (``U_max / max |U_i|``).
+    """
+
+    FREEZE = "freeze"
+    SCALE = "scale"
 
 
 def _limit_or_inf(value):
@@ -64,6 +95,26 @@ class ControllerConfig:
         Initial estimates of the adaptive law; None means the nominal value.
     adaptation_rule : AdaptationRule
         Update of the estimates (see `omni_polar_control.adaptation`).
+    lambda_f : float
+        Gain of the third estimate ``f_hat`` (the constant part of ``f``, the
+        same on every wheel) [rad/s^3 ...], >= 0; 0 = not estimated (the paper).
+    f_hat_initial, f_min, f_max : float
+        Its initial value and projection bounds [rad/s^2].
+    leakage : Leakage
+    leakage_gain : float
+        ``sigma`` >= 0 [1/s] (``SIGMA``) or [1/s per unit of |eta|] (``E_MODIFICATION``).
+    dead_zone : float
+        >= 0: no adaptation while ``max |eta_i| <= dead_zone``, rates scaled
+        by ``1 - dead_zone / max |eta_i|`` outside (0 = off).
+    normalisation : float
+        ``mu`` >= 0: rates divided by ``1 + mu sum |g_i|^2`` over the
+        regressors of the active estimates (0 = off).
+    estimate_windup : EstimateWindup
+        Form of ``anti_windup`` for the estimates.
+    adaptation_error_limit : float or None
+        [m] > 0: the estimates are also held while the position error
+        ``|p - p_d|`` exceeds this (the error a saturated transient leaves
+        behind is no parameter error either); None or inf = off.
     voltage_limit : float or None
         ``|U_i| <= voltage_limit`` [V] by uniform scaling of ``U``; None or inf
         = unlimited.
@@ -79,6 +130,15 @@ class ControllerConfig:
         Projection bounds; ``0 < alpha_min <= alpha_max``, ``beta_min <= beta_max``.
     anti_windup : bool
         Freeze the adaptation (and the PI integrators) while ``U`` is saturated.
+    speed_voltage_margin : float
+        In ``(0, 1]``: the path-following slowdown keeps ``max |U_i|`` under
+        ``speed_voltage_margin * voltage_limit``: ``speed_scale`` uses
+        ``min(1, margin U_max / max |U_i|)`` in place of the saturation factor,
+        so the path slows *before* the limit acts and feedback keeps headroom
+        (1 = slow down only once saturated).
+    speed_scale_time_constant : float
+        [s] >= 0: first-order lag on the published ``speed_scale`` (see
+        `omni_polar_control.limits`); 0 = the raw factor.
     soft_start_time_s : float
         [s] >= 0: the reference is blended from the pose measured at reset to
         the real reference over this time (0 = off).
@@ -103,6 +163,16 @@ class ControllerConfig:
     alpha_hat_initial: float | None = None
     beta_hat_initial: float | None = None
     adaptation_rule: AdaptationRule = AdaptationRule.GRADIENT
+    lambda_f: float = 0.0
+    f_hat_initial: float = 0.0
+    f_min: float = -3.0
+    f_max: float = 3.0
+    leakage: Leakage = Leakage.NONE
+    leakage_gain: float = 0.0
+    dead_zone: float = 0.0
+    normalisation: float = 0.0
+    estimate_windup: EstimateWindup = EstimateWindup.FREEZE
+    adaptation_error_limit: float | None = None
     voltage_limit: float | None = None
     omega_star_limit: float | None = None
     boundary_layer: float = 0.0
@@ -112,6 +182,8 @@ class ControllerConfig:
     beta_min: float = 0.0
     beta_max: float = 4.0
     anti_windup: bool = False
+    speed_voltage_margin: float = 1.0
+    speed_scale_time_constant: float = 0.0
     soft_start_time_s: float = 0.0
     r_min: float = 0.0
     pi_kp: float = 7.5
@@ -154,6 +226,16 @@ class ControllerConfig:
                 anti_windup=True,
                 soft_start_time_s=2.0,
                 r_min=0.05,
+                # Issue 4 (docs/adaptive.md has the measurements behind each value):
+                # normalised gradient, a third estimate f_hat, estimates held while the
+                # position error exceeds 5 cm, and a smoothed path slowdown that keeps
+                # 20 % voltage headroom.
+                normalisation=3.0,
+                lambda_beta=6.0,
+                lambda_f=10.0,
+                adaptation_error_limit=0.05,
+                speed_scale_time_constant=0.1,
+                speed_voltage_margin=0.8,
             )
         names = {f.name for f in fields(cls)}
         for key in overrides:
@@ -172,6 +254,11 @@ class ControllerConfig:
     def omega_star_limit_value(self):
         """Return the ``omega*`` limit as a float [rad/s] (inf when unlimited)."""
         return _limit_or_inf(self.omega_star_limit)
+
+    @property
+    def adaptation_error_limit_value(self):
+        """Return the adaptation's position-error gate as a float [m] (inf when off)."""
+        return _limit_or_inf(self.adaptation_error_limit)
 
     @property
     def alpha_hat0(self):
@@ -201,12 +288,14 @@ class ControllerConfig:
             raise ParameterError("kp", self.kp, "must have 3 values")
         for i, k in enumerate(kp):
             require_range(f"kp[{i}]", k, 0.0, low_open=True)
-        for name in ("k1", "k2", "lambda_alpha", "lambda_beta", "beta_nominal",
+        for name in ("k1", "k2", "lambda_alpha", "lambda_beta", "lambda_f", "leakage_gain",
+                     "dead_zone", "normalisation", "speed_scale_time_constant", "beta_nominal",
                      "boundary_layer", "soft_start_time_s", "r_min",
                      "pi_kp", "pi_ki", "pi_kw", "pi_kwi"):  # fmt: skip
             require_range(name, getattr(self, name), 0.0)
         require_range("alpha_nominal", self.alpha_nominal, 0.0, low_open=True)
-        for name in ("voltage_limit", "omega_star_limit"):
+        require_range("speed_voltage_margin", self.speed_voltage_margin, 0.0, 1.0, low_open=True)
+        for name in ("voltage_limit", "omega_star_limit", "adaptation_error_limit"):
             value = getattr(self, name)
             if value is None:
                 continue
@@ -219,6 +308,14 @@ class ControllerConfig:
         if not isinstance(self.adaptation_rule, AdaptationRule):
             raise ParameterError("adaptation_rule", self.adaptation_rule,
                                  "must be an AdaptationRule")  # fmt: skip
+        for name, kind in (("leakage", Leakage), ("estimate_windup", EstimateWindup)):
+            if not isinstance(getattr(self, name), kind):
+                raise ParameterError(name, getattr(self, name), f"must be a {kind.__name__}")
+        require_finite("f_min", self.f_min)
+        require_range("f_max", self.f_max, self.f_min)
+        f0 = require_finite("f_hat_initial", self.f_hat_initial)
+        if self.projection:
+            require_range("f_hat_initial", f0, self.f_min, self.f_max)
         for name in ("projection", "anti_windup"):
             if not isinstance(getattr(self, name), bool):
                 raise ParameterError(name, getattr(self, name), "must be a bool")

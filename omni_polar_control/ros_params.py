@@ -76,9 +76,14 @@ class Param:
             rng = f"; range [{self.low}, {self.high}]"
         if self.choices:
             rng = f"; one of {', '.join(self.choices)}"
+        # Floats take integers too ("rate_hz:=200", "ros2 param set ... k1 4"):
+        # dynamic typing lets them through; `check` still refuses other types.
+        floats = self.ros_type() in (ParameterType.PARAMETER_DOUBLE,
+                                     ParameterType.PARAMETER_DOUBLE_ARRAY)
         desc = ParameterDescriptor(
             name=self.name, type=self.ros_type(), read_only=self.read_only,
             description=f"{self.description} [{self.unit}] (default {self.default!r}{rng})",
+            dynamic_typing=floats,
         )
         scalar = self.ros_type() in (ParameterType.PARAMETER_DOUBLE,
                                      ParameterType.PARAMETER_INTEGER)
@@ -93,6 +98,8 @@ class Param:
 
     def check(self, value):
         """Return None if ``value`` is acceptable, else the reason it is not."""
+        if not self._type_ok(value):
+            return f"{self.name} must be of the type of {self.default!r}, got {value!r}"
         values = list(value) if isinstance(value, (list, tuple)) else [value]
         if self.length is not None and isinstance(value, (list, tuple)) \
                 and len(values) != self.length:
@@ -109,6 +116,20 @@ class Param:
             if self.high is not None and v > self.high:
                 return f"{self.name} must be <= {self.high} {self.unit}, got {value!r}"
         return None
+
+    def _type_ok(self, value):
+        d = self.default
+        if isinstance(d, (list, tuple)):
+            return isinstance(value, (list, tuple)) and all(
+                _scalar_ok(d[0] if d else 0.0, v) for v in value)
+        return _scalar_ok(d, value)
+
+
+def _scalar_ok(default, v):
+    if isinstance(default, bool) or isinstance(default, str) or isinstance(default, int):
+        return type(v) is type(default)
+    # A float parameter: any number but a bool.
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def declare_all(node, table):
@@ -128,6 +149,10 @@ def declare_all(node, table):
         reason = p.check(value)
         if reason:
             raise ValueError(f"parameter {reason}")
+        if isinstance(p.default, float):
+            value = float(value)  # an integer given for a float ("rate_hz:=200")
+        elif isinstance(p.default, list) and p.default and isinstance(p.default[0], float):
+            value = [float(v) for v in value]
         values[p.name] = value
     return values
 

@@ -126,6 +126,8 @@ class TrajectoryNode(Node):
         """Start, or resume after a pause (the time base continues)."""
         self.state = RunState.RUNNING
         self._held = None
+        # The time base runs from now: no idle or paused time gets counted.
+        self._last_tick = self.get_clock().now().nanoseconds * 1e-9
 
     def on_start(self, _req, res):
         """Service ``~/start``: see `start`."""
@@ -152,6 +154,9 @@ class TrajectoryNode(Node):
         """Reset the time base and the path parameter; keep the run state."""
         self.ref_time = 0.0
         self._held = None
+        # Time 0 is now: the next tick adds only what elapsed since, not the
+        # time of a slow switch (parsing a curve) before it.
+        self._last_tick = self.get_clock().now().nanoseconds * 1e-9
         if hasattr(self.reference, "reset"):
             self.reference.reset()
         if self.state is RunState.PAUSED:

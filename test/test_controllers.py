@@ -305,7 +305,7 @@ def test_non_finite_inputs_give_zero_voltage_and_keep_estimates():
     ctl = make_controller(ControllerKind.ADAPTIVE, PRACTICAL)
     out = ctl.step(meas([1.0, math.nan, 0.0]), ref([1.0, 0.0, 0.0]), 0.01)
     np.testing.assert_array_equal(out.voltage, 0.0)
-    assert ctl.last_fault and out.estimates == {"alpha_hat": 0.4, "beta_hat": 0.4}
+    assert ctl.last_fault and out.estimates == {"alpha_hat": 0.4, "beta_hat": 0.4, "f_hat": 0.0}
     with pytest.raises(ParameterError, match="dt"):
         ctl.step(meas([1.0, 0.0, 0.0]), ref([1.0, 0.0, 0.0]), -0.01)
     with pytest.raises(ParameterError, match="kind"):

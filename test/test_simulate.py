@@ -291,8 +291,10 @@ def test_paper_limacon_polar_beats_cartesian_as_the_paper_says():
 def test_jump_scenario_robust_vs_adaptive_practical():
     # The paper says the adaptive law handles the 30-35 s jump of alpha, beta better.
     # Measured here (practical preset, 1 kHz, f = 0.3): the robust law's error grows
-    # ~80x during the jump (0.03 um -> 2.4 um) but stays micrometres; the adaptive
-    # law's estimates drift (alpha_hat ~1.0) and its error is ~0.6 mm throughout.
+    # ~80x during the jump (0.03 um -> ~3 um) but stays micrometres; the adaptive
+    # law (normalised gradient + f_hat, docs/adaptive.md) stays micrometres too,
+    # at about 2x the robust law's: a 2.5 % change of alpha, beta is inside what
+    # the robust law absorbs, so the paper's claim is not reproduced.
     sc = SCENARIOS["rose-1/3-jump"].with_changes(duration_s=40.0)
 
     def window(res, a, b):
@@ -306,4 +308,5 @@ def test_jump_scenario_robust_vs_adaptive_practical():
     assert not rob.metrics["diverged"] and not ada.metrics["diverged"]
     assert window(rob, 30, 36) > 10 * window(rob, 20, 30)  # the jump is visible
     assert window(rob, 30, 36) < 1e-4
-    assert window(ada, 30, 36) > 10 * window(rob, 30, 36)  # opposite of the paper's claim
+    assert window(ada, 30, 36) < 1e-4  # both hold the reference through the jump
+    assert window(ada, 30, 36) > window(rob, 30, 36)  # not the paper's claim

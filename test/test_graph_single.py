@@ -1,0 +1,71 @@
+"""bringup --single-process on the sim backend: it drives, and it stops at 0 V.
+
+Judged from the hardware node's write log (``write_log_path``): every DAC
+write, one line each (unix time, three DAC codes, three model volts). The
+robot was driven if some write is non-zero; the motors were left safe if the
+last write is exactly 0 V on every wheel. Graphs run one after another.
+"""
+
+import os
+import signal
+import subprocess
+
+import pytest
+
+from rosproc import executable, ros_env, start, stop, wait_for
+
+pytestmark = pytest.mark.graph
+
+
+def volts(path):
+    """Return the volts ``[[u1, u2, u3], ...]`` of every write in the log."""
+    if not path.exists():
+        return []
+    rows = []
+    for line in path.read_text().splitlines():
+        fields = line.split()
+        if len(fields) == 7:  # a line still being written has fewer fields
+            rows.append([float(v) for v in fields[4:7]])
+    return rows
+
+
+def assert_drove_then_zero(writes):
+    driven = [w for w in writes if max(abs(v) for v in w) > 0.05]
+    # The sim ellipse needs volts on every wheel: many writes are non-zero…
+    assert len(driven) > 100, f"{len(driven)} non-zero writes of {len(writes)}"
+    # …and the very last one is 0 V on all three channels.
+    assert writes[-1] == [0.0, 0.0, 0.0], writes[-3:]
+
+
+def test_single_process_duration_run_drives_and_ends_at_zero(tmp_path):
+    log = tmp_path / "writes.log"
+    out = subprocess.run([str(executable("bringup")), "--sim", "--single-process",
+                          "--duration", "8", "--status-period", "0",
+                          "-p", f"hardware_node:write_log_path:={log}"],
+                         env=ros_env(85), capture_output=True, text=True, timeout=90)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "running (single process)" in out.stdout
+    writes = volts(log)
+    # 8 s at 100 Hz ≈ 800 writes (plus the 0 V writes of configure and stop).
+    assert len(writes) > 600, len(writes)
+    assert_drove_then_zero(writes)
+
+
+def test_single_process_sigint_mid_run_exits_zero_at_zero_volts(tmp_path):
+    log = tmp_path / "writes.log"
+    proc = start([executable("bringup"), "--sim", "--single-process", "--status-period", "0",
+                  "-p", f"hardware_node:write_log_path:={log}"], 86,
+                 log_path=tmp_path / "bringup.log")
+    try:
+        def driving():
+            writes = volts(log)
+            nonzero = [max(abs(v) for v in w) > 0.05 for w in writes]
+            return sum(nonzero) > 150 and all(nonzero[-20:])
+
+        assert wait_for(driving, 40.0, interval=0.1), (tmp_path / "bringup.log").read_text()
+        # Mid-run: the last writes were all non-zero, so "last is 0 V" can fail.
+        os.kill(proc.pid, signal.SIGINT)
+        assert proc.wait(30) == 0, (tmp_path / "bringup.log").read_text()
+        assert_drove_then_zero(volts(log))
+    finally:
+        stop(proc)

@@ -1,0 +1,414 @@
+"""Regenerate docs/adaptive.md: the adaptive law's remedies, measured one by one (issue 4).
+
+Run from the repository root:
+``python tools/adaptive_study.py [--jobs 2] [--out docs/adaptive.md]``.
+Deterministic (constant disturbance, fixed seeds). Takes a few minutes on 2 cores.
+"""
+
+import argparse
+import math
+import multiprocessing
+import pathlib
+import sys
+import time
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+
+from omni_polar_control.controllers import (  # noqa: E402
+    ControllerConfig,
+    ControllerKind,
+    Preset,
+)
+from omni_polar_control.presets import (  # noqa: E402
+    AdaptationRule,
+    EstimateWindup,
+    Leakage,
+)
+from omni_polar_control.scenarios import SCENARIOS  # noqa: E402
+from omni_polar_control.simulate import SimOptions, simulate  # noqa: E402
+
+A, R, PI = ControllerKind.ADAPTIVE, ControllerKind.ROBUST, ControllerKind.CARTESIAN_PI
+REAL = "real"  # real encoders (r_g = 20) and a one-sample delay
+
+#: The issue-4 additions to PRACTICAL, switched off: the practical preset before issue 4.
+OLD = dict(normalisation=0.0, lambda_beta=2.0, lambda_f=0.0, adaptation_error_limit=None,
+           speed_scale_time_constant=0.0, speed_voltage_margin=1.0)
+FINAL = {}  # the PRACTICAL preset as it is now
+SLOW = dict(speed_scale_time_constant=0.1, speed_voltage_margin=0.8)
+
+#: The measurement cases of the remedy table: (scenario, realism).
+CASES = [("payload", None), ("payload", REAL), ("limacon-x10", None),
+         ("limacon-x10-payload", None), ("limacon-x10-payload", REAL)]
+
+#: (label, controller, overrides of PRACTICAL). Each row changes one thing.
+REMEDIES = [
+    ("practical before issue 4 (gradient, λ = 2, projection, freeze)", A, OLD),
+    ("+ discrete-time (implicit) update", A, dict(OLD, adaptation_rule=AdaptationRule.DISCRETE)),
+    ("+ normalised gradient μ = 1", A, dict(OLD, normalisation=1.0)),
+    ("+ normalised gradient μ = 3", A, dict(OLD, normalisation=3.0)),
+    ("+ normalised gradient μ = 10", A, dict(OLD, normalisation=10.0)),
+    ("+ f̂ (λ_f = 2)", A, dict(OLD, lambda_f=2.0)),
+    ("+ f̂ + μ = 3", A, dict(OLD, lambda_f=2.0, normalisation=3.0)),
+    ("+ f̂ + μ = 3 + smoothed slowdown (0.1 s, 80 %)", A,
+     dict(OLD, lambda_f=2.0, normalisation=3.0, **SLOW)),
+    ("  … + σ-modification σ = 0.01", A, dict(OLD, lambda_f=2.0, normalisation=3.0,
+                                              leakage=Leakage.SIGMA, leakage_gain=0.01, **SLOW)),
+    ("  … + e-modification 0.3", A, dict(OLD, lambda_f=2.0, normalisation=3.0,
+                                         leakage=Leakage.E_MODIFICATION, leakage_gain=0.3,
+                                         **SLOW)),
+    ("  … + dead zone 0.05 on η", A, dict(OLD, lambda_f=2.0, normalisation=3.0, dead_zone=0.05,
+                                          **SLOW)),
+    ("  … + anti-windup SCALE (not FREEZE)", A,
+     dict(OLD, lambda_f=2.0, normalisation=3.0, estimate_windup=EstimateWindup.SCALE, **SLOW)),
+    ("  … + no anti-windup", A, dict(OLD, lambda_f=2.0, normalisation=3.0, anti_windup=False,
+                                     **SLOW)),
+    ("  … + hold while position error > 5 cm", A,
+     dict(OLD, lambda_f=2.0, normalisation=3.0, adaptation_error_limit=0.05, **SLOW)),
+    ("**final** (… + λ_β = 6, λ_f = 10)", A, FINAL),
+    ("final with discrete-time update", A, dict(adaptation_rule=AdaptationRule.DISCRETE)),
+    ("final without f̂", A, dict(lambda_f=0.0)),
+    ("final without normalisation", A, dict(normalisation=0.0)),
+    ("final without smoothed slowdown", A, dict(speed_scale_time_constant=0.0,
+                                                speed_voltage_margin=1.0)),
+    ("final with boundary layer ε = 0.02", A, dict(boundary_layer=0.02)),
+    ("final with boundary layer ε = 0.2", A, dict(boundary_layer=0.2)),
+    ("final with k1 = 6 (both laws would change)", A, dict(k1=6.0)),
+    ("robust, practical before issue 4", R, OLD),
+    ("robust, final practical", R, FINAL),
+    ("robust, final practical, k1 = 6", R, dict(k1=6.0)),
+    ("Cartesian PI, practical before issue 4 (the baseline)", PI, OLD),
+    ("Cartesian PI, final practical (smoothed slowdown)", PI, FINAL),
+]
+
+#: Scenarios of the results table (motors can run them at 24 V) and their rates.
+TABLE_SCENARIOS = ["payload", "limacon-x10", "limacon-x10-payload", "ellipse-robot",
+                   "limacon-robot", "rose-1/3-jump"]
+#: Scenarios the stability sweep runs (everything the motors can run at 24 V).
+SWEEP_SCENARIOS = ["payload", "limacon-x10", "limacon-x10-payload", "ellipse-robot",
+                   "limacon-robot", "rose-1/3", "rose-4", "rose-1/3-jump"]
+INIT_ERRORS = [(1.5, 1.5), (0.5, 0.5), (1.5, 0.5), (0.5, 1.5)]
+
+
+def _options(realism):
+    return SimOptions(real_encoders=True, delay_steps=1) if realism == REAL else None
+
+
+def _run(job):
+    scenario, kind, preset, overrides, realism, rate, duration = job
+    sc = SCENARIOS[scenario]
+    changes = {}
+    if rate is not None:
+        changes["rate_hz"] = rate
+    if duration is not None:
+        changes["duration_s"] = duration
+    if changes:
+        sc = sc.with_changes(**changes)
+    cfg = ControllerConfig.preset(preset, **overrides)
+    res = simulate(sc, kind, cfg, _options(realism))
+    m = dict(res.metrics)
+    f_hat = res.estimates.get("f_hat")
+    m["f_hat_final"] = float(f_hat[-1]) if f_hat is not None and len(f_hat) else math.nan
+    if scenario == "rose-1/3-jump":
+        sel = (res.t >= 30.0) & (res.t < 36.0)
+        zd = res.z_d[sel]
+        dx = res.xy[sel, 0] - zd[:, 0] * _cos(zd[:, 1])
+        dy = res.xy[sel, 1] - zd[:, 0] * _sin(zd[:, 1])
+        m["jump_window_rms_m"] = float(math.sqrt(sum(dx * dx + dy * dy) / max(1, len(dx))))
+    return job, m
+
+
+def _cos(x):
+    import numpy as np
+
+    return np.cos(x)
+
+
+def _sin(x):
+    import numpy as np
+
+    return np.sin(x)
+
+
+def _fmt(v, scale=1.0, digits=3):
+    if isinstance(v, bool):
+        return "**yes**" if v else "no"
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "–"
+    v = v * scale
+    a = abs(v)
+    if a != 0 and (a < 1e-3 or a >= 1e4):
+        return f"{v:.2e}"
+    return f"{v:.{digits}g}"
+
+
+def _err_key(scenario):
+    return "rms_path_error_m" if scenario.startswith("limacon") else "rms_position_error_m"
+
+
+def remedy_section(results):
+    """Return the Markdown lines of the remedy-by-remedy table."""
+    head = ["variant"]
+    for sc, realism in CASES:
+        what = "path" if sc.startswith("limacon") else "pos."
+        head.append(f"{sc} {'real' if realism else 'ideal'}: {what} [mm]")
+    head += ["payload real: measured pos. [mm]", "limaçon×10-payload: mean speed scale",
+             "payload α̂, β̂, f̂ end (true 0.25, 0.3, 0.3)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for label, _kind, _ov in REMEDIES:
+        cells = [label]
+        for sc, realism in CASES:
+            m = results[("remedy", label, sc, realism)]
+            div = " (div.)" if m["diverged"] else ""
+            cells.append(_fmt(m[_err_key(sc)], 1e3) + div)
+        mp = results[("remedy", label, "payload", REAL)]
+        cells.append(_fmt(mp["rms_position_error_measured_m"], 1e3))
+        ml = results[("remedy", label, "limacon-x10-payload", None)]
+        cells.append(_fmt(ml["mean_speed_scale"]))
+        mi = results[("remedy", label, "payload", None)]
+        cells.append(", ".join(_fmt(mi[k]) for k in ("alpha_hat_final", "beta_hat_final",
+                                                     "f_hat_final")))
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+TABLE_COLS = [("rms pos [mm]", "rms_position_error_m", 1e3),
+              ("max pos [mm]", "max_position_error_m", 1e3),
+              ("rms path [mm]", "rms_path_error_m", 1e3),
+              ("rms pos measured [mm]", "rms_position_error_measured_m", 1e3),
+              ("rms θ [mrad]", "rms_heading_error_rad", 1e3),
+              ("peak U [V]", "max_abs_voltage_v", 1.0), ("rms U [V]", "rms_voltage_v", 1.0),
+              ("sat. frac.", "voltage_saturated_fraction", 1.0),
+              ("mean speed scale", "mean_speed_scale", 1.0),
+              ("α̂ end", "alpha_hat_final", 1.0), ("β̂ end", "beta_hat_final", 1.0),
+              ("f̂ end", "f_hat_final", 1.0)]
+
+
+def table_jobs():
+    """Return the jobs of the results table."""
+    jobs = []
+    for sc in TABLE_SCENARIOS:
+        rates = [None] if sc == "rose-1/3-jump" else [100.0, 200.0]
+        for rate in rates:
+            for kind in (R, A, PI):
+                for preset in (Preset.PAPER, Preset.PRACTICAL):
+                    jobs.append((sc, kind, preset, {}, None, rate, None))
+        if sc in ("payload", "limacon-x10", "limacon-x10-payload"):
+            for kind in (R, A, PI):
+                jobs.append((sc, kind, Preset.PRACTICAL, {}, REAL, 100.0, None))
+    jobs.append(("rose-1/3-jump", R, Preset.PRACTICAL, {}, None, 100.0, None))
+    jobs.append(("rose-1/3-jump", A, Preset.PRACTICAL, {}, None, 100.0, None))
+    return jobs
+
+
+def results_section(results, jobs):
+    """Return the Markdown lines of the results table."""
+    head = ["scenario", "rate [Hz]", "sensing", "controller", "preset", "diverged"]
+    head += [c[0] for c in TABLE_COLS]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for job in jobs:
+        sc, kind, preset, _ov, realism, rate, _d = job
+        m = results[_key(job)]
+        rate_txt = _fmt(rate if rate else SCENARIOS[sc].rate_hz)
+        cells = [sc, rate_txt, "real enc. + delay" if realism else "ideal", kind.value,
+                 preset.value, _fmt(bool(m["diverged"]))]
+        cells += [_fmt(m[key], scale) for _, key, scale in TABLE_COLS]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def sweep_jobs():
+    """Return the jobs of the stability sweep."""
+    jobs = []
+    for sc in SWEEP_SCENARIOS:
+        true_a, true_b = SCENARIOS[sc].plant.alpha, SCENARIOS[sc].plant.beta
+        for rate in (100.0, 200.0):
+            for fa, fb in INIT_ERRORS:
+                ov = dict(alpha_hat_initial=fa * true_a, beta_hat_initial=fb * true_b)
+                jobs.append((sc, A, Preset.PRACTICAL, ov, None, rate, None))
+    return jobs
+
+
+def sweep_section(results, jobs):
+    """Return the Markdown lines of the stability sweep summary."""
+    head = ["scenario", "rate [Hz]", "runs", "diverged", "worst rms pos/path [mm]",
+            "α̂ range", "β̂ range", "f̂ end range"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    groups = {}
+    for job in jobs:
+        groups.setdefault((job[0], job[5]), []).append(results[_key(job)])
+    for (sc, rate), ms in groups.items():
+        key = _err_key(sc)
+        lo_a = min(m["alpha_hat_min"] for m in ms)
+        hi_a = max(m["alpha_hat_max"] for m in ms)
+        b_end = [m["beta_hat_final"] for m in ms]
+        f_end = [m["f_hat_final"] for m in ms]
+        lines.append("| " + " | ".join([
+            sc, _fmt(rate), str(len(ms)), str(sum(bool(m["diverged"]) for m in ms)),
+            _fmt(max(m[key] for m in ms), 1e3), f"{_fmt(lo_a)}–{_fmt(hi_a)}",
+            f"end {_fmt(min(b_end))}–{_fmt(max(b_end))}",
+            f"{_fmt(min(f_end))}–{_fmt(max(f_end))}"]) + " |")
+    return lines
+
+
+def main(argv=None):
+    """Run every case and write the Markdown page."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", default="docs/adaptive.md")
+    args = ap.parse_args(argv)
+    t0 = time.time()
+    remedy = [(sc, kind, Preset.PRACTICAL, ov, realism, None, None)
+              for _label, kind, ov in REMEDIES for sc, realism in CASES]
+    tjobs = table_jobs()
+    sjobs = sweep_jobs()
+    all_jobs = remedy + tjobs + sjobs
+    unique = list({_key(j): j for j in all_jobs}.values())
+    with multiprocessing.Pool(args.jobs) as pool:
+        done = dict((_key(j), m) for j, m in pool.imap_unordered(_run, unique, chunksize=1))
+    results = {}
+    for (label, _kind, _ov), block in zip(REMEDIES, _chunks(remedy, len(CASES))):
+        for job in block:
+            results[("remedy", label, job[0], job[4])] = done[_key(job)]
+    for job in tjobs + sjobs:
+        results[_key(job)] = done[_key(job)]
+    text = _page(results, tjobs, sjobs, time.time() - t0, len(unique))
+    pathlib.Path(args.out).write_text(text, encoding="utf-8")
+    print(f"wrote {args.out} ({len(unique)} runs, {time.time() - t0:.0f} s)")
+
+
+def _key(job):
+    sc, kind, preset, ov, realism, rate, duration = job
+    return (sc, kind.value, preset.value, tuple(sorted((k, repr(v)) for k, v in ov.items())),
+            realism, rate, duration)
+
+
+def _chunks(seq, n):
+    return [seq[i:i + n] for i in range(0, len(seq), n)]
+
+
+def _page(results, tjobs, sjobs, wall, n_runs):
+    jump = {(k, rate): results[_key(("rose-1/3-jump", k, Preset.PRACTICAL, {}, None, rate,
+                                     None))]
+            for k in (R, A) for rate in (None, 100.0)}
+    out = [
+        "# The adaptive law, made to survive sampling (issue 4)",
+        "",
+        "Regenerate with `python tools/adaptive_study.py` (deterministic; "
+        f"{n_runs} runs, {wall:.0f} s on this machine). Scenarios as in "
+        "`../shared/EQUATIONS.md`; every run with the disturbance f = 0.3 on. "
+        "Path error = distance to the curve; position error = distance to the "
+        "moving reference point. \"real\" = quantized encoders (r_g = 20, dead "
+        "reckoning of the counts) **and** a one-sample command delay.",
+        "",
+        "## Remedies, one at a time",
+        "",
+        "All rows are the PRACTICAL preset (24 V, ω* ≤ 20 rad/s, ε = 0.05, "
+        "projection, soft start 2 s, r_min = 0.05 m; k1 = k2 = 3, K_p = 7.5, "
+        "λ_α = 2) with the overrides named; rows starting with \"…\" add one "
+        "thing to the row \"+ f̂ + μ = 3 + smoothed slowdown\". Errors in mm.",
+        "",
+        *remedy_section(results),
+        "",
+        "## Results table",
+        "",
+        "Scenario × controller × preset × rate. The paper preset has no "
+        "controller-side limit (the plant still clamps at 24 V).",
+        "",
+        *results_section(results, tjobs),
+        "",
+        "## Stability sweep: ±50 % initial estimates, 100 and 200 Hz, f on",
+        "",
+        "Practical adaptive law, initial (α̂, β̂) = (1.5, 1.5), (0.5, 0.5), (1.5, 0.5), "
+        "(0.5, 1.5) × the scenario's true values, every scenario the motors can run "
+        "at 24 V (the paper's `limacon` needs 1.5–7.5 m/s and is left out).",
+        "",
+        *sweep_section(results, sjobs),
+        "",
+        "## The paper's two comparisons, re-measured",
+        "",
+        "**α = β = 0.41 for 30–35 s** (`rose-1/3-jump`, RMS position error over "
+        "30–36 s): robust "
+        f"{_fmt(jump[(R, None)]['jump_window_rms_m'], 1e6)} µm, adaptive "
+        f"{_fmt(jump[(A, None)]['jump_window_rms_m'], 1e6)} µm at 1 kHz; at 100 Hz robust "
+        f"{_fmt(jump[(R, 100.0)]['jump_window_rms_m'], 1e6)} µm, adaptive "
+        f"{_fmt(jump[(A, 100.0)]['jump_window_rms_m'], 1e6)} µm. A 2.5 % change of α, β "
+        "is well inside what the robust law's feedback absorbs; the paper's claim "
+        "that the adaptive law tracks it better is not reproduced — the comparison "
+        "that shows what adaptation buys is the payload one (α, β off by 37 % and 25 %).",
+        "",
+        "**Limaçon path following against the Cartesian PI baseline**: see the "
+        "`limacon-robot`, `limacon-x10` and `limacon-x10-payload` rows above (the "
+        "paper's own 15 + 10 cos φ limaçon is beyond 24 V).",
+        "",
+        _closing_note(results),
+    ]
+    return "\n".join(out) + "\n"
+
+
+def _closing_note(results):
+    def g(label, sc, realism, key=None):
+        return results[("remedy", label, sc, realism)][key or _err_key(sc)]
+
+    fin = "**final** (… + λ_β = 6, λ_f = 10)"
+    rob = "robust, final practical"
+    pi = "Cartesian PI, practical before issue 4 (the baseline)"
+    pay_a = g(fin, "payload", REAL, "rms_position_error_measured_m")
+    pay_r = g(rob, "payload", REAL, "rms_position_error_measured_m")
+    pay_ai, pay_ri = g(fin, "payload", None), g(rob, "payload", None)
+    pay_at, pay_rt = g(fin, "payload", REAL), g(rob, "payload", REAL)
+    l10_a, l10_p = g(fin, "limacon-x10", None), g(pi, "limacon-x10", None)
+    l10p_a, l10p_p = g(fin, "limacon-x10-payload", None), g(pi, "limacon-x10-payload", None)
+    l10pr_a = g(fin, "limacon-x10-payload", REAL)
+    l10pr_p = g(pi, "limacon-x10-payload", REAL)
+    return "\n".join([
+        "## Closing note: the design and the numbers that chose it",
+        "",
+        "1. **The divergence is a gain problem, not an integration problem.** "
+        "``η = T⁻¹ ω̃`` and the regressors ``T⁻¹ W / α̂``, ``T⁻¹ ω*`` have "
+        "magnitudes of 10–100 (the 1/r row, the 1/R inside ω*), so λ = 2 is an "
+        "effective gain in the hundreds. The implicit (discrete-time) update "
+        "changes little at 100 Hz (dt² λ |G|² is still ≪ 1); normalising by "
+        "1 + μ Σ|g_i|² does the work (μ = 3).",
+        "2. **f̂ is what the paper's model lacks**: with three equal f_i the "
+        "disturbance is T⁻¹ f = (0, 0, f/L), a constant heading torque; unestimated "
+        "it biases η_θ, and the gradient turns that bias into wrong α̂, β̂. "
+        "Estimated (the same Lyapunov argument, ``f̂' = -λ_f η_θ / L``) the heading "
+        "error drops by an order of magnitude.",
+        "3. **Under saturation, the path slowdown itself oscillated**: the raw "
+        "speed_scale reacts within a period to U, which reacts within a period "
+        "to the reference rate, and the sampled loop swung U between ±24 V. A "
+        "0.1 s first-order lag on speed_scale plus slowing down at 80 % of the "
+        "limit (headroom for feedback) keeps the polar laws on the path; the "
+        "adaptive law then learns α, β on the limaçon (α̂ → ~0.27 for 0.25).",
+        "4. Leakage (σ, e-modification) and the dead zone bound the estimates "
+        "but pull them towards the nominal values: they lose the limaçon×10-payload "
+        "gain and are off. Anti-windup FREEZE beats SCALE and none. Holding the "
+        "estimates while the position error exceeds 5 cm costs nothing and "
+        "protects them from start-up transients. λ_β = 6, λ_f = 10 speed up the "
+        "slowly excited payload run without hurting the limaçon.",
+        "",
+        "Goals, measured (final practical preset, 100 Hz, 24 V, f on):",
+        "",
+        f"- `payload`, real encoders + delay, measured (controller-visible) RMS "
+        f"position error: adaptive {_fmt(pay_a, 1e3)} mm vs robust {_fmt(pay_r, 1e3)} mm "
+        f"({_fmt(pay_r / pay_a)}×); ideal sensing {_fmt(pay_ai, 1e3)} vs "
+        f"{_fmt(pay_ri, 1e3)} mm ({_fmt(pay_ri / pay_ai)}×). **Ground-truth** error with "
+        f"real encoders is {_fmt(pay_at, 1e3)} vs {_fmt(pay_rt, 1e3)} mm: it is dominated "
+        "by dead-reckoning drift of the quantized counts (the robust law with the "
+        "*true* α, β gives 0.48 mm true against 0.02 mm measured), which no "
+        "controller can remove; that part of the goal is not met.",
+        f"- `limacon-x10`: path error {_fmt(l10_a, 1e3)} mm vs PI {_fmt(l10_p, 1e3)} mm "
+        f"({_fmt(l10_p / l10_a)}×); `limacon-x10-payload`: {_fmt(l10p_a, 1e3)} vs "
+        f"{_fmt(l10p_p, 1e3)} mm ({_fmt(l10p_p / l10p_a)}×), with real encoders + delay "
+        f"{_fmt(l10pr_a, 1e3)} vs {_fmt(l10pr_p, 1e3)} mm, at a *higher* mean speed scale "
+        "than the PI (it does not win by crawling).",
+        "- Estimates stay inside the projection box everywhere (sweep above). They "
+        "converge towards the true values where the reference excites them (the "
+        "limaçon×10 runs: fast turns, large ω̇*); on `payload` the rose at 0.05 rad/s "
+        "barely excites ``1/α`` (ω̇* ≈ 0), so α̂, β̂ move towards the truth but stay "
+        "along the ratio the tracking needs rather than reaching 0.25, 0.3.",
+    ])
+
+
+if __name__ == "__main__":
+    main()
