@@ -83,9 +83,12 @@ def node_proc(request, tmp_path):
 
 
 # ----------------------------------------------------------------- controller
-@pytest.mark.parametrize("node_proc", [("controller_node", 81, [], {})], indirect=True)
+@pytest.mark.parametrize("node_proc", [("controller_node", 81, ["-p", "rate_hz:=200"], {})],
+                         indirect=True)
 def test_controller_gains_validated_at_run_time(node_proc):
     _proc, lis, _tmp = node_proc
+    # Up with an integer for a float parameter (bringup -p controller_node:rate_hz:=200).
+    assert get_param(lis, "controller_node", "rate_hz") == 200
     k1_default = get_param(lis, "controller_node", "k1")
     assert k1_default != 4.0  # else the accepted change below would prove nothing
     refused = {"k1": [math.nan, math.inf, -1.0], "k2": [-math.inf],

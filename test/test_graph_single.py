@@ -51,11 +51,23 @@ def test_single_process_duration_run_drives_and_ends_at_zero(tmp_path):
     assert_drove_then_zero(writes)
 
 
-def test_single_process_sigint_mid_run_exits_zero_at_zero_volts(tmp_path):
+def _ignore_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_single_process_sigint_mid_run_exits_zero_at_zero_volts(tmp_path, inherited):
     log = tmp_path / "writes.log"
-    proc = start([executable("bringup"), "--sim", "--single-process", "--status-period", "0",
-                  "-p", f"hardware_node:write_log_path:={log}"], 86,
-                 log_path=tmp_path / "bringup.log")
+    cmd = [str(executable("bringup")), "--sim", "--single-process", "--status-period", "0",
+           "-p", f"hardware_node:write_log_path:={log}"]
+    if inherited == "default":
+        proc = start(cmd, 86, log_path=tmp_path / "bringup.log")
+    else:
+        # Started from a script with "&": SIGINT arrives ignored; bringup must
+        # still stop on it (Python raises no KeyboardInterrupt then).
+        with open(tmp_path / "bringup.log", "wb") as out:
+            proc = subprocess.Popen(cmd, env=ros_env(84), stdout=out, stderr=subprocess.STDOUT,
+                                    start_new_session=True, preexec_fn=_ignore_sigint)
     try:
         def driving():
             writes = volts(log)
