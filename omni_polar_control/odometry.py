@@ -70,9 +70,10 @@ class DeadReckoning:
         The wheel-angle baseline is kept, so the next update integrates only
         what the wheels do after this call.
         """
-        self.x = require_finite("x", x)
-        self.y = require_finite("y", y)
-        self.theta = require_finite("theta", theta)
+        # All three checked before any is set: a refused call changes nothing.
+        x, y, theta = (require_finite("x", x), require_finite("y", y),
+                       require_finite("theta", theta))
+        self.x, self.y, self.theta = x, y, theta
         self.covariance = np.zeros((3, 3))
         self._phi = cartesian_to_polar(self.x, self.y, self.polar_origin)[1]
 
