@@ -30,7 +30,7 @@ import math
 
 from omni_polar_control.adaptation import Estimates, adaptation_update
 from omni_polar_control.law import evaluate
-from omni_polar_control.limits import ControllerBase, all_finite, scale_uniform
+from omni_polar_control.limits import ControllerBase
 from omni_polar_control.presets import (  # noqa: F401 - re-exported, the contract's home
     AdaptationRule,
     ControllerConfig,
@@ -108,49 +108,43 @@ class PolarController(ControllerBase):
             omega_star_limit=w_lim, kinematic_only=self.kind is ControllerKind.KINEMATIC,
             f_hat=fh,
         )  # fmt: skip
-        flags = LimitFlags.NONE
+        # Flags gather as a plain int: IntFlag arithmetic costs more than the law here.
+        flags = 0
         if z[0] < cfg.r_min:
-            flags |= LimitFlags.SMALL_R_GUARD
+            flags |= LimitFlags.SMALL_R_GUARD.value
         if res.omega_star_scale < 1.0:
-            flags |= LimitFlags.OMEGA_STAR_LIMITED
+            flags |= LimitFlags.OMEGA_STAR_LIMITED.value
         # Steady wheel speed the nominal drive reaches at the limit (unbounded if beta = 0).
         steady_max = u_lim * cfg.alpha_nominal / cfg.beta_nominal if cfg.beta_nominal else math.inf
         if not ref.feasible or (
             ref.kind is not ReferenceKind.PATH_FOLLOWING
             and res.omega_feedforward_max > min(w_lim, steady_max)
         ):
-            flags |= LimitFlags.REFERENCE_INFEASIBLE
-        u, s_u = scale_uniform(res.voltage, u_lim)
-        saturated = s_u < 1.0
-        if saturated:
-            flags |= LimitFlags.VOLTAGE_SATURATED
+            flags |= LimitFlags.REFERENCE_INFEASIBLE.value
+        # Uniform voltage limit (limits.scale_uniform, inlined on floats).
+        v0, v1, v2 = res.voltage.tolist()
+        peak = max(abs(v0), abs(v1), abs(v2))
+        u, s_u = res.voltage, 1.0
+        if peak > u_lim:
+            s_u = u_lim / peak
+            u = res.voltage * s_u
+            flags |= LimitFlags.VOLTAGE_SATURATED.value
         # With a margin < 1 the path slows before U reaches the limit (headroom for feedback).
         s_speed = s_u
         if cfg.speed_voltage_margin < 1.0:
-            peak = max(abs(float(v)) for v in res.voltage)
             margin_v = cfg.speed_voltage_margin * u_lim
             s_speed = margin_v / peak if peak > margin_v else 1.0
         speed_scale = min(1.0, res.omega_star_scale, s_speed)
-        ok = all_finite(u, res.omega_star, res.eta, res.pose_error)
+        ok = res.finite
         if adaptive and ok:
-            if not all_finite((res.alpha_hat_dot, res.beta_hat_dot)):
-                ok = False
+            est, pflags = adaptation_update(cfg, Estimates(a, b, fh), res, dt, s_u)
+            if math.isfinite(est.alpha + est.beta + est.f):
+                self.alpha_hat, self.beta_hat, self.f_hat = est.alpha, est.beta, est.f
+                flags |= int(pflags)
             else:
-                est, pflags = adaptation_update(cfg, Estimates(a, b, fh), res, dt, s_u)
-                if all_finite((est.alpha, est.beta, est.f)):
-                    self.alpha_hat, self.beta_hat, self.f_hat = est.alpha, est.beta, est.f
-                    flags |= pflags
-                else:
-                    ok = False
-        out = ControlOutput(
-            voltage=u,
-            omega_star=res.omega_star,
-            eta=res.eta,
-            pose_error=res.pose_error,
-            estimates=self.estimates(),
-            flags=flags,
-            speed_scale=speed_scale,
-        )
+                ok = False
+        out = ControlOutput(u, res.omega_star, res.eta, res.pose_error, self.estimates(),
+                            LimitFlags(flags), speed_scale)
         return out, ok
 
 

@@ -69,6 +69,9 @@ class LawResult:
     position_error_norm : float
         ``|p - p_d|`` [m], the Euclidean distance between the measured and the
         reference positions (``r^2 + r_d^2 - 2 r r_d cos(phi - phi_d)``).
+    finite : bool
+        True when ``U``, ``omega*``, ``eta``, ``Z_e`` and the adaptation rates
+        are all finite (one test on their sum, overflow counting as non-finite).
     """
 
     voltage: np.ndarray
@@ -85,6 +88,7 @@ class LawResult:
     regressor_alpha: tuple = (0.0, 0.0, 0.0)
     regressor_beta: tuple = (0.0, 0.0, 0.0)
     position_error_norm: float = 0.0
+    finite: bool = True
 
 
 def _floats(v):
@@ -283,6 +287,10 @@ def evaluate(
         else:
             ad = bd = 0.0
 
+    # One test for the whole result (nan or inf anywhere makes the sum non-finite);
+    # a sum that overflows from finite terms counts as non-finite too: the safe side.
+    finite = math.isfinite(u[0] + u[1] + u[2] + ws0 + ws1 + ws2 + eta0 + eta1 + eta2
+                           + e0 + e1 + e2 + ad + bd)
     return LawResult(
         voltage=np.array(u),
         alpha_hat_dot=ad,
@@ -298,6 +306,7 @@ def evaluate(
         regressor_alpha=reg_a,
         regressor_beta=reg_b,
         position_error_norm=math.sqrt(max(0.0, r * r + rd * rd - 2.0 * r * rd * math.cos(e1))),
+        finite=finite,
     )
 
 

@@ -31,7 +31,6 @@ Rules (documented here once, used by `controllers` and `baseline`):
 """
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
@@ -112,7 +111,7 @@ def scale_uniform(u, limit):
     factor : float
         In ``(0, 1]``; 1 when nothing was scaled.
     """
-    m = float(np.max(np.abs(u)))
+    m = max(abs(v) for v in u.tolist())
     if m > limit:
         f = limit / m
         return u * f, f
@@ -120,16 +119,18 @@ def scale_uniform(u, limit):
 
 
 def all_finite(*arrays):
-    """Return True if every element of every array (or sequence of floats) is finite."""
-    # Plain loops over .tolist(): for a handful of 3-vectors this is ~10x faster than
-    # np.isfinite(...).all() per array, and it runs several times per control step.
-    isfinite = math.isfinite
+    """Return True if every element of every array (or sequence of floats) is finite.
+
+    One ``math.isfinite`` on the sum of everything: a nan or an inf anywhere
+    makes the sum non-finite (``inf - inf`` is nan). Finite values whose sum
+    overflows (magnitudes near 1e308) also count as non-finite: the safe side,
+    since every caller then commands 0 V. For a handful of 3-vectors per
+    control step this is several times faster than a test per element.
+    """
+    total = 0.0
     for a in arrays:
-        values = np.ravel(a).tolist() if isinstance(a, np.ndarray) else a
-        for v in values:
-            if not isfinite(v):
-                return False
-    return True
+        total += sum(a.ravel().tolist() if isinstance(a, np.ndarray) else a)
+    return math.isfinite(total)
 
 
 def finite_or_zero(x):
@@ -224,7 +225,12 @@ class ControllerBase:
 
     def _step(self, measurement, reference, dt):
         """Do the work of `step`."""
-        dt = require_range("dt", dt, 0.0)
+        try:
+            dt = float(dt)
+        except (TypeError, ValueError):
+            dt = math.nan
+        if not 0.0 <= dt < math.inf:  # the checked path only when it will raise
+            require_range("dt", dt, 0.0)
         self.last_fault = None
         z = np.asarray(measurement.z, dtype=float)
         omega = np.asarray(measurement.omega, dtype=float)
@@ -243,11 +249,16 @@ class ControllerBase:
             return self._fault(f"law raised {exc!r}", z - np.asarray(ref.z_d, dtype=float))
         if not ok or not all_finite(out.voltage, out.omega_star, out.eta, out.pose_error):
             return self._fault("law produced non-finite values", out.pose_error, out.flags)
+        flags, speed_scale = out.flags, out.speed_scale
         if blending:
-            out = replace(out, flags=out.flags | LimitFlags.SOFT_START)
+            flags |= LimitFlags.SOFT_START
         tau = getattr(self.config, "speed_scale_time_constant", 0.0)
         if tau > 0.0:
             k = min(1.0, dt / tau)
-            self._speed_scale += k * (out.speed_scale - self._speed_scale)
-            out = replace(out, speed_scale=self._speed_scale)
-        return out
+            self._speed_scale += k * (speed_scale - self._speed_scale)
+            speed_scale = self._speed_scale
+        if flags is out.flags and speed_scale is out.speed_scale:
+            return out
+        # Positional construction: dataclasses.replace costs more than the law's arithmetic.
+        return ControlOutput(out.voltage, out.omega_star, out.eta, out.pose_error,
+                             out.estimates, flags, speed_scale)

@@ -209,6 +209,34 @@ def dead_reckon_step(x, y, th, dq, wheel_radius, wheel_base):
     return x + c * bx - s * by, y + s * bx + c * by, th + a
 
 
+def _result_from_rows(rows):
+    """Turn the loop's per-step tuples into a `SimResult` (one array per series)."""
+    n = len(rows)
+    if n == 0:
+        return SimResult.allocate(0)
+    cols = list(zip(*rows))
+
+    def vec(i, width=3):
+        return np.array(cols[i], dtype=float).reshape(n, width)
+
+    def col(i, dtype=float):
+        return np.array(cols[i], dtype=dtype)
+
+    names = []
+    for est in cols[23]:  # keep first-seen order; a name may appear late
+        names.extend(k for k in est if k not in names)
+    estimates = {k: np.array([e.get(k, math.nan) for e in cols[23]], dtype=float)
+                 for k in names}
+    return SimResult(
+        col(0), np.column_stack((col(1), col(2), col(3))), vec(7), vec(11),
+        xy=np.column_stack((col(4), col(5))), z_meas=vec(6), z_d_dot=vec(8), omega=vec(9),
+        omega_meas=vec(10), voltage_cmd=vec(12), omega_star=vec(13), eta=vec(14),
+        pose_error=vec(15), estimates=estimates, flags=col(16, np.int64),
+        speed_scale=col(17), path_parameter=col(18), faults=col(19, bool),
+        alpha_true=col(20), beta_true=col(21), disturbance=vec(22),
+    )
+
+
 def _controller_name(kind):
     return getattr(kind, "value", str(kind))
 
@@ -283,7 +311,8 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
     reference = scenario.make_reference()
     path_following = scenario.kind is ReferenceKind.PATH_FOLLOWING
 
-    res = SimResult.allocate(n_steps)
+    rows = []
+    log_append = rows.append
     pending = [(0.0, 0.0, 0.0)] * opts.delay_steps
     bar = None
     if progress:
@@ -342,29 +371,12 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
         alpha, beta = params_at(t)
         f = f_table[k] if f_table is not None else (f_c, f_c, f_c)
 
-        # --- log row k ------------------------------------------------------
-        res.t[k] = t
-        res.z[k] = (rt, phi_true, th)
-        res.xy[k] = (x, y)
-        res.z_meas[k] = z_meas
-        res.z_d[k] = ref.z_d
-        res.z_d_dot[k] = ref.z_d_dot
-        res.omega[k] = (w1, w2, w3)
-        res.omega_meas[k] = wm
-        res.voltage[k] = u
-        res.voltage_cmd[k] = u_cmd
-        res.omega_star[k] = out.omega_star
-        res.eta[k] = out.eta
-        res.pose_error[k] = out.pose_error
-        res.flags[k] = int(out.flags)
-        res.speed_scale[k] = out.speed_scale
-        res.path_parameter[k] = ref.path_parameter
-        res.faults[k] = getattr(controller, "last_fault", None) is not None
-        res.alpha_true[k] = alpha
-        res.beta_true[k] = beta
-        res.disturbance[k] = f
-        for name, value in out.estimates.items():
-            res.estimate(name)[k] = value
+        # --- log row k (list appends: numpy row writes cost more than the law) ---
+        log_append((t, rt, phi_true, th, x, y, z_meas, ref.z_d, ref.z_d_dot, (w1, w2, w3), wm,
+                    u, u_cmd, out.omega_star, out.eta, out.pose_error, int(out.flags),
+                    out.speed_scale, ref.path_parameter,
+                    getattr(controller, "last_fault", None) is not None, alpha, beta, f,
+                    out.estimates))
 
         # --- plant over [t, t + dt) ----------------------------------------
         x, y, th, w1, w2, w3, q1, q2, q3 = _plant_period(
@@ -382,9 +394,9 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
             bar.update(stride if k else 1)
     if bar is not None:
         bar.close()
-    n_done = k + 1 if n_steps else 0
-    res.truncate(n_done)
-    res.wall_time_s = time.perf_counter() - wall0
+    wall = time.perf_counter() - wall0
+    res = _result_from_rows(rows)
+    res.wall_time_s = wall
     res.stopped_early = stopped
     res.name = scenario.name
     res.controller = _controller_name(kind)

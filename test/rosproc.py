@@ -143,6 +143,20 @@ class Listener:
         while self._run and self.context.ok():
             self.executor.spin_once(timeout_sec=0.05)
 
+    def wait_all(self, timeout, count=1):
+        """Wait until every topic has ``count`` messages; return whether it happened.
+
+        Discovery between a fresh participant and running nodes sometimes
+        misses its first exchange and completes only at the next periodic
+        announcement (about 3 s later), so a test checks this before judging.
+        """
+        return wait_for(lambda: all(len(r) >= count for r in self.get_all().values()), timeout)
+
+    def get_all(self):
+        """Return a copy of every topic's records."""
+        with self.lock:
+            return {t: list(r) for t, r in self.records.items()}
+
     def get(self, topic):
         """Return a copy of the records of ``topic``."""
         with self.lock:

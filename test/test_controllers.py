@@ -382,3 +382,20 @@ def test_practical_controllers_converge_on_circle(kind, tol):
     e = run_loop(make_controller(kind, PRACTICAL), 0.4, 0.4, 0.3, [0.2, 0.0, math.pi / 2 - 0.3],
                  circle, duration=8.0)  # fmt: skip
     assert np.max(np.abs(e)) < tol, e
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.lists(st.one_of(huge, st.sampled_from([math.nan, math.inf, -math.inf])),
+                         min_size=3, max_size=3), min_size=1, max_size=4))
+def test_all_finite_agrees_with_an_element_test_on_the_safe_side(vectors):
+    from omni_polar_control.limits import all_finite
+
+    arrays = [np.array(v) for v in vectors]
+    exact = all(np.all(np.isfinite(a)) for a in arrays)
+    got = all_finite(*arrays)
+    # Never "finite" when something is not; "non-finite" for finite values only when
+    # their sum overflows (a sum of at most 12 values each <= 1e300 cannot).
+    assert got == exact
+    assert all_finite(np.array([1e308, 1e308])) is False  # overflow: the safe side
+    assert all_finite((1.0, 2.0), np.zeros((2, 3))) is True
+    assert all_finite((1.0, math.inf), np.zeros(3)) is False

@@ -47,7 +47,9 @@ def graph(tmp_path, request):
                 max(abs(v) for v in m.applied_voltage) > 0.05 for _, m in recs)
 
         assert wait_for(driving, 30.0), "the graph never drove the wheels"
-        time.sleep(1.0)
+        assert listener.wait_all(15.0, count=50), {
+            t: len(r) for t, r in listener.get_all().items()}
+        time.sleep(0.5)
         yield procs, listener
     finally:
         listener.close()
@@ -66,13 +68,24 @@ def first_zero_after(records, t_from, field):
 def test_sigkill_controller_hardware_zero_within_timeout(graph):
     procs, listener = graph
     os.kill(procs["controller_node"].pid, signal.SIGKILL)
-    time.sleep(0.6)
+    time.sleep(0.3)
     cmds = listener.get("wheel_voltage_cmd")
     last_cmd = max(stamp(m) for _, m in cmds)
     # The last commands before the kill were non-zero: the robot was driven.
     assert any(v != 0.0 for v in cmds[-1][1].voltage)
-    t_zero = first_zero_after(listener.get("wheel_states"), last_cmd, "applied_voltage")
-    assert t_zero is not None, "applied voltage never went to 0"
+    # Waiting here only absorbs a lagging listener; the deadline is judged by stamps.
+    def zero_and_after():
+        states = listener.get("wheel_states")
+        t = first_zero_after(states, last_cmd, "applied_voltage")
+        return t is not None and sum(stamp(m) > t for _, m in states) >= 20
+
+    wait_for(zero_and_after, 5.0)
+    states = listener.get("wheel_states")
+    t_zero = first_zero_after(states, last_cmd, "applied_voltage")
+    assert t_zero is not None, (
+        f"applied voltage never went to 0: {len(states)} states, last "
+        f"{states[-1][1].applied_voltage if states else None}, counts "
+        f"{ {t: len(r) for t, r in listener.get_all().items()} }")
     assert t_zero - last_cmd <= 0.2 + PERIOD + MARGIN
     # It stays at 0 V.
     later = [m for _, m in listener.get("wheel_states") if stamp(m) > t_zero]
@@ -85,8 +98,15 @@ def test_sigkill_controller_hardware_zero_within_timeout(graph):
 def test_sigkill_input_node_controller_commands_zero(graph, victim, topic):
     procs, listener = graph
     os.kill(procs[victim].pid, signal.SIGKILL)
-    time.sleep(0.5)
+    time.sleep(0.3)
     last_input = max(stamp(m) for _, m in listener.get(topic))
+
+    def zero_and_after():
+        cmds = listener.get("wheel_voltage_cmd")
+        t = first_zero_after(cmds, last_input, "voltage")
+        return t is not None and sum(stamp(m) > t for _, m in cmds) >= 20
+
+    wait_for(zero_and_after, 5.0)
     cmds = listener.get("wheel_voltage_cmd")
     before = [m for _, m in cmds if stamp(m) <= last_input]
     assert before and any(v != 0.0 for v in before[-1].voltage)

@@ -306,7 +306,7 @@ def test_odometry_set_pose_and_correction(node_proc):
         assert (pose.x, pose.y, pose.theta) == pytest.approx((x0, y0, th0), abs=1e-12)
         # Ignored: another frame, and a stale stamp (correction_timeout_s 0.5 s).
         pub = lis.node.create_publisher(PoseWithCovarianceStamped, "pose_correction", 10)
-        assert wait_for(lambda: pub.get_subscription_count() > 0, 5.0)
+        assert wait_for(lambda: pub.get_subscription_count() > 0, 15.0)
         pub.publish(correction(1.0, 1.0, 0.0, cov, frame="map"))
         pub.publish(correction(1.0, 1.0, 0.0, cov, age=2.0))
         p = pose_now(lis, settle(lis, feeder, 2) - 0.05)

@@ -94,7 +94,7 @@ def zero(m):
     return all(v == 0.0 for v in m.applied_voltage)
 
 
-def wait_states(listener, t0, pred, timeout=5.0):
+def wait_states(listener, t0, pred, timeout=15.0):
     return wait_for(lambda: any(pred(m) for m in states_after(listener, t0)), timeout)
 
 
@@ -102,7 +102,7 @@ def test_command_timeout_gives_zero_within_one_cycle(listener, tmp_path):
     proc, _ = start_node(tmp_path, "timeout")
     try:
         t0 = time.time()
-        assert wait_states(listener, t0, lambda m: True, 10.0), "node publishes nothing"
+        assert wait_states(listener, t0, lambda m: True, 20.0), "node publishes nothing"
         cmd = Commander(listener.node)
         assert wait_states(listener, t0, moving)
         time.sleep(0.3)
@@ -161,7 +161,7 @@ def test_estop_latches_and_only_clear_releases(listener, tmp_path):
     cmd = Commander(listener.node)
     try:
         t0 = time.time()
-        assert wait_states(listener, t0, moving, 10.0)
+        assert wait_states(listener, t0, moving, 20.0)
         assert call(listener.node, "/hardware_node/estop").success
         t1 = time.time()
         time.sleep(0.5)  # commands keep coming all along
@@ -172,7 +172,7 @@ def test_estop_latches_and_only_clear_releases(listener, tmp_path):
         assert wait_states(listener, t2, moving)
         # The topic latches it too; False does not clear it.
         pub = listener.node.create_publisher(Bool, "estop", 10)
-        wait_for(lambda: pub.get_subscription_count() > 0, 5.0)
+        assert wait_for(lambda: pub.get_subscription_count() > 0, 15.0)
         pub.publish(Bool(data=True))
         time.sleep(0.1)
         pub.publish(Bool(data=False))
@@ -191,7 +191,7 @@ def test_sigterm_last_write_is_zero_and_exit_code_0(listener, tmp_path):
     proc, log = start_node(tmp_path, "term")
     cmd = Commander(listener.node)
     try:
-        assert wait_states(listener, time.time(), moving, 10.0)
+        assert wait_states(listener, time.time(), moving, 20.0)
         rc = stop(proc, sig=signal.SIGTERM)
     finally:
         cmd.stop()
@@ -207,9 +207,9 @@ def test_flood_of_bad_commands_over_dds(listener, tmp_path):
     proc, log = start_node(tmp_path, "flood")
     try:
         t0 = time.time()
-        assert wait_states(listener, t0, lambda m: True, 10.0)
+        assert wait_states(listener, t0, lambda m: True, 20.0)
         pub = listener.node.create_publisher(WheelVoltages, "wheel_voltage_cmd", 100)
-        wait_for(lambda: pub.get_subscription_count() > 0, 5.0)
+        assert wait_for(lambda: pub.get_subscription_count() > 0, 15.0)
         bad = [[math.nan, 0.0, 0.0], [math.inf] * 3, [1.0, 2.0], [], [1e308, -1e308, 1e308],
                [0.0] * 7, [-math.inf, 5.0, 5.0], [1e300, 1e300, -1e300]]
         for i in range(3000):

@@ -44,7 +44,7 @@ def test_silent_board_stops_node_with_exit_1(listener, tmp_path):
         proc, log = start_node(tmp_path, "silent", board)
         cmd = Commander(listener.node, (9.0, 9.0, 9.0))
         try:
-            assert wait_for(lambda: any(moving(m) for m in states_after(listener, 0)), 15.0)
+            assert wait_for(lambda: any(moving(m) for m in states_after(listener, 0)), 25.0)
             board.silent = True
             assert wait_for(lambda: proc.poll() is not None, 10.0), "node kept running"
             rc = proc.returncode
@@ -63,7 +63,7 @@ def test_frozen_counters_fault(listener, tmp_path):
         t0 = time.time()
         cmd = Commander(listener.node, (9.0, 9.0, 9.0))
         try:
-            assert wait_for(lambda: proc.poll() is not None, 15.0), "no frozen-counter fault"
+            assert wait_for(lambda: proc.poll() is not None, 25.0), "no frozen-counter fault"
             rc = proc.returncode
             outputs = board.outputs()[0]
         finally:
@@ -84,7 +84,7 @@ def test_holding_voltage_is_not_frozen(listener, tmp_path):
         cmd = Commander(listener.node, (2.0, 2.0, 2.0))
         try:
             t0 = time.time()
-            assert wait_for(lambda: len(states_after(listener, t0)) > 60, 10.0)
+            assert wait_for(lambda: len(states_after(listener, t0)) > 60, 20.0)
             assert proc.poll() is None
         finally:
             cmd.stop()
