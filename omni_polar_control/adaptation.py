@@ -163,11 +163,15 @@ def _modified_rates(config, est, law_result, dt):
         n = max(abs(e[0]), abs(e[1]), abs(e[2]))
         scale = 0.0 if n <= config.dead_zone else 1.0 - config.dead_zone / n
     if config.normalisation > 0.0 and scale:
-        gs = regressors(config, est, law_result)
-        m2 = 1.0 + config.normalisation * sum(
-            _dot(g, g) for g, lam in zip(gs, _gains(config)) if lam
-        )
-        scale /= m2
+        g_a, g_b, g_f = regressors(config, est, law_result)
+        gg = 0.0  # |G|^2 over the estimates that adapt
+        if config.lambda_alpha:
+            gg += _dot(g_a, g_a)
+        if config.lambda_beta:
+            gg += _dot(g_b, g_b)
+        if config.lambda_f:
+            gg += _dot(g_f, g_f)
+        scale /= 1.0 + config.normalisation * gg
     ad, bd, fd = scale * ad, scale * bd, scale * fd
     if config.leakage is not Leakage.NONE and config.leakage_gain > 0.0:
         sigma = config.leakage_gain

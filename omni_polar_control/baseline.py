@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from omni_polar_control.kinematics import sc_vectors
-from omni_polar_control.limits import ControllerBase, scale_uniform
+from omni_polar_control.limits import ControllerBase
 from omni_polar_control.types import ControlOutput, LimitFlags
 
 
@@ -60,43 +60,61 @@ class CartesianPIController(ControllerBase):
         super().__init__(config)
 
     def _reset_state(self):
-        self._int_e = np.zeros(3)
-        self._int_w = np.zeros(3)
+        self._int_e = (0.0, 0.0, 0.0)
+        self._int_w = (0.0, 0.0, 0.0)
 
     def _compute(self, z, omega, ref, dt):
+        # Plain floats throughout: a dozen 3-vector numpy operations cost more than the
+        # arithmetic (the simulator's speed target).
         cfg = self.config
         L, R = cfg.geometry.L, cfg.geometry.R  # noqa: N806 - the paper's symbols
-        r, phi, theta = float(z[0]), float(z[1]), float(z[2])
-        p = np.array((r * math.cos(phi), r * math.sin(phi), theta))
-        p_d, p_d_dot = cartesian_reference(ref.z_d, ref.z_d_dot)
-        e = p_d - p
-        cmd = p_d_dot + cfg.pi_kp * e + cfg.pi_ki * self._int_e
+        r, phi, theta = z.tolist()
+        rd, phid, thd = (float(v) for v in ref.z_d)
+        rdd, phidd, thdd = (float(v) for v in ref.z_d_dot)
+        cp, sp = math.cos(phi), math.sin(phi)
+        cd, sd = math.cos(phid), math.sin(phid)
+        # e = p_d - p, with p_d' from the polar reference (cartesian_reference).
+        e = (rd * cd - r * cp, rd * sd - r * sp, thd - theta)
+        pdd = (rdd * cd - rd * phidd * sd, rdd * sd + rd * phidd * cd, thdd)
+        kp, ki, ie = cfg.pi_kp, cfg.pi_ki, self._int_e
+        cmd = [pdd[i] + kp * e[i] + ki * ie[i] for i in range(3)]
         s, c = sc_vectors(theta)
-        p_mat = np.array((s, c, (L, L, L))).T
-        w_star, s_w = scale_uniform(p_mat @ cmd / R, cfg.omega_star_limit_value)
-        w_err = w_star - omega
-        u, s_u = scale_uniform(cfg.pi_kw * w_err + cfg.pi_kwi * self._int_w,
-                               cfg.voltage_limit_value)  # fmt: skip
-        flags = LimitFlags.NONE
+        # omega* = P(theta) cmd / R, rows (s_i, c_i, L).
+        w_star = [(s[i] * cmd[0] + c[i] * cmd[1] + L * cmd[2]) / R for i in range(3)]
+        s_w = _uniform_factor(w_star, cfg.omega_star_limit_value)
+        w_star = [s_w * v for v in w_star]
+        wl = omega.tolist()
+        w_err = [w_star[i] - wl[i] for i in range(3)]
+        kw, kwi, iw = cfg.pi_kw, cfg.pi_kwi, self._int_w
+        u = [kw * w_err[i] + kwi * iw[i] for i in range(3)]
+        s_u = _uniform_factor(u, cfg.voltage_limit_value)
+        u = [s_u * v for v in u]
+        flags = 0
         if s_w < 1.0:
-            flags |= LimitFlags.OMEGA_STAR_LIMITED
+            flags |= LimitFlags.OMEGA_STAR_LIMITED.value
         if s_u < 1.0:
-            flags |= LimitFlags.VOLTAGE_SATURATED
+            flags |= LimitFlags.VOLTAGE_SATURATED.value
         if not ref.feasible:
-            flags |= LimitFlags.REFERENCE_INFEASIBLE
+            flags |= LimitFlags.REFERENCE_INFEASIBLE.value
         if s_w == 1.0 and s_u == 1.0:
-            self._int_e = self._int_e + dt * e
-            self._int_w = self._int_w + dt * w_err
+            self._int_e = tuple(ie[i] + dt * e[i] for i in range(3))
+            self._int_w = tuple(iw[i] + dt * w_err[i] for i in range(3))
         out = ControlOutput(
-            voltage=u,
-            omega_star=w_star,
+            voltage=np.array(u),
+            omega_star=np.array(w_star),
             eta=np.zeros(3),
-            pose_error=z - np.asarray(ref.z_d, dtype=float),
+            pose_error=np.array((r - rd, phi - phid, theta - thd)),
             estimates={},
-            flags=flags,
+            flags=LimitFlags(flags),
             speed_scale=min(1.0, s_w, s_u),
         )
-        ok = bool(np.all(np.isfinite(self._int_e)) and np.all(np.isfinite(self._int_w)))
+        ok = math.isfinite(sum(self._int_e) + sum(self._int_w))
         if not ok:
             self._reset_state()  # never keep a non-finite integrator
         return out, ok
+
+
+def _uniform_factor(values, limit):
+    """Return the factor of `limits.scale_uniform` for a list of floats."""
+    m = max(abs(v) for v in values)
+    return limit / m if m > limit else 1.0

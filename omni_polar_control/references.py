@@ -199,12 +199,22 @@ def _polar_sample(curve, heading, t, phi, phi_dot, phi_ddot, kind, path_paramete
         th = (math.nan, math.nan, math.nan)
     else:
         th = heading.state(f, f1, f2, f3, phi, phi_dot, phi_ddot)
-    z = np.array([f, phi, th[0]])
-    zd = np.array([f1 * phi_dot, phi_dot, th[1]])
-    zdd = np.array([f2 * phi_dot * phi_dot + f1 * phi_ddot, phi_ddot, th[2]])
+    zd = (f1 * phi_dot, phi_dot, th[1])
     if feasible and limit is not None:
-        feasible = bool(np.max(np.abs(rim_speeds(z, zd, limit[1]))) <= limit[0] * limit[2])
-    return ReferenceSample(float(t), z, zd, zdd, kind, path_parameter, bool(feasible))
+        rim = _rim_speeds(f, phi, th[0], zd[0], zd[1], zd[2], limit[1])
+        feasible = max(abs(rim[0]), abs(rim[1]), abs(rim[2])) <= limit[0] * limit[2]
+    return ReferenceSample(float(t), np.array((f, phi, th[0])), np.array(zd),
+                           np.array((f2 * phi_dot * phi_dot + f1 * phi_ddot, phi_ddot, th[2])),
+                           kind, path_parameter, bool(feasible))  # fmt: skip
+
+
+def _rim_speeds(r, phi, theta, dr, dphi, dth, wheel_base):
+    """`rim_speeds` on floats, as a tuple (the reference's per-sample check)."""
+    d = theta - phi
+    s3 = math.pi / 3.0
+    return (-math.sin(d) * dr + r * math.cos(d) * dphi + wheel_base * dth,
+            -math.sin(s3 - d) * dr - r * math.cos(s3 - d) * dphi + wheel_base * dth,
+            math.sin(s3 + d) * dr - r * math.cos(s3 + d) * dphi + wheel_base * dth)
 
 
 def rim_speeds(z, z_dot, wheel_base=0.23):
@@ -223,15 +233,7 @@ def rim_speeds(z, z_dot, wheel_base=0.23):
     """
     r, phi, theta = (float(v) for v in z)
     dr, dphi, dth = (float(v) for v in z_dot)
-    d = theta - phi
-    s3 = math.pi / 3.0
-    return np.array(
-        [
-            -math.sin(d) * dr + r * math.cos(d) * dphi + wheel_base * dth,
-            -math.sin(s3 - d) * dr - r * math.cos(s3 - d) * dphi + wheel_base * dth,
-            math.sin(s3 + d) * dr - r * math.cos(s3 + d) * dphi + wheel_base * dth,
-        ]
-    )
+    return np.array(_rim_speeds(r, phi, theta, dr, dphi, dth, wheel_base))
 
 
 def _limit_tuple(wheel_speed_limit, wheel_base, wheel_radius):
