@@ -22,7 +22,7 @@ import numpy as np
 
 from omni_polar_control.kinematics import sc_vectors
 from omni_polar_control.limits import ControllerBase
-from omni_polar_control.types import ControlOutput, LimitFlags
+from omni_polar_control.types import LimitFlags
 
 
 def cartesian_reference(z_d, z_d_dot):
@@ -99,19 +99,13 @@ class CartesianPIController(ControllerBase):
         if s_w == 1.0 and s_u == 1.0:
             self._int_e = tuple(ie[i] + dt * e[i] for i in range(3))
             self._int_w = tuple(iw[i] + dt * w_err[i] for i in range(3))
-        out = ControlOutput(
-            voltage=np.array(u),
-            omega_star=np.array(w_star),
-            eta=np.zeros(3),
-            pose_error=np.array((r - rd, phi - phid, theta - thd)),
-            estimates={},
-            flags=LimitFlags(flags),
-            speed_scale=min(1.0, s_w, s_u),
-        )
-        ok = math.isfinite(sum(self._int_e) + sum(self._int_w))
+        pose_error = (r - rd, phi - phid, theta - thd)
+        ok = math.isfinite(sum(self._int_e) + sum(self._int_w) + sum(u) + sum(w_star)
+                           + sum(pose_error))
         if not ok:
             self._reset_state()  # never keep a non-finite integrator
-        return out, ok
+        return (np.array(u), np.array(w_star), np.zeros(3), np.array(pose_error), flags,
+                min(1.0, s_w, s_u), ok)
 
 
 def _uniform_factor(values, limit):

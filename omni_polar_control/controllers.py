@@ -38,7 +38,7 @@ from omni_polar_control.presets import (  # noqa: F401 - re-exported, the contra
     RobustnessReport,
     robustness_check,
 )
-from omni_polar_control.types import ControlOutput, LimitFlags, ReferenceKind
+from omni_polar_control.types import LimitFlags, ReferenceKind
 
 __all__ = [
     "AdaptationRule",
@@ -143,9 +143,8 @@ class PolarController(ControllerBase):
                 flags |= int(pflags)
             else:
                 ok = False
-        out = ControlOutput(u, res.omega_star, res.eta, res.pose_error, self.estimates(),
-                            LimitFlags(flags), speed_scale)
-        return out, ok
+        # res.finite covers u (U scaled by a factor in (0, 1]), omega*, eta and Z_e.
+        return u, res.omega_star, res.eta, res.pose_error, flags, speed_scale, ok
 
 
 def make_controller(kind, config):

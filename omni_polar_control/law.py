@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from omni_polar_control.kinematics import _SIN60
+from omni_polar_control.types import fast_frozen
 
 _INF = math.inf
 
@@ -291,7 +292,8 @@ def evaluate(
     # a sum that overflows from finite terms counts as non-finite too: the safe side.
     finite = math.isfinite(u[0] + u[1] + u[2] + ws0 + ws1 + ws2 + eta0 + eta1 + eta2
                            + e0 + e1 + e2 + ad + bd)
-    return LawResult(
+    return fast_frozen(
+        LawResult,
         voltage=np.array(u),
         alpha_hat_dot=ad,
         beta_hat_dot=bd,

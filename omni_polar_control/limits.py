@@ -35,7 +35,13 @@ import math
 import numpy as np
 
 from omni_polar_control.errors import require_range
-from omni_polar_control.types import ControlOutput, LimitFlags, ReferenceSample, zero_output
+from omni_polar_control.types import (
+    ControlOutput,
+    LimitFlags,
+    ReferenceSample,
+    fast_frozen,
+    zero_output,
+)
 
 
 def quintic_weight(s):
@@ -143,11 +149,14 @@ class ControllerBase:
     """What every controller shares: reset, soft start, input and output guards.
 
     Subclasses implement ``_reset_state()`` and ``_compute(z, omega, ref, dt)``
-    returning ``(ControlOutput, ok)``. `step` never returns a non-finite
-    number: a non-finite input, an arithmetic error, or a non-finite result
-    gives 0 V (`types.zero_output` with the flags that acted, ``speed_scale =
-    0``, the estimates unchanged), and records the reason in ``last_fault``
-    and the count in ``fault_count`` (the node reports it as
+    returning ``(voltage, omega_star, eta, pose_error, flags, speed_scale, ok)``
+    (arrays of shape (3,), ``flags`` an int of `LimitFlags` bits) where ``ok``
+    is True only when every one of those numbers was checked finite. `step`
+    never returns a non-finite number: a non-finite input, an arithmetic
+    error, or a non-finite result gives 0 V (`types.zero_output` with the
+    flags that acted, ``speed_scale = 0``, the estimates unchanged), and
+    records the reason in ``last_fault`` and the count in ``fault_count``
+    (the node reports it as
     ``ControllerState.STATUS_ERROR``).
 
     Parameters
@@ -244,21 +253,20 @@ class ControllerBase:
             reference, self._z0, float(measurement.t) - self._t0, self.config.soft_start_time_s
         )
         try:
-            out, ok = self._compute(z, omega, ref, dt)
+            voltage, omega_star, eta, pose_error, flags, speed_scale, ok = self._compute(
+                z, omega, ref, dt)
         except (ArithmeticError, ValueError) as exc:  # overflow, 0-division, math domain
             return self._fault(f"law raised {exc!r}", z - np.asarray(ref.z_d, dtype=float))
-        if not ok or not all_finite(out.voltage, out.omega_star, out.eta, out.pose_error):
-            return self._fault("law produced non-finite values", out.pose_error, out.flags)
-        flags, speed_scale = out.flags, out.speed_scale
+        if not ok:
+            return self._fault("law produced non-finite values", pose_error,
+                               LimitFlags(flags))  # fmt: skip
         if blending:
-            flags |= LimitFlags.SOFT_START
+            flags |= LimitFlags.SOFT_START.value
         tau = getattr(self.config, "speed_scale_time_constant", 0.0)
         if tau > 0.0:
             k = min(1.0, dt / tau)
             self._speed_scale += k * (speed_scale - self._speed_scale)
             speed_scale = self._speed_scale
-        if flags is out.flags and speed_scale is out.speed_scale:
-            return out
-        # Positional construction: dataclasses.replace costs more than the law's arithmetic.
-        return ControlOutput(out.voltage, out.omega_star, out.eta, out.pose_error,
-                             out.estimates, flags, speed_scale)
+        return fast_frozen(ControlOutput, voltage=voltage, omega_star=omega_star, eta=eta,
+                           pose_error=pose_error, estimates=self.estimates(),
+                           flags=LimitFlags(flags), speed_scale=speed_scale)  # fmt: skip

@@ -191,8 +191,10 @@ class _Heading:
         )
 
 
-def _polar_sample(curve, heading, t, phi, phi_dot, phi_ddot, kind, path_parameter, limit):
-    f, f1, f2 = curve.f(phi), curve.df(phi), curve.ddf(phi)
+def _polar_sample(curve, heading, t, phi, phi_dot, phi_ddot, kind, path_parameter, limit,
+                  derivatives=None):
+    # ``derivatives``: (f, f', f'') at phi when the caller already has them.
+    f, f1, f2 = derivatives or (curve.f(phi), curve.df(phi), curve.ddf(phi))
     f3 = _third(curve, phi) if heading.mode is ThetaMode.TANGENT else 0.0
     feasible = f > 0.0 and (f * f + f1 * f1) > 0.0
     if heading.mode is ThetaMode.TANGENT and not feasible:
@@ -376,15 +378,16 @@ class PathFollowingReference:
     def sample(self, t):
         """Return the `ReferenceSample` at the current path parameter, stamped ``t`` [s]."""
         phi = self.phi
+        derivatives = None
         if self.phi_dot is not None:
             rate, accel = self.scale * self.phi_dot, 0.0
         else:
-            f, f1, f2 = self.curve.f(phi), self.curve.df(phi), self.curve.ddf(phi)
+            f, f1, f2 = derivatives = self.curve.f(phi), self.curve.df(phi), self.curve.ddf(phi)
             d = f * f + f1 * f1
             rate = self.scale * self.v_d / math.sqrt(d)
             accel = -f1 * (f + f2) * rate * rate / d
         return _polar_sample(self.curve, self._heading, t, phi, rate, accel,
-                             ReferenceKind.PATH_FOLLOWING, phi, self._limit)
+                             ReferenceKind.PATH_FOLLOWING, phi, self._limit, derivatives)
 
 
 class RegulationReference:

@@ -19,6 +19,7 @@ saves); results go into preallocated arrays.
 """
 
 import enum
+import itertools
 import math
 import time
 from dataclasses import dataclass
@@ -27,7 +28,7 @@ import numpy as np
 
 from omni_polar_control.analysis import SimResult, metrics
 from omni_polar_control.errors import ParameterError, require_range
-from omni_polar_control.types import Measurement, ReferenceKind
+from omni_polar_control.types import Measurement, ReferenceKind, fast_frozen
 
 _SQ3 = 1.0 / math.sqrt(3.0)
 _TWO_PI = 2.0 * math.pi
@@ -209,32 +210,38 @@ def dead_reckon_step(x, y, th, dq, wheel_radius, wheel_base):
     return x + c * bx - s * by, y + s * bx + c * by, th + a
 
 
-def _result_from_rows(rows):
-    """Turn the loop's per-step tuples into a `SimResult` (one array per series)."""
+def _seq(a):
+    """Return a 3-vector as a list of floats (ndarray.tolist is the fast path)."""
+    return a.tolist() if isinstance(a, np.ndarray) else a
+
+
+# Columns of a logged row (see the loop): name -> (first column, width).
+_COLUMNS = {
+    "t": (0, 1), "z": (1, 3), "xy": (4, 2), "z_meas": (6, 3), "z_d": (9, 3),
+    "z_d_dot": (12, 3), "omega": (15, 3), "omega_meas": (18, 3), "voltage": (21, 3),
+    "voltage_cmd": (24, 3), "omega_star": (27, 3), "eta": (30, 3), "pose_error": (33, 3),
+    "flags": (36, 1), "speed_scale": (37, 1), "path_parameter": (38, 1), "faults": (39, 1),
+    "alpha_true": (40, 1), "beta_true": (41, 1), "disturbance": (42, 3),
+}
+_ROW_WIDTH = 45
+
+
+def _result_from_rows(rows, estimates):
+    """Turn the loop's flat per-step tuples into a `SimResult` (one array per series)."""
     n = len(rows)
-    if n == 0:
-        return SimResult.allocate(0)
-    cols = list(zip(*rows))
-
-    def vec(i, width=3):
-        return np.array(cols[i], dtype=float).reshape(n, width)
-
-    def col(i, dtype=float):
-        return np.array(cols[i], dtype=dtype)
-
+    table = np.fromiter(itertools.chain.from_iterable(rows), dtype=float,
+                        count=n * _ROW_WIDTH).reshape(n, _ROW_WIDTH)  # fmt: skip
+    series = {}
+    for name, (i, width) in _COLUMNS.items():
+        series[name] = table[:, i] if width == 1 else table[:, i:i + width].copy()
+    series["flags"] = series["flags"].astype(np.int64)
+    series["faults"] = series["faults"].astype(bool)
     names = []
-    for est in cols[23]:  # keep first-seen order; a name may appear late
+    for est in estimates:  # keep first-seen order; a name may appear late
         names.extend(k for k in est if k not in names)
-    estimates = {k: np.array([e.get(k, math.nan) for e in cols[23]], dtype=float)
-                 for k in names}
-    return SimResult(
-        col(0), np.column_stack((col(1), col(2), col(3))), vec(7), vec(11),
-        xy=np.column_stack((col(4), col(5))), z_meas=vec(6), z_d_dot=vec(8), omega=vec(9),
-        omega_meas=vec(10), voltage_cmd=vec(12), omega_star=vec(13), eta=vec(14),
-        pose_error=vec(15), estimates=estimates, flags=col(16, np.int64),
-        speed_scale=col(17), path_parameter=col(18), faults=col(19, bool),
-        alpha_true=col(20), beta_true=col(21), disturbance=vec(22),
-    )
+    series["estimates"] = {k: np.array([e.get(k, math.nan) for e in estimates], dtype=float)
+                           for k in names}  # fmt: skip
+    return SimResult(**series)
 
 
 def _controller_name(kind):
@@ -286,8 +293,8 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
         else opts.plant_voltage_limit
     u_lim = math.inf if u_lim is None else float(u_lim)
     f_val = scenario.disturbance if opts.disturbance_value is None else opts.disturbance_value
-    rng = np.random.default_rng(opts.seed)
     if opts.disturbance is Disturbance.RANDOM:
+        rng = np.random.default_rng(opts.seed)  # only here: creating one costs ms
         f_table = rng.uniform(-f_val, f_val, size=(n_steps, 3)).tolist()
     else:
         f_c = 0.0 if opts.disturbance is Disturbance.NONE else float(f_val)
@@ -311,8 +318,8 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
     reference = scenario.make_reference()
     path_following = scenario.kind is ReferenceKind.PATH_FOLLOWING
 
-    rows = []
-    log_append = rows.append
+    rows, estimates = [], []
+    log_append, log_estimates = rows.append, estimates.append
     pending = [(0.0, 0.0, 0.0)] * opts.delay_steps
     bar = None
     if progress:
@@ -349,7 +356,7 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
         else:
             wm = (w1, w2, w3)
             z_meas = (rt, phi_true, th)
-        meas = Measurement(t, np.array(z_meas), np.array(wm))
+        meas = fast_frozen(Measurement, t=t, z=np.array(z_meas), omega=np.array(wm))
         ref = reference.sample(t)
         if k == 0:
             controller.reset(meas)
@@ -371,12 +378,12 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
         alpha, beta = params_at(t)
         f = f_table[k] if f_table is not None else (f_c, f_c, f_c)
 
-        # --- log row k (list appends: numpy row writes cost more than the law) ---
-        log_append((t, rt, phi_true, th, x, y, z_meas, ref.z_d, ref.z_d_dot, (w1, w2, w3), wm,
-                    u, u_cmd, out.omega_star, out.eta, out.pose_error, int(out.flags),
-                    out.speed_scale, ref.path_parameter,
-                    getattr(controller, "last_fault", None) is not None, alpha, beta, f,
-                    out.estimates))
+        # --- log row k: one flat tuple of floats (numpy row writes cost more than the law)
+        log_append((t, rt, phi_true, th, x, y, *z_meas, *_seq(ref.z_d), *_seq(ref.z_d_dot),
+                    w1, w2, w3, *wm, *u, *_seq(u_cmd), *_seq(out.omega_star), *_seq(out.eta),
+                    *_seq(out.pose_error), int(out.flags), out.speed_scale, ref.path_parameter,
+                    getattr(controller, "last_fault", None) is not None, alpha, beta, *f))
+        log_estimates(out.estimates)
 
         # --- plant over [t, t + dt) ----------------------------------------
         x, y, th, w1, w2, w3, q1, q2, q3 = _plant_period(
@@ -395,7 +402,7 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
     if bar is not None:
         bar.close()
     wall = time.perf_counter() - wall0
-    res = _result_from_rows(rows)
+    res = _result_from_rows(rows, estimates)
     res.wall_time_s = wall
     res.stopped_early = stopped
     res.name = scenario.name

@@ -12,6 +12,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+def fast_frozen(cls, **values):
+    """Return an instance of the frozen dataclass ``cls`` without its generated ``__init__``.
+
+    A frozen dataclass's ``__init__`` sets each field through
+    ``object.__setattr__``, about 0.1 us a field: in a control step (two such
+    objects, 25 fields) that costs more than the law's arithmetic. Give every
+    field; nothing is validated (callers pass numbers they just computed),
+    and the instance stays frozen.
+    """
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    return obj
+
+
 class ReferenceKind(enum.IntEnum):
     """What a reference asks for."""
 
