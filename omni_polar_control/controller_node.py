@@ -9,7 +9,9 @@ Safety rule: if any input is missing, older than ``input_timeout_s``
 HOLD_ZERO, never a stale law step. When inputs come back the controller is
 reset: its soft start blends from the pose it then measures. The same
 happens when the reference restarts (``reference_time`` goes backwards) or
-switches (its ``name`` changes).
+switches (its ``name`` changes). An adaptive law keeps its estimates over
+these resets (the drive did not change); they start from the parameters
+only when the node starts.
 
 The reference is extrapolated from its stamp to the cycle's time with its
 own derivatives (z_d + ż_d Δ + z̈_d Δ²/2), so a reference published at the
@@ -246,7 +248,7 @@ class ControllerNode(Node):
                                  raw.z_d_ddot, raw.kind, raw.path_parameter, raw.feasible)
         meas = Measurement(now, self.pose[1], self.wheels[1])
         if not self.running or restarted:
-            self.controller.reset(meas)
+            self.controller.reset(meas, keep_estimates=True)
             self.running = True
         out = self.controller.step(meas, sample, dt)
         status = ControllerState.STATUS_RUNNING

@@ -81,6 +81,9 @@ class PolarController(ControllerBase):
         self.beta_hat = float(self.config.beta_hat0)
         self.f_hat = float(self.config.f_hat_initial)
 
+    def _reset_integrators(self):
+        """Nothing to reset: the polar laws have no integrators, only estimates."""
+
     def estimates(self):
         """Return ``alpha_hat``, ``beta_hat`` (and ``f_hat`` if estimated) of the adaptive law."""
         if self.kind is ControllerKind.ADAPTIVE:

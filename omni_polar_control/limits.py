@@ -183,18 +183,30 @@ class ControllerBase:
         """Return the named estimates published with each output."""
         return {}
 
-    def reset(self, measurement):
+    def reset(self, measurement, keep_estimates=False):
         """Start (again) from ``measurement``: the soft start begins at its pose and time.
 
         Parameters
         ----------
         measurement : Measurement
+        keep_estimates : bool
+            Keep what an adaptive law has learned of the drive (``alpha_hat``,
+            ``beta_hat``, ``f_hat``): the motors did not change because the
+            inputs paused or the reference restarted. Integrators of the
+            other laws are reset either way (they would only wind up).
         """
         z = np.asarray(measurement.z, dtype=float)
         self._z0 = z.copy() if all_finite(z) else None
         self._t0 = float(measurement.t)
         self._speed_scale = 1.0
         self.last_fault = None
+        if keep_estimates:
+            self._reset_integrators()
+        else:
+            self._reset_state()
+
+    def _reset_integrators(self):
+        """Reset what must restart with the soft start but is not an estimate."""
         self._reset_state()
 
     def _fault(self, reason, pose_error=None, flags=None):

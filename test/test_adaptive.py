@@ -201,3 +201,32 @@ def test_estimates_converge_towards_true_values_when_excited():
     assert abs(a - 0.25) < 0.05 < abs(0.4 - 0.25)
     assert abs(b - 0.3) < abs(0.4 - 0.3)
     assert PRACTICAL.adaptation_rule is AdaptationRule.GRADIENT
+
+
+def test_reset_keeps_learned_estimates_only_when_asked():
+    from omni_polar_control.controllers import make_controller
+    from omni_polar_control.types import Measurement
+
+    # 10 s of `payload` (true alpha 0.25, beta 0.3; estimates start at 0.4, 0.4): they move.
+    sc = SCENARIOS["payload"].with_changes(duration_s=10.0)
+    ctl = make_controller(ControllerKind.ADAPTIVE, PRACTICAL)
+    simulate(sc, ControllerKind.ADAPTIVE, PRACTICAL, controller=ctl)
+    learned = ctl.estimates()
+    assert abs(learned["alpha_hat"] - 0.4) > 1e-3 or abs(learned["beta_hat"] - 0.4) > 1e-3
+    meas = Measurement(20.0, np.array([0.5, 0.1, 1.0]), np.zeros(3))
+    ctl.reset(meas, keep_estimates=True)  # inputs came back after a hold: same motors
+    assert ctl.estimates() == learned
+    ctl.reset(meas)  # a fresh start
+    assert ctl.estimates() == {"alpha_hat": 0.4, "beta_hat": 0.4, "f_hat": 0.0}
+
+
+def test_pi_integrators_reset_even_when_estimates_are_kept():
+    from omni_polar_control.controllers import make_controller
+    from omni_polar_control.types import Measurement
+
+    sc = SCENARIOS["payload"].with_changes(duration_s=3.0)
+    ctl = make_controller(ControllerKind.CARTESIAN_PI, PRACTICAL)
+    simulate(sc, ControllerKind.CARTESIAN_PI, PRACTICAL, controller=ctl)
+    assert any(v != 0.0 for v in ctl._int_w)  # it integrated something
+    ctl.reset(Measurement(5.0, np.array([0.5, 0.1, 1.0]), np.zeros(3)), keep_estimates=True)
+    assert ctl._int_e == (0.0, 0.0, 0.0) and ctl._int_w == (0.0, 0.0, 0.0)
