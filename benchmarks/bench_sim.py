@@ -28,35 +28,45 @@ class _Null:
 
 
 def _bench(name, duration, kind, preset, options=None, controller=None):
+    """Return (loop x real time, whole-call x real time, loop us/step), best of 3."""
     sc = SCENARIOS[name].with_changes(duration_s=duration, settle_time_s=0.0)
     cfg = ControllerConfig.preset(preset)
-    best = None
+    best_loop = best_call = None
     for _ in range(3):
         t0 = time.perf_counter()
         res = simulate(sc, kind, cfg, options, controller=controller)
         wall = time.perf_counter() - t0
-        best = wall if best is None else min(best, wall)
+        best_call = wall if best_call is None else min(best_call, wall)
+        loop = res.wall_time_s  # the stepping loop: law, plant, reference, logging
+        best_loop = loop if best_loop is None else min(best_loop, loop)
     n = res.metrics["n_steps"]  # fewer than planned when the run diverged and stopped
-    return n / sc.rate_hz / best, best / n * 1e6
+    sim_s = n / sc.rate_hz
+    return sim_s / best_loop, sim_s / best_call, best_loop / n * 1e6
 
 
 def main():
-    print(f"{'scenario':22s} {'rate':>6s} {'controller':14s} {'preset':10s} {'options':14s}"
-          f" {'x real time':>11s} {'us/step':>8s}")
+    print("x real time: 'loop' = law + plant + reference + logging (the target's scope);")
+    print("'call' = the whole simulate() call, with setup, arrays and metrics.")
+    print(f"{'scenario':14s} {'rate':>5s} {'controller':13s} {'preset':10s} {'options':14s}"
+          f" {'loop x':>7s} {'call x':>7s} {'us/step':>8s}")
     cases = [("limacon-x10", 30.0, 100), ("rose-1/3", 10.0, 1000)]
+
+    def row(name, rate, ctl, preset, opt_name, figures):
+        loop, call, us = figures
+        print(f"{name:14s} {rate:5d} {ctl:13s} {preset:10s} {opt_name:14s}"
+              f" {loop:7.0f} {call:7.0f} {us:8.1f}")
+
     for name, duration, rate in cases:
         for opt_name, opts in (("ideal", None),
                                ("enc+delay+dac", SimOptions(real_encoders=True, delay_steps=1,
                                                             dac_bits=14))):
-            rtf, us = _bench(name, duration, ControllerKind.KINEMATIC, Preset.PAPER, opts,
-                             controller=_Null())
-            print(f"{name:22s} {rate:6d} {'(none)':14s} {'-':10s} {opt_name:14s}"
-                  f" {rtf:11.0f} {us:8.1f}")
+            row(name, rate, "(none)", "-", opt_name,
+                _bench(name, duration, ControllerKind.KINEMATIC, Preset.PAPER, opts,
+                       controller=_Null()))
         for kind in ControllerKind:
             for preset in Preset:
-                rtf, us = _bench(name, duration, kind, preset)
-                print(f"{name:22s} {rate:6d} {kind.value:14s} {preset.value:10s} {'ideal':14s}"
-                      f" {rtf:11.0f} {us:8.1f}")
+                row(name, rate, kind.value, preset.value, "ideal",
+                    _bench(name, duration, kind, preset))
 
 
 if __name__ == "__main__":
