@@ -47,6 +47,7 @@ odometry_node:
     polar_origin: [0.0, 0.0]
     counts_per_wheel_rev: 24000.0      # 300 pulses x 4 x gear ratio 20
     slip_fraction: 0.01
+    publish_tf: true                   # odom -> base_link on /tf (tf2_ros: system ROS)
 
 trajectory_node:
   ros__parameters:

@@ -84,6 +84,28 @@ def polar_pose_from_msg(msg, frame_id="odom"):
     return stamp_to_seconds(msg.header.stamp), z
 
 
+def transform_msg(t, pose, frame_id="odom", child_frame_id="base_link"):
+    """Return the ``geometry_msgs/TransformStamped`` of ``child_frame_id`` in ``frame_id``.
+
+    Parameters
+    ----------
+    t : float
+        Stamp [s].
+    pose : array_like, shape (3,)
+        ``[x, y, theta]`` of the child in the parent [m, m, rad] (z = 0: planar).
+    """
+    from geometry_msgs.msg import TransformStamped
+
+    msg = TransformStamped()
+    msg.header.stamp = seconds_to_stamp(t)
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    msg.transform.translation.x = float(pose[0])
+    msg.transform.translation.y = float(pose[1])
+    msg.transform.rotation = yaw_to_quaternion(float(pose[2]))
+    return msg
+
+
 def odometry_msg(t, pose, world_twist, body_twist, covariance, frame_id="odom",
                  child_frame_id="base_link", twist_variance=1e-4):
     """Return ``nav_msgs/Odometry`` (REP-105: pose in odom, twist in base_link).

@@ -5,8 +5,12 @@ Subscribes ``wheel_states`` (sensor-data QoS) and the optional
 ``polar_pose`` and ``odom`` once per wheel state; serves ``~/set_pose``.
 A wheel state with non-finite values, or stamped earlier than the previous
 one, is dropped and counted (no pose is published for it, so the controller
-sees its input go stale and commands 0 V). No TF is broadcast (tf2 is not
-among the PyPI wheels); ``odom`` carries the same transform.
+sees its input go stale and commands 0 V).
+
+With ``publish_tf`` (default) the same pose is broadcast as the TF
+``odom -> base_link`` (REP-105) through ``tf2_ros.TransformBroadcaster``.
+tf2_ros ships with a system ROS 2 (the robot PC) but not with the PyPI
+wheels: there the node says so once and ``odom`` alone carries the pose.
 """
 
 import math
@@ -44,7 +48,18 @@ PARAMS = (
           0.0, 60.0),
     Param("odom_frame", "odom", "frame of the pose (REP-105)", "-", read_only=True),
     Param("base_frame", "base_link", "child frame of odom (REP-105)", "-", read_only=True),
+    Param("publish_tf", True, "broadcast odom -> base_link on /tf (needs tf2_ros)", "-",
+          read_only=True),
 )
+
+
+def make_broadcaster(node):
+    """Return a ``tf2_ros.TransformBroadcaster`` for ``node``, or None without tf2_ros."""
+    try:
+        from tf2_ros import TransformBroadcaster
+    except ImportError:
+        return None
+    return TransformBroadcaster(node)
 
 
 class OdometryNode(Node):
@@ -61,6 +76,10 @@ class OdometryNode(Node):
             slip_fraction=p["slip_fraction"])
         self.odom_frame = p["odom_frame"]
         self.base_frame = p["base_frame"]
+        self.tf = make_broadcaster(self) if p["publish_tf"] else None
+        if p["publish_tf"] and self.tf is None:
+            self.get_logger().warn("publish_tf: tf2_ros is not installed (ROS from PyPI "
+                                   "wheels?): no /tf, the odom topic carries the pose")
         self.dropped = 0
         self.corrections = 0
         self._last_stamp = None
@@ -93,6 +112,8 @@ class OdometryNode(Node):
         self.odom_pub.publish(conv.odometry_msg(t, pose, self.odo.world_twist(),
                                                 self.odo.twist_body, self.odo.covariance,
                                                 self.odom_frame, self.base_frame))
+        if self.tf is not None:
+            self.tf.sendTransform(conv.transform_msg(t, pose, self.odom_frame, self.base_frame))
 
     def on_correction(self, msg):
         """Fuse an external pose (Kalman rule of `DeadReckoning.correct`)."""
