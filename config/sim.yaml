@@ -41,6 +41,7 @@ odometry_node:
 trajectory_node:
   ros__parameters:
     rate_hz: 100.0
+    start_ramp_s: 2.0                  # start each run from rest (longer for heavy loads)
     scenario: ellipse-robot            # EQUATIONS.md names; "" = curve/mode below
     curve: "0.2 + 0.1*cos(phi)"
     mode: tracking

@@ -76,6 +76,8 @@ def build_parser():
                    help="f uniform in [-f, f] per wheel and period instead of constant")
     p.add_argument("--slip", type=_fraction, default=0.0, help="wheel slip fraction")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--start-ramp", type=_positive("--start-ramp"), default=None,
+                   help="start the reference from rest over this time [s] (default: off)")
     p.add_argument("--out", default=None, help="output folder (default out/sim/<name>...)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
@@ -156,7 +158,7 @@ def main(argv=None):
         dac_bits=args.dac_bits, delay_steps=1 if args.delay else 0,
         plant_voltage_limit=FROM_SCENARIO if args.voltage_limit is None else args.voltage_limit,
         disturbance=Disturbance.RANDOM if args.random_disturbance else Disturbance.CONSTANT,
-        slip_fraction=args.slip, seed=args.seed,
+        slip_fraction=args.slip, seed=args.seed, start_ramp_s=args.start_ramp or 0.0,
     )
     try:
         opts.validate()

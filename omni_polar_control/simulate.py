@@ -91,6 +91,10 @@ class SimOptions:
     stop_on_divergence : bool
         End the run when the plant state leaves `POSITION_BOUND_M` /
         `OMEGA_BOUND` or becomes non-finite.
+    start_ramp_s : float
+        Start the reference from rest over this time [s]
+        (`omni_polar_control.start_ramp.StartRamp`); 0 = as the scenario
+        defines it (the paper's runs).
     """
 
     real_encoders: bool = False
@@ -107,6 +111,7 @@ class SimOptions:
     substep_s: float = 0.01
     seed: int = 0
     stop_on_divergence: bool = True
+    start_ramp_s: float = 0.0
 
     @property
     def counts_per_rev(self):
@@ -132,6 +137,7 @@ class SimOptions:
             require_range("disturbance_value", self.disturbance_value, 0.0)
         require_range("slip_fraction", self.slip_fraction, 0.0, 1.0, high_open=True)
         require_range("substep_s", self.substep_s, 0.0, low_open=True)
+        require_range("start_ramp_s", self.start_ramp_s, 0.0)
         return self
 
 
@@ -316,6 +322,10 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
     qm_prev = (0.0, 0.0, 0.0)
 
     reference = scenario.make_reference()
+    if opts.start_ramp_s > 0.0:
+        from omni_polar_control.start_ramp import StartRamp
+
+        reference = StartRamp(reference, opts.start_ramp_s)
     path_following = scenario.kind is ReferenceKind.PATH_FOLLOWING
 
     rows, estimates = [], []

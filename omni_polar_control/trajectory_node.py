@@ -14,6 +14,10 @@ published (the controller then holds 0 V).
 
 Path following reads ``speed_scale`` from ``controller_state``: the path
 parameter advances only as fast as the wheels allow.
+
+With ``start_ramp_s > 0`` the reference starts from rest at each start
+and restart (`omni_polar_control.start_ramp`): its own time accelerates
+over that many seconds, so the robot is never asked to outrun it.
 """
 
 import enum
@@ -37,6 +41,7 @@ from omni_polar_control.references import (
 )
 from omni_polar_control.ros_params import Param, check_update, declare_all
 from omni_polar_control.scenarios import SCENARIOS
+from omni_polar_control.start_ramp import StartRamp
 from omni_polar_control.types import ReferenceKind, ReferenceSample
 from omni_polar_msgs.msg import ControllerState, PolarReference
 
@@ -62,6 +67,9 @@ PARAMS = (
     Param("autostart", True, "start publishing at launch", "-"),
     Param("follow_speed_scale", True, "path following slows with controller_state.speed_scale",
           "-"),
+    Param("start_ramp_s", 0.0,
+          "the reference starts from rest over this time at each (re)start; 0 = off", "s",
+          0.0, 60.0),
     Param("frame_id", "odom", "frame of the reference", "-", read_only=True),
 )
 
@@ -82,6 +90,13 @@ def build_reference(p):
     OmniPolarError
         For a bad curve or parameter, naming it.
     """
+    ref, name = _build_unramped(p)
+    if p.get("start_ramp_s", 0.0) > 0.0:
+        ref = StartRamp(ref, p["start_ramp_s"])
+    return ref, name
+
+
+def _build_unramped(p):
     if p["scenario"]:
         return SCENARIOS[p["scenario"]].make_reference(), p["scenario"]
     mode = p["mode"]

@@ -1,0 +1,46 @@
+"""trajectory_node with ``start_ramp_s``: the published reference starts from rest."""
+
+import time
+
+import pytest
+from std_srvs.srv import Trigger
+
+from omni_polar_msgs.msg import PolarReference
+from rosproc import Listener, executable, start, stop, wait_for
+
+pytestmark = pytest.mark.graph
+
+
+def test_published_reference_starts_from_rest_and_reaches_its_rate(tmp_path):
+    # A circle r = 0.2 tracked at phi_d' = 0.5 rad/s with a 1 s ramp: phi_d' published
+    # rises from 0 (tau' = w(0) = 0) to 0.5 after 1 s of reference time, never above.
+    log = tmp_path / "trajectory.log"
+    proc = start([executable("trajectory_node"), "--ros-args", "-p", "scenario:=''",
+                  "-p", "curve:='0.2'", "-p", "phi_rate:=0.5", "-p", "start_ramp_s:=1.0",
+                  "-p", "autostart:=false"], 93, log_path=log)
+    lis = Listener(93, {"reference": PolarReference})
+    client = lis.node.create_client(Trigger, "/trajectory_node/start")
+    try:
+        # Started only once both ends have matched, so the listener sees it from t = 0.
+        assert wait_for(lambda: lis.node.count_publishers("reference") > 0, 20.0), log.read_text()
+        assert client.wait_for_service(timeout_sec=20.0)
+        time.sleep(0.5)
+        future = client.call_async(Trigger.Request())
+        assert wait_for(future.done, 10.0) and future.result().success
+
+        def late():
+            return [m for _, m in lis.get("reference") if m.reference_time > 1.5]
+
+        assert wait_for(lambda: len(late()) > 10, 20.0), log.read_text()
+        refs = [m for _, m in lis.get("reference")]
+        ramp = [m for m in refs if m.reference_time <= 0.95]
+        assert len(ramp) > 50  # 100 Hz over the ramp
+        assert all(0.0 <= m.z_d_dot[1] < 0.5 for m in ramp)
+        assert min(m.z_d_dot[1] for m in ramp) < 0.01  # from rest
+        rates = [m.z_d_dot[1] for m in ramp]
+        assert rates == sorted(rates)  # rising all the way
+        assert all(m.z_d_dot[1] == pytest.approx(0.5) for m in late())
+    finally:
+        lis.node.destroy_client(client)
+        lis.close()
+        assert stop(proc) == 0
