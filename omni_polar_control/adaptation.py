@@ -156,7 +156,10 @@ RULES = {AdaptationRule.GRADIENT: gradient_rule, AdaptationRule.DISCRETE: discre
 
 def _modified_rates(config, est, law_result, dt):
     """Rule, dead zone, normalisation and leakage: the rates before anti-windup."""
-    ad, bd, fd = RULES[config.adaptation_rule](config, est, law_result, dt)
+    rule = config.adaptation_rule
+    # The common rule without the enum-keyed lookup (this runs every control period).
+    ad, bd, fd = (gradient_rule if rule is AdaptationRule.GRADIENT else RULES[rule])(
+        config, est, law_result, dt)
     scale = 1.0
     if config.dead_zone > 0.0:
         e = law_result.eta.tolist()

@@ -359,8 +359,11 @@ class PathFollowingReference:
 
     def advance(self, dt, speed_scale=1.0):
         """Move φ_d on by ``dt`` [s] at ``speed_scale`` ∈ [0, 1] of the nominal rate."""
-        dt = require_range("dt", dt, 0.0)
-        s = min(1.0, max(0.0, require_finite("speed_scale", speed_scale)))
+        if not (isinstance(dt, float) and 0.0 <= dt < math.inf):  # checked path: rare
+            dt = require_range("dt", dt, 0.0)
+        if not (isinstance(speed_scale, float) and math.isfinite(speed_scale)):
+            speed_scale = require_finite("speed_scale", speed_scale)
+        s = min(1.0, max(0.0, speed_scale))
         self.scale = s
         self.time += dt
         if self.phi_dot is not None:
