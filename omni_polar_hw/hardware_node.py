@@ -21,6 +21,7 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.time import Time
 
 from omni_polar_control.errors import OmniPolarError
+from omni_polar_control.ros_params import check_update
 from omni_polar_hw.backends.base import BackendError
 from omni_polar_hw.encoders import EncoderDecoder, EncoderFault
 from omni_polar_hw.node_config import PARAMETERS, BackendKind, build, make_backend
@@ -29,21 +30,6 @@ from omni_polar_hw.safety import CommandGate, Fault
 OK = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
 ERROR = TransitionCallbackReturn.ERROR
-
-
-def _descriptor(p):
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-
-    # Float parameters take integers too ("rate_hz:=100"); build() converts and checks.
-    d = ParameterDescriptor(name=p.name, description=p.description,
-                            dynamic_typing=isinstance(p.default, float))
-    if p.low is not None:
-        if isinstance(p.default, int) and not isinstance(p.default, bool):
-            d.integer_range = [IntegerRange(from_value=int(p.low), to_value=int(p.high), step=0)]
-        else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(p.low),
-                                                         to_value=float(p.high), step=0.0)]
-    return d
 
 
 class HardwareNode(LifecycleNode):
@@ -59,7 +45,10 @@ class HardwareNode(LifecycleNode):
         from omni_polar_msgs.msg import WheelState, WheelVoltages
 
         for p in PARAMETERS:
-            self.declare_parameter(p.name, p.default, _descriptor(p))
+            self.declare_parameter(p.name, p.default, p.descriptor())
+        # Run-time changes (applied at the next configure) are refused with a reason
+        # naming the parameter when they are NaN, out of range or of the wrong type.
+        self.add_on_set_parameters_callback(lambda ps: check_update(PARAMETERS, ps))
         self.auto_activate = bool(self.get_parameter("auto_activate").value)
         self.exit_code = None
         self.cfg = None

@@ -1,7 +1,9 @@
 """The hardware node's parameter table and what it builds, free of ROS.
 
-`PARAMETERS` is the one table: name, default, unit/description, range. The
-node declares each with a ParameterDescriptor made from it; `build` turns
+`PARAMETERS` is the one table, rows of the shared
+`omni_polar_control.param_table.Param` (name, default, description, unit,
+range, choices). The node declares each with the ParameterDescriptor made
+from it and checks run-time changes with it; `build` turns
 a ``{name: value}`` dict into the configured objects (and raises
 `ParameterError` naming the parameter), so the mapping is tested without
 ROS. Register offsets are plain integers (ROS parameters have no hex).
@@ -13,6 +15,7 @@ from dataclasses import dataclass
 from omni_polar_control.errors import ParameterError
 from omni_polar_control.kinematics import Geometry
 from omni_polar_control.motor import MotorParams
+from omni_polar_control.param_table import Param
 from omni_polar_hw.backends.hctl2032 import Hctl2032Wiring
 from omni_polar_hw.backends.pio import PioConfig
 from omni_polar_hw.backends.pio_da import PioDaWiring
@@ -39,83 +42,75 @@ class BackendKind(enum.Enum):
             raise ParameterError("backend", text, "must be one of sim, pio, serial") from None
 
 
-@dataclass(frozen=True)
-class Param:
-    """One row of the parameter table."""
-
-    name: str
-    default: object
-    description: str
-    low: float = None
-    high: float = None
-
-
 P = Param
 PARAMETERS = (
-    P("backend", "sim", "hardware backend: sim, pio or serial"),
-    P("rate_hz", 100.0, "[Hz] loop rate", 1.0, 2000.0),
-    P("auto_activate", False, "configure and activate at start (standalone use)"),
-    P("exit_on_error", True, "leave the process with code 1 after a fault (0 V written)"),
-    P("command_timeout_s", 0.2, "[s] command age beyond which 0 V is applied", 0.001, 10.0),
-    P("check_command_stamp", True, "count the command's header stamp age against the timeout"),
-    P("slew_rate_v_per_s", 480.0, "[V/s] slew limit of normal commands; 0 = off", 0.0, 1e6),
-    P("frozen_voltage_v", 6.0, "[V] |U| that must move a wheel (frozen-counter check)",
-      0.01, 1000.0),
+    P("backend", "sim", "hardware backend: sim, pio or serial",
+      "-", choices=("sim", "pio", "serial")),
+    P("rate_hz", 100.0, "loop rate", "Hz", 1.0, 2000.0),
+    P("auto_activate", False, "configure and activate at start (standalone use)", "-"),
+    P("exit_on_error", True, "leave the process with code 1 after a fault (0 V written)", "-"),
+    P("command_timeout_s", 0.2, "command age beyond which 0 V is applied", "s", 0.001, 10.0),
+    P("check_command_stamp", True, "count the command's header stamp age against the timeout",
+      "-"),
+    P("slew_rate_v_per_s", 480.0, "slew limit of normal commands; 0 = off", "V/s", 0.0, 1e6),
+    P("frozen_voltage_v", 6.0, "|U| that must move a wheel (frozen-counter check)",
+      "V", 0.01, 1000.0),
     P("frozen_cycles", 50, "cycles of frozen counter at that |U| that make a fault; 0 = off",
-      0, 100000),
-    P("diagnostics_period_s", 1.0, "[s] /diagnostics period", 0.05, 60.0),
-    P("frame_id", "base_link", "frame of the wheel state header"),
-    P("write_log_path", "", "if set, append every DAC write (codes, volts) to this file"),
-    P("encoder.pulses_per_rev", 300, "encoder lines per motor turn", 1, 1000000),
-    P("encoder.quadrature", 4, "counts per line (4X mode)", 1, 4),
-    P("encoder.gear_ratio", 20.0, "motor turns per wheel turn r_g", 0.001, 10000.0),
-    P("encoder.signs", [1, 1, 1], "+1/-1 per wheel: count direction vs model"),
-    P("encoder.max_wheel_speed", 60.0, "[rad/s] above this an increment is a jump fault",
-      0.1, 10000.0),
-    P("encoder.filter_tau_s", 0.0, "[s] wheel-speed low-pass time constant; 0 = off",
-      0.0, 10.0),
-    P("output.mode", "bipolar", "bipolar or magnitude_direction"),
-    P("output.model_limit_v", 24.0, "[V] |U| clamp (model volts)", 0.01, 1000.0),
-    P("output.card_full_scale_v", 10.0, "[V] card output at the model limit", 0.01, 100.0),
-    P("output.card_min_v", -10.0, "[V] card output at code 0", -100.0, 100.0),
-    P("output.card_max_v", 10.0, "[V] card output at code 2^bits", -100.0, 100.0),
-    P("output.bits", 14, "DAC resolution [bits]", 1, 24),
-    P("output.signs", [1, 1, 1], "+1/-1 per wheel: driver wiring polarity"),
-    P("output.direction_high_is_negative", True, "direction bit set means U < 0"),
-    P("pio.device", "/dev/port", "port I/O device (needs root or CAP_SYS_RAWIO)"),
-    P("pio.dio_base", 0, "DIO card I/O base; 0 = from PCI sysfs", 0, 65535),
-    P("pio.da_base", 0, "DAC card I/O base; 0 = from PCI sysfs", 0, 65535),
-    P("pio.dio_pci_slot", "", "DIO card PCI slot for the sysfs lookup (e.g. 0000:03:01.0)"),
-    P("pio.da_pci_slot", "", "DAC card PCI slot for the sysfs lookup"),
-    P("pio.settle_s", 0.0, "[s] extra wait per counter control step", 0.0, 0.001),
-    P("pio.dio.data_port", 0xC0, "offset of the data-bus input port", 0, 255),
-    P("pio.dio.control_port", 0xC4, "offset of the SEL/XY/OE output port", 0, 255),
-    P("pio.dio.aux_port", 0xC8, "offset of the reset/EN output port", 0, 255),
-    P("pio.dio.config_port", 0xCC, "offset of the 8255 control word", 0, 255),
-    P("pio.dio.wheels", [0, 0, 0, 1, 1, 0], "(chip, axis) of wheels 1, 2, 3, flattened"),
-    P("pio.da.dal", 0xF0, "offset of the DA low byte", 0, 255),
-    P("pio.da.dah", 0xF4, "offset of the DA high byte", 0, 255),
-    P("pio.da.strobe_base", 0xE0, "offset of DAC chip select 0", 0, 255),
-    P("pio.da.dout_low", 0xF8, "offset of the digital output (direction bits)", 0, 255),
-    P("pio.da.channels", [0, 1, 2], "DAC channel of wheels 1, 2, 3"),
-    P("pio.da.direction_bits", [0, 1, 2], "digital output bit of each wheel's direction"),
-    P("serial.port", "/dev/ttyACM0", "serial bridge tty"),
-    P("serial.baudrate", 115200, "[Bd]", 1200, 4000000),
-    P("serial.timeout_s", 0.02, "[s] response wait per attempt", 0.001, 1.0),
-    P("serial.retries", 2, "extra attempts per request", 0, 20),
-    P("serial.watchdog_ms", 250, "[ms] board-side watchdog", 10, 60000),
-    P("sim.alpha", 0.4, "[rad/(s^2 V)] Eq. 11 alpha", 1e-6, 1000.0),
-    P("sim.beta", 0.4, "[1/s] Eq. 11 beta", 0.0, 1000.0),
-    P("sim.f", [0.3, 0.3, 0.3], "[rad/s^2] Eq. 11 f per wheel"),
-    P("sim.coulomb_friction", True, "f opposes motion and holds a wheel at rest"),
-    P("sim.schedule", "", "alpha/beta intervals 't0 t1 alpha beta; ...' [s, s, ., .]"),
-    P("sim.initial_pose", [0.0, 0.0, 0.0], "[m, m, rad] x, y, theta at configure"),
-    P("sim.slip", [0.0, 0.0, 0.0], "fraction of rim speed lost per wheel"),
-    P("sim.accel_noise", 0.0, "[rad/s^2] std of wheel acceleration noise", 0.0, 100.0),
-    P("sim.count_noise", 0, "[counts] uniform jitter on readings", 0, 1000),
-    P("sim.wheel_radius", 0.0508, "[m] R", 0.001, 10.0),
-    P("sim.wheel_base", 0.23, "[m] L, centre to wheel", 0.001, 10.0),
-    P("sim.seed", 0, "noise seed", 0, 2**31 - 1),
+      "-", 0, 100000),
+    P("diagnostics_period_s", 1.0, "/diagnostics period", "s", 0.05, 60.0),
+    P("frame_id", "base_link", "frame of the wheel state header", "-"),
+    P("write_log_path", "", "if set, append every DAC write (codes, volts) to this file", "-"),
+    P("encoder.pulses_per_rev", 300, "encoder lines per motor turn", "-", 1, 1000000),
+    P("encoder.quadrature", 4, "counts per line (4X mode)", "-", 1, 4),
+    P("encoder.gear_ratio", 20.0, "motor turns per wheel turn r_g", "-", 0.001, 10000.0),
+    P("encoder.signs", [1, 1, 1], "+1/-1 per wheel: count direction vs model", "-"),
+    P("encoder.max_wheel_speed", 60.0, "above this an increment is a jump fault",
+      "rad/s", 0.1, 10000.0),
+    P("encoder.filter_tau_s", 0.0, "wheel-speed low-pass time constant; 0 = off", "s", 0.0, 10.0),
+    P("output.mode", "bipolar", "bipolar or magnitude_direction",
+      "-", choices=("bipolar", "magnitude_direction")),
+    P("output.model_limit_v", 24.0, "|U| clamp (model volts)", "V", 0.01, 1000.0),
+    P("output.card_full_scale_v", 10.0, "card output at the model limit", "V", 0.01, 100.0),
+    P("output.card_min_v", -10.0, "card output at code 0", "V", -100.0, 100.0),
+    P("output.card_max_v", 10.0, "card output at code 2^bits", "V", -100.0, 100.0),
+    P("output.bits", 14, "DAC resolution", "bits", 1, 24),
+    P("output.signs", [1, 1, 1], "+1/-1 per wheel: driver wiring polarity", "-"),
+    P("output.direction_high_is_negative", True, "direction bit set means U < 0", "-"),
+    P("pio.device", "/dev/port", "port I/O device (needs root or CAP_SYS_RAWIO)", "-"),
+    P("pio.dio_base", 0, "DIO card I/O base; 0 = from PCI sysfs", "-", 0, 65535),
+    P("pio.da_base", 0, "DAC card I/O base; 0 = from PCI sysfs", "-", 0, 65535),
+    P("pio.dio_pci_slot", "", "DIO card PCI slot for the sysfs lookup (e.g. 0000:03:01.0)", "-"),
+    P("pio.da_pci_slot", "", "DAC card PCI slot for the sysfs lookup", "-"),
+    P("pio.settle_s", 0.0, "extra wait per counter control step", "s", 0.0, 0.001),
+    P("pio.dio.data_port", 0xC0, "offset of the data-bus input port", "-", 0, 255),
+    P("pio.dio.control_port", 0xC4, "offset of the SEL/XY/OE output port", "-", 0, 255),
+    P("pio.dio.aux_port", 0xC8, "offset of the reset/EN output port", "-", 0, 255),
+    P("pio.dio.config_port", 0xCC, "offset of the 8255 control word", "-", 0, 255),
+    P("pio.dio.wheels", [0, 0, 0, 1, 1, 0], "(chip, axis) of wheels 1, 2, 3, flattened", "-"),
+    P("pio.da.dal", 0xF0, "offset of the DA low byte", "-", 0, 255),
+    P("pio.da.dah", 0xF4, "offset of the DA high byte", "-", 0, 255),
+    P("pio.da.strobe_base", 0xE0, "offset of DAC chip select 0", "-", 0, 255),
+    P("pio.da.dout_low", 0xF8, "offset of the digital output (direction bits)", "-", 0, 255),
+    P("pio.da.channels", [0, 1, 2], "DAC channel of wheels 1, 2, 3", "-"),
+    P("pio.da.direction_bits", [0, 1, 2], "digital output bit of each wheel's direction", "-"),
+    P("serial.port", "/dev/ttyACM0", "serial bridge tty", "-"),
+    P("serial.baudrate", 115200, "serial line speed", "Bd", 1200, 4000000),
+    P("serial.timeout_s", 0.02, "response wait per attempt", "s", 0.001, 1.0),
+    P("serial.retries", 2, "extra attempts per request", "-", 0, 20),
+    P("serial.watchdog_ms", 250, "board-side watchdog", "ms", 10, 60000),
+    P("sim.alpha", 0.4, "Eq. 11 alpha", "rad/(s^2 V)", 1e-6, 1000.0),
+    P("sim.beta", 0.4, "Eq. 11 beta", "1/s", 0.0, 1000.0),
+    P("sim.f", [0.3, 0.3, 0.3], "Eq. 11 f per wheel", "rad/s^2"),
+    P("sim.coulomb_friction", True, "f opposes motion and holds a wheel at rest", "-"),
+    P("sim.schedule", "", "alpha/beta intervals 't0 t1 alpha beta; ...'",
+      "s, s, rad/(s^2 V), 1/s"),
+    P("sim.initial_pose", [0.0, 0.0, 0.0], "x, y, theta at configure", "m, m, rad"),
+    P("sim.slip", [0.0, 0.0, 0.0], "fraction of rim speed lost per wheel", "-"),
+    P("sim.accel_noise", 0.0, "std of wheel acceleration noise", "rad/s^2", 0.0, 100.0),
+    P("sim.count_noise", 0, "uniform jitter on readings", "counts", 0, 1000),
+    P("sim.wheel_radius", 0.0508, "wheel radius R", "m", 0.001, 10.0),
+    P("sim.wheel_base", 0.23, "L, centre to wheel", "m", 0.001, 10.0),
+    P("sim.seed", 0, "noise seed", "-", 0, 2**31 - 1),
 )
 DEFAULTS = {p.name: p.default for p in PARAMETERS}
 

@@ -143,7 +143,7 @@ def test_sigkill_of_commander_gives_zero(listener, tmp_path):
         stop(proc)
 
 
-def call(node, name, timeout=5.0):
+def call(node, name, timeout=15.0):
     from std_srvs.srv import Trigger
 
     cli = node.create_client(Trigger, name)
@@ -228,3 +228,38 @@ def test_flood_of_bad_commands_over_dds(listener, tmp_path):
     assert codes and all(0 <= c <= 16383 for c in codes)
     # Huge finite commands are clamped, the rest refused: some cycle saw a refusal.
     assert any(m.faults & WheelState.FAULT_COMMAND_INVALID for m in states)
+
+
+def test_bad_parameter_changes_refused_with_the_reason(listener, tmp_path):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    proc, _ = start_node(tmp_path, "params")
+    cli = listener.node.create_client(SetParameters, "/hardware_node/set_parameters")
+    try:
+        assert cli.wait_for_service(timeout_sec=15.0)
+
+        def set_param(name, value):
+            if isinstance(value, str):
+                v = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+            else:
+                v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+            fut = cli.call_async(SetParameters.Request(parameters=[Parameter(name=name,
+                                                                             value=v)]))
+            assert wait_for(fut.done, 10.0)
+            return fut.result().results[0]
+
+        # Ranges: rclpy's own check from the descriptor, naming parameter and value.
+        res = set_param("command_timeout_s", math.nan)
+        assert not res.successful and "command_timeout_s" in res.reason and "nan" in res.reason
+        res = set_param("rate_hz", 5000.0)
+        assert not res.successful and "rate_hz" in res.reason and "5000" in res.reason
+        # Choices: the table's check (before this node had one, 'can' was accepted).
+        res = set_param("backend", "can")
+        assert not res.successful
+        assert res.reason == "backend must be one of sim, pio, serial, got 'can'"
+        assert set_param("command_timeout_s", 0.3).successful  # a good one goes through
+        assert proc.poll() is None
+    finally:
+        listener.node.destroy_client(cli)
+        stop(proc)

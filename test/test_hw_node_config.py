@@ -21,10 +21,25 @@ def test_defaults_build():
     assert cfg.pio.counters.data_port == 0xC0 and cfg.pio.dac.dal == 0xF0
 
 
-def test_every_parameter_documented_with_unit_or_meaning():
+def test_every_parameter_documented_with_unit_default_and_range():
     names = [p.name for p in PARAMETERS]
     assert len(names) == len(set(names))
-    assert all(p.description for p in PARAMETERS)
+    assert all(p.description and p.unit for p in PARAMETERS)
+    for p in PARAMETERS:  # what `ros2 param describe hardware_node <name>` shows
+        d = p.descriptor()
+        assert f"[{p.unit}]" in d.description and f"default {p.default!r}" in d.description
+        if p.low is not None and not isinstance(p.default, list):
+            assert f"range [{p.low}, {p.high}]" in d.description
+            assert d.floating_point_range or d.integer_range
+
+
+def test_run_time_changes_are_checked_by_the_table():
+    rows = {p.name: p for p in PARAMETERS}
+    assert rows["rate_hz"].check(float("nan")) == "rate_hz must be finite, got nan"
+    assert "command_timeout_s must be <= 10.0 s" in rows["command_timeout_s"].check(11.0)
+    assert "must be one of sim, pio, serial" in rows["backend"].check("can")
+    assert rows["output.bits"].check(14.5).startswith("output.bits must be of the type")
+    assert rows["rate_hz"].check(200) is None and rows["backend"].check("pio") is None
 
 
 @pytest.mark.parametrize("name", ["sim.yaml", "robot.yaml"])
