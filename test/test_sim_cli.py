@@ -65,3 +65,20 @@ def test_bad_input_exits_2_naming_the_option(argv, needle, capsys):
         main(argv)
     assert exc.value.code == 2
     assert needle in capsys.readouterr().err
+
+
+def test_start_ramp_option_starts_the_reference_from_rest(tmp_path):
+    import csv
+
+    out = tmp_path / "ramp"
+    rc = main(["--scenario", "payload", "--duration", "1", "--start-ramp", "2", "--out",
+               str(out), "--no-figures", "--quiet"])
+    assert rc == 0
+    rows = list(csv.DictReader((out / "timeseries.csv").open()))
+    # payload tracks phi_d' = 0.05 rad/s; ramped, phi_d' rises from 0 (w(0) = 0) and
+    # reaches w(0.5) = 0.5 of it at t = 1 s (half the 2 s ramp).
+    rate_col = next(k for k in rows[0] if k.startswith("z_d_dot") and "phi" in k)
+    assert float(rows[0][rate_col]) == 0.0
+    assert 0.0 < float(rows[-1][rate_col]) < 0.05 * 0.5 + 1e-9
+    with pytest.raises(SystemExit):
+        main(["--scenario", "payload", "--start-ramp", "-1", "--quiet"])
