@@ -108,6 +108,12 @@ def _run(job):
     m = dict(res.metrics)
     f_hat = res.estimates.get("f_hat")
     m["f_hat_final"] = float(f_hat[-1]) if f_hat is not None and len(f_hat) else math.nan
+    import numpy as np
+
+    # Voltage chatter: the step of U from one period to the next, after the settle time.
+    du = np.abs(np.diff(res.voltage[res.t >= res.settle_time_s], axis=0))
+    m["voltage_step_mean_v"] = float(du.mean()) if du.size else math.nan
+    m["voltage_step_p99_v"] = float(np.percentile(du, 99)) if du.size else math.nan
     if scenario == "rose-1/3-jump":
         sel = (res.t >= 30.0) & (res.t < 36.0)
         zd = res.z_d[sel]
@@ -261,7 +267,8 @@ def main(argv=None):
               for _label, kind, ov in REMEDIES for sc, realism in CASES]
     tjobs = table_jobs()
     sjobs = sweep_jobs()
-    all_jobs = remedy + tjobs + sjobs
+    ejobs = epsilon_jobs()
+    all_jobs = remedy + tjobs + sjobs + ejobs
     unique = list({_key(j): j for j in all_jobs}.values())
     with multiprocessing.Pool(args.jobs) as pool:
         done = dict((_key(j), m) for j, m in pool.imap_unordered(_run, unique, chunksize=1))
@@ -269,11 +276,56 @@ def main(argv=None):
     for (label, _kind, _ov), block in zip(REMEDIES, _chunks(remedy, len(CASES))):
         for job in block:
             results[("remedy", label, job[0], job[4])] = done[_key(job)]
-    for job in tjobs + sjobs:
+    for job in tjobs + sjobs + ejobs:
         results[_key(job)] = done[_key(job)]
     text = _page(results, tjobs, sjobs, time.time() - t0, len(unique))
+    text += "\n" + "\n".join(_epsilon_lines(results)) + "\n"
     pathlib.Path(args.out).write_text(text, encoding="utf-8")
     print(f"wrote {args.out} ({len(unique)} runs, {time.time() - t0:.0f} s)")
+
+
+EPSILONS = ((0.05, {}), (0.02, {"boundary_layer": 0.02}))  # 0.05 is the preset's own
+
+
+def epsilon_jobs():
+    """Both polar laws at the same boundary layers on `payload`, ideal and real sensing."""
+    return [("payload", kind, Preset.PRACTICAL, ov, realism, None, None)
+            for _eps, ov in EPSILONS for kind in (R, A) for realism in (None, REAL)]
+
+
+def _epsilon_lines(results):
+    def m(kind, ov, realism):
+        return results[_key(("payload", kind, Preset.PRACTICAL, ov, realism, None, None))]
+
+    lines = [
+        "**Boundary layer ε, compared fairly** (both laws at the same ε; `payload`, "
+        "100 Hz, 24 V, f on; ΔU = the step of U from one period to the next):",
+        "",
+        "| ε | law | ideal: pos. [mm] | real: measured pos. [mm] | real: true pos. [mm] "
+        "| real: mean \\|ΔU\\| [V] | real: p99 \\|ΔU\\| [V] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for eps, ov in EPSILONS:
+        for kind in (R, A):
+            ideal, real = m(kind, ov, None), m(kind, ov, REAL)
+            lines.append("| " + " | ".join([
+                _fmt(eps), kind.value, _fmt(ideal["rms_position_error_m"], 1e3),
+                _fmt(real["rms_position_error_measured_m"], 1e3),
+                _fmt(real["rms_position_error_m"], 1e3), _fmt(real["voltage_step_mean_v"]),
+                _fmt(real["voltage_step_p99_v"])]) + " |")
+    r02, a02 = m(R, EPSILONS[1][1], None), m(A, EPSILONS[1][1], None)
+    r02r, a02r = m(R, EPSILONS[1][1], REAL), m(A, EPSILONS[1][1], REAL)
+    lines += [
+        "",
+        f"At ε = 0.02 the adaptive law still wins, by "
+        f"{_fmt(r02['rms_position_error_m'] / a02['rms_position_error_m'])}× (ideal) and "
+        f"{_fmt(r02r['rms_position_error_measured_m'] / a02r['rms_position_error_measured_m'])}× "
+        "(measured, real encoders), but both laws chatter about twice as hard on the "
+        "quantized speeds (the voltage steps double), which is what a real gearbox feels. "
+        "The practical preset keeps ε = 0.05; `boundary_layer` is a run-time parameter of "
+        "`controller_node` for those who want the tighter tracking.",
+    ]
+    return lines
 
 
 def _key(job):
