@@ -1,7 +1,5 @@
 """trajectory_node with ``start_ramp_s``: the published reference starts from rest."""
 
-import time
-
 import pytest
 from std_srvs.srv import Trigger
 
@@ -19,28 +17,39 @@ def test_published_reference_starts_from_rest_and_reaches_its_rate(tmp_path):
                   "-p", "curve:='0.2'", "-p", "phi_rate:=0.5", "-p", "start_ramp_s:=1.0",
                   "-p", "autostart:=false"], 93, log_path=log)
     lis = Listener(93, {"reference": PolarReference})
-    client = lis.node.create_client(Trigger, "/trajectory_node/start")
-    try:
-        # Started only once both ends have matched, so the listener sees it from t = 0.
-        assert wait_for(lambda: lis.node.count_publishers("reference") > 0, 20.0), log.read_text()
-        assert client.wait_for_service(timeout_sec=20.0)
-        time.sleep(0.5)
-        future = client.call_async(Trigger.Request())
+    clients = {n: lis.node.create_client(Trigger, f"/trajectory_node/{n}")
+               for n in ("start", "restart")}
+
+    def trigger(name):
+        assert clients[name].wait_for_service(timeout_sec=20.0), log.read_text()
+        future = clients[name].call_async(Trigger.Request())
         assert wait_for(future.done, 10.0) and future.result().success
 
-        def late():
-            return [m for _, m in lis.get("reference") if m.reference_time > 1.5]
+    try:
+        # Start, and once messages flow (the link is up) restart: the ramp starts again
+        # at reference time 0 and this listener sees all of it.
+        trigger("start")
+        assert wait_for(lambda: len(lis.get("reference")) > 5, 20.0), log.read_text()
+        trigger("restart")
 
-        assert wait_for(lambda: len(late()) > 10, 20.0), log.read_text()
-        refs = [m for _, m in lis.get("reference")]
+        def after_restart():
+            refs = [m for _, m in lis.get("reference")]
+            drops = [i for i in range(1, len(refs))
+                     if refs[i].reference_time < refs[i - 1].reference_time]
+            return refs[drops[-1]:] if drops else []
+
+        assert wait_for(lambda: any(m.reference_time > 1.6 for m in after_restart()), 20.0)
+        refs = after_restart()
         ramp = [m for m in refs if m.reference_time <= 0.95]
+        late = [m for m in refs if m.reference_time > 1.5]
         assert len(ramp) > 50  # 100 Hz over the ramp
         assert all(0.0 <= m.z_d_dot[1] < 0.5 for m in ramp)
         assert min(m.z_d_dot[1] for m in ramp) < 0.01  # from rest
         rates = [m.z_d_dot[1] for m in ramp]
         assert rates == sorted(rates)  # rising all the way
-        assert all(m.z_d_dot[1] == pytest.approx(0.5) for m in late())
+        assert late and all(m.z_d_dot[1] == pytest.approx(0.5) for m in late)
     finally:
-        lis.node.destroy_client(client)
+        for c in clients.values():
+            lis.node.destroy_client(c)
         lis.close()
         assert stop(proc) == 0
