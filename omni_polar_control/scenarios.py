@@ -140,6 +140,12 @@ def _build():
                  description="r_d = 15 + 10 cos phi_d m, phi_d' = 0.3 rad/s (Fig. 5); "
                              "v_d up to 7.5 m/s, beyond 24 V",
                  notes="30 s (one lap is 21 s); settle 10 s"),
+        Scenario("limacon-24v", P, _path(lim_paper, 0.3), lim_paper, start_paper,
+                 rate_hz=100.0, duration_s=120.0, settle_time_s=60.0,
+                 voltage_limit=ROBOT_VOLTAGE,
+                 description="the paper's limacon (Fig. 5) on the robot's drives: 100 Hz, 24 V; "
+                             "the practical preset slows the path to what 24 V allows",
+                 notes="120 s (about one lap at the reduced speed); settle 60 s"),
         Scenario("ellipse-robot", T, _tracking(ell, 0.2), ell, start_robot,
                  rate_hz=100.0, duration_s=40.0, settle_time_s=10.0,
                  voltage_limit=ROBOT_VOLTAGE,

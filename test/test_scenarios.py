@@ -15,8 +15,8 @@ from omni_polar_control.references import (
 from omni_polar_control.scenarios import SCENARIOS, get_scenario, scenario_from_curve
 from omni_polar_control.types import ReferenceKind
 
-NAMES = ["rose-1/3", "rose-4", "rose-1/3-jump", "limacon", "ellipse-robot", "limacon-robot",
-         "payload", "limacon-x10", "limacon-x10-payload"]
+NAMES = ["rose-1/3", "rose-4", "rose-1/3-jump", "limacon", "limacon-24v", "ellipse-robot",
+         "limacon-robot", "payload", "limacon-x10", "limacon-x10-payload"]
 
 
 def test_names():

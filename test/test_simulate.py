@@ -287,6 +287,19 @@ def test_paper_limacon_polar_beats_cartesian_as_the_paper_says():
     assert rob["rms_path_error_m"] < pi["rms_path_error_m"] / 100
 
 
+@pytest.mark.parametrize("kind", [ControllerKind.ROBUST, ControllerKind.ADAPTIVE])
+def test_practical_follows_the_paper_limacon_at_reduced_speed(kind):
+    # The paper's 15 + 10 cos phi limacon asks 1.5-7.5 m/s; on 24 V drives (limacon-24v,
+    # 100 Hz, from r = 1 m) the practical preset slows the path parameter instead.
+    # Measured over 60-120 s: path error 7.4 mm, mean speed scale 0.175, phi_d 6.3 rad.
+    res = simulate(SCENARIOS["limacon-24v"], kind, PRACTICAL)
+    m = res.metrics
+    assert not m["diverged"] and m["max_abs_voltage_v"] <= 24.0 + 1e-9
+    assert m["rms_path_error_m"] < 0.02 and m["max_path_error_m"] < 0.05
+    assert 0.1 < m["mean_speed_scale"] < 0.3  # reduced, and still moving
+    assert res.path_parameter[-1] > 2 * math.pi * 0.9  # about a lap
+
+
 @pytest.mark.slow
 def test_jump_scenario_robust_vs_adaptive_practical():
     # The paper says the adaptive law handles the 30-35 s jump of alpha, beta better.
