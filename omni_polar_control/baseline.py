@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from omni_polar_control.kinematics import sc_vectors
-from omni_polar_control.limits import ControllerBase
+from omni_polar_control.limits import ControllerBase, uniform_factor
 from omni_polar_control.types import LimitFlags
 
 
@@ -81,13 +81,13 @@ class CartesianPIController(ControllerBase):
         s, c = sc_vectors(theta)
         # omega* = P(theta) cmd / R, rows (s_i, c_i, L).
         w_star = [(s[i] * cmd[0] + c[i] * cmd[1] + L * cmd[2]) / R for i in range(3)]
-        s_w = _uniform_factor(w_star, cfg.omega_star_limit_value)
+        s_w, _ = uniform_factor(w_star, cfg.omega_star_limit_value)
         w_star = [s_w * v for v in w_star]
         wl = omega.tolist()
         w_err = [w_star[i] - wl[i] for i in range(3)]
         kw, kwi, iw = cfg.pi_kw, cfg.pi_kwi, self._int_w
         u = [kw * w_err[i] + kwi * iw[i] for i in range(3)]
-        s_u = _uniform_factor(u, cfg.voltage_limit_value)
+        s_u, _ = uniform_factor(u, cfg.voltage_limit_value)
         u = [s_u * v for v in u]
         flags = 0
         if s_w < 1.0:
@@ -106,9 +106,3 @@ class CartesianPIController(ControllerBase):
             self._reset_state()  # never keep a non-finite integrator
         return (np.array(u), np.array(w_star), np.zeros(3), np.array(pose_error), flags,
                 min(1.0, s_w, s_u), ok)
-
-
-def _uniform_factor(values, limit):
-    """Return the factor of `limits.scale_uniform` for a list of floats."""
-    m = max(abs(v) for v in values)
-    return limit / m if m > limit else 1.0

@@ -30,7 +30,7 @@ import math
 
 from omni_polar_control.adaptation import Estimates, adaptation_update
 from omni_polar_control.law import evaluate
-from omni_polar_control.limits import ControllerBase
+from omni_polar_control.limits import ControllerBase, uniform_factor
 from omni_polar_control.presets import (  # noqa: F401 - re-exported, the contract's home
     AdaptationRule,
     ControllerConfig,
@@ -124,12 +124,9 @@ class PolarController(ControllerBase):
             and res.omega_feedforward_max > min(w_lim, steady_max)
         ):
             flags |= LimitFlags.REFERENCE_INFEASIBLE.value
-        # Uniform voltage limit (limits.scale_uniform, inlined on floats).
-        v0, v1, v2 = res.voltage.tolist()
-        peak = max(abs(v0), abs(v1), abs(v2))
-        u, s_u = res.voltage, 1.0
-        if peak > u_lim:
-            s_u = u_lim / peak
+        s_u, peak = uniform_factor(res.voltage.tolist(), u_lim)
+        u = res.voltage
+        if s_u < 1.0:
             u = res.voltage * s_u
             flags |= LimitFlags.VOLTAGE_SATURATED.value
         # With a margin < 1 the path slows before U reaches the limit (headroom for feedback).

@@ -102,26 +102,27 @@ def soft_start(reference, z0, elapsed, duration):
     return blended, True
 
 
-def scale_uniform(u, limit):
-    """Scale ``u`` so ``max |u_i| <= limit``, keeping its direction.
+def uniform_factor(values, limit):
+    """Return ``(factor, peak)`` of the uniform limit for a 3-sequence of floats.
+
+    ``peak = max |v_i|``; ``factor = limit / peak`` when ``peak > limit``, else 1,
+    so ``factor * v`` keeps the direction of ``v`` with ``max |.| <= limit``.
 
     Parameters
     ----------
-    u : numpy.ndarray, shape (3,)
+    values : sequence of 3 float
     limit : float
         > 0; inf = no limit.
 
     Returns
     -------
-    scaled : numpy.ndarray, shape (3,)
     factor : float
-        In ``(0, 1]``; 1 when nothing was scaled.
+        In ``(0, 1]``; 1 when nothing is scaled.
+    peak : float
     """
-    m = max(abs(v) for v in u.tolist())
-    if m > limit:
-        f = limit / m
-        return u * f, f
-    return u, 1.0
+    v0, v1, v2 = values
+    peak = max(abs(v0), abs(v1), abs(v2))
+    return (limit / peak if peak > limit else 1.0), peak
 
 
 def all_finite(*arrays):
