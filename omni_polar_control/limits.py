@@ -247,12 +247,13 @@ class ControllerBase:
 
     def _step(self, measurement, reference, dt):
         """Do the work of `step`."""
+        given = dt
         try:
             dt = float(dt)
         except (TypeError, ValueError):
             dt = math.nan
         if not 0.0 <= dt < math.inf:  # the checked path only when it will raise
-            require_range("dt", dt, 0.0)
+            require_range("dt", given, 0.0)
         self.last_fault = None
         z = np.asarray(measurement.z, dtype=float)
         omega = np.asarray(measurement.omega, dtype=float)
