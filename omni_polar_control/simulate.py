@@ -15,7 +15,7 @@ delay, constant or bounded-random disturbance, α/β schedules, and wheel slip
 see it).
 
 The inner loop works on Python floats (numpy on 3-vectors costs more than it
-saves); results go into preallocated arrays.
+saves); each step is logged as one flat tuple, turned into arrays at the end.
 """
 
 import enum
