@@ -15,6 +15,7 @@ from std_srvs.srv import Trigger
 
 from omni_polar_control.bringup import NODES, executable, node_overrides, spawn, stop_process
 from omni_polar_control.recorder import TOPICS
+from omni_polar_control.ros_shutdown import try_shutdown
 from omni_polar_msgs.msg import ControllerState, PolarPose, WheelState
 
 STATUS_NAMES = {ControllerState.STATUS_IDLE: "idle", ControllerState.STATUS_RUNNING: "running",
@@ -193,7 +194,7 @@ class Graph:
             stop_process(hw)
         if self.monitor is not None:
             self.monitor.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
         if self.died is not None:
             print(f"bringup: stopped after {self.died[0]} died", file=sys.stderr, flush=True)
 

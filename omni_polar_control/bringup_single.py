@@ -14,6 +14,8 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from omni_polar_control.ros_shutdown import try_shutdown
+
 
 def run_single(args, ros_args):
     """Run the graph in this process; return the exit code."""
@@ -70,7 +72,7 @@ def run_single(args, ros_args):
                 print(f"bringup: deactivate failed: {exc!r}", file=sys.stderr, flush=True)
         for n in reversed(nodes):
             n.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     return code
 
 

@@ -42,6 +42,7 @@ from omni_polar_control.controllers import (
 from omni_polar_control.errors import OmniPolarError
 from omni_polar_control.kinematics import Geometry
 from omni_polar_control.ros_params import Param, check_update, declare_all
+from omni_polar_control.ros_shutdown import try_shutdown
 from omni_polar_control.types import LimitFlags, Measurement, ReferenceSample
 from omni_polar_msgs.msg import (
     ControllerState,
@@ -275,7 +276,7 @@ def main(args=None):
                 now = node.get_clock().now().nanoseconds * 1e-9
                 node.cmd_pub.publish(conv.wheel_voltages_msg(now, (0.0, 0.0, 0.0)))
             node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     return 0
 
 

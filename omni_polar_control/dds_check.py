@@ -16,6 +16,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 
+from omni_polar_control.ros_shutdown import try_shutdown
+
 PREFIX = "dds_check/"
 
 
@@ -127,7 +129,7 @@ def main(argv=None):
         code = 0
     finally:
         node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     return code
 
 

@@ -29,6 +29,7 @@ from omni_polar_control.errors import require_finite
 from omni_polar_control.kinematics import Geometry
 from omni_polar_control.odometry import DeadReckoning
 from omni_polar_control.ros_params import Param, check_update, declare_all
+from omni_polar_control.ros_shutdown import try_shutdown
 from omni_polar_msgs.msg import PolarPose, WheelState
 from omni_polar_msgs.srv import SetPose
 
@@ -169,7 +170,7 @@ def main(args=None):
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     return 0
 
 

@@ -18,6 +18,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 
+from omni_polar_control.ros_shutdown import try_shutdown
+
 #: topic (relative) -> ROS type name; what bringup records by default.
 TOPICS = {
     "wheel_states": "omni_polar_msgs/msg/WheelState",
@@ -100,7 +102,7 @@ def main(argv=None):
             node.close()
             print(f"record: {node.count} messages in {args.out_dir}", flush=True)
             node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     return 0
 
 

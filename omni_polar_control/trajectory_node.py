@@ -40,6 +40,7 @@ from omni_polar_control.references import (
     curve_from_text,
 )
 from omni_polar_control.ros_params import Param, check_update, declare_all
+from omni_polar_control.ros_shutdown import try_shutdown
 from omni_polar_control.scenarios import SCENARIOS
 from omni_polar_control.start_ramp import StartRamp
 from omni_polar_control.types import ReferenceKind, ReferenceSample
@@ -239,7 +240,7 @@ def main(args=None):
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     return 0
 
 

@@ -22,6 +22,7 @@ from rclpy.time import Time
 
 from omni_polar_control.errors import OmniPolarError
 from omni_polar_control.ros_params import check_update
+from omni_polar_control.ros_shutdown import try_shutdown
 from omni_polar_hw.backends.base import BackendError
 from omni_polar_hw.encoders import EncoderDecoder, EncoderFault
 from omni_polar_hw.node_config import PARAMETERS, BackendKind, build, make_backend
@@ -361,7 +362,7 @@ def main(args=None):
             node.stop_outputs()  # the last write is 0 V, whatever happened
             code = code or (node.exit_code or 0)
             node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     return code
 
 
