@@ -13,7 +13,7 @@ from rosproc import INSTALL, REPO, executable, start, stop
 # Modules of omni_polar_control that are ROS shells (allowed to import rclpy);
 # every other module there is core and must import without it.
 ROS_MODULES = {"conversions", "dds_check", "bringup", "bringup_graph", "bringup_single", "report",
-               "recorder", "ros_params"}
+               "recorder", "ros_params", "ros_shutdown"}
 
 
 def core_modules():
