@@ -1,7 +1,7 @@
 """Runs as arrays, their metrics, CSV and figures: shared by the simulator and the bag report.
 
-`SimResult` holds one row per control period. The simulator fills one with
-`SimResult.allocate`; a bag report builds one from recorded arrays with
+`SimResult` holds one row per control period. The simulator builds one from
+its logged rows; a bag report builds one from recorded arrays with
 `SimResult.from_arrays` and gets the same `metrics`, `write_csv` and
 `write_figures`. matplotlib is imported inside `write_figures` only (Agg), so
 nothing on the control path ever imports it.
@@ -120,13 +120,6 @@ class SimResult:
             self.flags = np.zeros(n, dtype=np.int64)
         if self.faults is None:
             self.faults = np.zeros(n, dtype=bool)
-
-    @classmethod
-    def allocate(cls, n):
-        """Return a result with ``n`` rows of NaN (the simulator fills them)."""
-        nan3 = np.full((n, 3), math.nan)
-        return cls(np.full(n, math.nan), nan3.copy(), nan3.copy(), nan3.copy(),
-                   xy=np.full((n, 2), math.nan), z_meas=nan3.copy())
 
     @classmethod
     def from_arrays(cls, t, z, z_d, voltage, **optional):
