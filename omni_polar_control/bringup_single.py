@@ -6,15 +6,13 @@ directly. On Ctrl-C, SIGTERM or ``--duration``: deactivate (0 V) first, then
 destroy the nodes.
 """
 
-import signal
 import sys
 import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.signals import SignalHandlerOptions
 
-from omni_polar_control.ros_shutdown import try_shutdown
+from omni_polar_control.ros_shutdown import init, try_shutdown
 
 
 def run_single(args, ros_args):
@@ -29,15 +27,9 @@ def run_single(args, ros_args):
     for name in NODES:
         extra = node_overrides(args, name)
         overrides[name] = [_param(extra[i + 1]) for i in range(0, len(extra), 2)]
-    # Our own SIGINT and SIGTERM: the context must outlive them so the
-    # hardware can be deactivated (0 V) before the nodes go. SIGINT is set
-    # explicitly: started from a script (``&``) it is inherited as ignored,
-    # and Python then raises no KeyboardInterrupt.
-    rclpy.init(args=["bringup", "--ros-args", "--params-file", str(args.params), *ros_args],
-               signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"flag": False}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.update(flag=True))
+    # Our own SIGINT and SIGTERM (ros_shutdown.init): the context must outlive
+    # them so the hardware can be deactivated (0 V) before the nodes go.
+    stop = init(["bringup", "--ros-args", "--params-file", str(args.params), *ros_args])
     nodes = []
     code = 0
     hw = None
@@ -55,7 +47,7 @@ def run_single(args, ros_args):
         nodes[2].start()
         t0 = time.monotonic()
         print("bringup: running (single process)", flush=True)
-        while rclpy.ok() and not stop["flag"]:
+        while rclpy.ok() and not stop:
             executor.spin_once(timeout_sec=0.05)
             if args.duration and time.monotonic() - t0 >= args.duration:
                 break

@@ -42,7 +42,7 @@ from omni_polar_control.controllers import (
 from omni_polar_control.errors import OmniPolarError
 from omni_polar_control.kinematics import Geometry
 from omni_polar_control.ros_params import Param, check_update, declare_all
-from omni_polar_control.ros_shutdown import try_shutdown
+from omni_polar_control.ros_shutdown import init, spin, try_shutdown
 from omni_polar_control.types import LimitFlags, Measurement, ReferenceSample
 from omni_polar_msgs.msg import (
     ControllerState,
@@ -261,12 +261,12 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    """Run the node until Ctrl-C or shutdown."""
-    rclpy.init(args=args)
+    """Run the node until SIGINT, SIGTERM or shutdown."""
+    stop = init(args)
     node = None
     try:
         node = ControllerNode()
-        rclpy.spin(node)
+        spin(node, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

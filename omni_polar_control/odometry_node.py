@@ -16,7 +16,6 @@ wheels: there the node says so once and ``odom`` alone carries the pose.
 import math
 import sys
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
@@ -29,7 +28,7 @@ from omni_polar_control.errors import require_finite
 from omni_polar_control.kinematics import Geometry
 from omni_polar_control.odometry import DeadReckoning
 from omni_polar_control.ros_params import Param, check_update, declare_all
-from omni_polar_control.ros_shutdown import try_shutdown
+from omni_polar_control.ros_shutdown import init, spin, try_shutdown
 from omni_polar_msgs.msg import PolarPose, WheelState
 from omni_polar_msgs.srv import SetPose
 
@@ -159,12 +158,12 @@ class OdometryNode(Node):
 
 
 def main(args=None):
-    """Run the node until Ctrl-C or shutdown."""
-    rclpy.init(args=args)
+    """Run the node until SIGINT, SIGTERM or shutdown."""
+    stop = init(args)
     node = None
     try:
         node = OdometryNode()
-        rclpy.spin(node)
+        spin(node, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

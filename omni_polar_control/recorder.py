@@ -10,15 +10,13 @@ where it exists. Stops (and closes the bag) on SIGINT/SIGTERM.
 
 import argparse
 import pathlib
-import signal
 import sys
 
-import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 
-from omni_polar_control.ros_shutdown import try_shutdown
+from omni_polar_control.ros_shutdown import init, spin, try_shutdown
 
 #: topic (relative) -> ROS type name; what bringup records by default.
 TOPICS = {
@@ -88,13 +86,12 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog="record", description=__doc__.splitlines()[0])
     parser.add_argument("out_dir", help="bag folder to create (must not exist)")
     args, ros_args = parser.parse_known_args(argv)
-    rclpy.init(args=[sys.argv[0], *ros_args])
-    # SIGTERM from bringup closes the bag like Ctrl-C does.
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    # SIGTERM from bringup closes the bag like Ctrl-C does, between two writes.
+    stop = init([sys.argv[0], *ros_args])
     node = None
     try:
         node = BagRecorder(args.out_dir)
-        rclpy.spin(node)
+        spin(node, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

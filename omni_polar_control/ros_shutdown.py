@@ -1,15 +1,71 @@
-"""The last line of every executable's ``main()``: shut rclpy down, once.
+"""How every executable starts and stops rclpy: this process owns SIGINT/SIGTERM.
 
-``rclpy.try_shutdown()`` checks ``ok()`` and then shuts the context down, but
-rclpy's own SIGINT/SIGTERM handler shuts the same context down from its
-thread without taking that lock. When the signal lands while ``main`` is
-leaving (seen when a node is stopped during its start), the two race and
-``try_shutdown`` raises ``RCLError: rcl_shutdown already called`` — and the
-process exits 1 after a clean stop. `try_shutdown` here treats exactly that
-as done.
+rclpy's own signal handler shuts the context down from its own thread the
+moment a signal lands. A callback running at that moment then fails
+(``publisher's context is invalid``), the executor fails (``failed to create
+timer``), and a clean stop exits 1 — seen in CI on ``hardware_node``, where
+the loop even logged it as a fault. `init` therefore starts rclpy without its
+handlers and installs ours, which only set a flag (`StopRequest`); the main
+loop (`spin`) ends between callbacks, the node writes its last word (0 V)
+on a live context, and only then does `try_shutdown` end the context.
+
+``rclpy.try_shutdown()`` raises ``RCLError: rcl_shutdown already called``
+when something else shut the context down between its check and its call
+(rclpy's handler did, before `init` existed): `try_shutdown` here treats
+exactly that as done.
 """
 
+import signal
+
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+
+class StopRequest:
+    """Set by SIGINT or SIGTERM once `install` ran; false until then."""
+
+    def __init__(self):
+        self.signum = None
+
+    def install(self):
+        """Route SIGINT and SIGTERM here (main thread only).
+
+        SIGINT is set explicitly too: a child started with ``&`` from a script
+        inherits it as ignored, and Python would then never stop on it.
+        """
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+        return self
+
+    def _on_signal(self, signum, _frame):
+        self.signum = signum
+
+    def __bool__(self):
+        return self.signum is not None
+
+
+def init(args=None):
+    """``rclpy.init(args)`` without rclpy's signal handlers; return the `StopRequest`."""
+    stop = StopRequest().install()  # first: a signal during init is then a request too
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    return stop
+
+
+def spin(node, stop, timeout_sec=0.1):
+    """Spin ``node`` until ``stop`` is set or the context ends.
+
+    A signal is seen when the current wait returns: within ``timeout_sec``
+    [s] at most, at once when a timer or message wakes the executor.
+    """
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop and rclpy.ok():
+            executor.spin_once(timeout_sec=timeout_sec)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
 
 
 def try_shutdown(context=None):

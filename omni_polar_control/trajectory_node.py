@@ -25,7 +25,6 @@ import math
 import sys
 
 import numpy as np
-import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_srvs.srv import Trigger
@@ -40,7 +39,7 @@ from omni_polar_control.references import (
     curve_from_text,
 )
 from omni_polar_control.ros_params import Param, check_update, declare_all
-from omni_polar_control.ros_shutdown import try_shutdown
+from omni_polar_control.ros_shutdown import init, spin, try_shutdown
 from omni_polar_control.scenarios import SCENARIOS
 from omni_polar_control.start_ramp import StartRamp
 from omni_polar_control.types import ReferenceKind, ReferenceSample
@@ -229,12 +228,12 @@ class TrajectoryNode(Node):
 
 
 def main(args=None):
-    """Run the node until Ctrl-C or shutdown."""
-    rclpy.init(args=args)
+    """Run the node until SIGINT, SIGTERM or shutdown."""
+    stop = init(args)
     node = None
     try:
         node = TrajectoryNode()
-        rclpy.spin(node)
+        spin(node, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -22,7 +22,7 @@ from rclpy.time import Time
 
 from omni_polar_control.errors import OmniPolarError
 from omni_polar_control.ros_params import check_update
-from omni_polar_control.ros_shutdown import try_shutdown
+from omni_polar_control.ros_shutdown import init, try_shutdown
 from omni_polar_hw.backends.base import BackendError
 from omni_polar_hw.encoders import EncoderDecoder, EncoderFault
 from omni_polar_hw.node_config import PARAMETERS, BackendKind, build, make_backend
@@ -340,7 +340,7 @@ class HardwareNode(LifecycleNode):
 
 def main(args=None):
     """Run the node; return the process exit code (0, or 1 after a fault)."""
-    rclpy.init(args=args)
+    stop = init(args)
     node = None
     code = 0
     try:
@@ -350,7 +350,7 @@ def main(args=None):
                 node.exit_code = 1  # standalone and not running: say so
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok() and node.exit_code is None:
+        while not stop and rclpy.ok() and node.exit_code is None:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -38,3 +38,59 @@ def test_sigint_during_start_or_run_exits_0(tmp_path):
         codes.append(stop(proc, sig=signal.SIGINT))
     logs = {i: (tmp_path / f"odom{i}.log").read_text() for i, c in enumerate(codes) if c}
     assert codes == [0] * len(codes), logs
+
+
+SPIN_SCRIPT = """
+import os, signal, sys, threading, time
+import rclpy
+from std_msgs.msg import Int32
+from omni_polar_control.ros_shutdown import init, spin, try_shutdown
+stop = init(sys.argv[:1])
+node = rclpy.create_node('spin_probe')
+pub = node.create_publisher(Int32, 'probe', 10)
+node.create_timer(0.001, lambda: pub.publish(Int32(data=1)))  # busy callbacks, as a loop
+threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGTERM)).start()
+spin(node, stop)
+up = rclpy.ok()
+pub.publish(Int32(data=0))  # the last word needs a live context
+node.destroy_node()
+try_shutdown()
+print('signum', stop.signum, 'context up after the signal', up, 'down at the end', not rclpy.ok())
+"""
+
+
+def test_a_signal_ends_spin_and_leaves_the_context_up_for_the_last_word(tmp_path):
+    # rclpy's own handler would have shut the context down from its thread while a
+    # callback published (what made hardware_node exit 1 on SIGTERM in CI); ours only
+    # sets a flag, so spin returns between callbacks and the node can still publish 0 V.
+    import subprocess
+    import sys
+
+    from rosproc import ros_env
+
+    out = subprocess.run([sys.executable, "-c", SPIN_SCRIPT], env=ros_env(95), capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert f"signum {int(signal.SIGTERM)} context up after the signal True down at the end True" \
+        in out.stdout, out.stdout + out.stderr
+
+
+@pytest.mark.graph
+def test_sigterm_while_the_hardware_loop_runs_exits_0(tmp_path):
+    # Before ros_shutdown.init, 6 of 40 such stops exited 1 ("publisher's context is
+    # invalid" inside the loop, logged as a fault); after it, 0 of 40. Six trials at
+    # spread moments catch a regression with probability ~0.6 each run.
+    from rosproc import REPO
+
+    codes, logs = [], {}
+    for i, delay in enumerate((0.0, 0.05, 0.13, 0.29, 0.61, 1.1)):
+        log = tmp_path / f"hw{i}.log"
+        proc = start([executable("hardware_node"), "--ros-args", "--params-file",
+                      REPO / "config" / "sim.yaml"], 96, log_path=log)
+        assert wait_for(lambda log=log: "active:" in log.read_text(), 20.0), log.read_text()
+        time.sleep(delay)
+        codes.append(stop(proc, sig=signal.SIGTERM))
+        text = log.read_text()
+        if codes[-1] or "fault" in text:
+            logs[i] = text
+    assert codes == [0] * len(codes) and not logs, (codes, logs)
