@@ -20,6 +20,10 @@ starting from rest means.
 A path-following reference moves by ``advance(dt, speed_scale)`` rather
 than by time: the ramp multiplies its speed scale by ``w`` instead (its
 ``z_d''`` then lacks the ``tau''`` term, as it lacks the speed scale's rate).
+
+`StartRamp.resume` ramps again from where the reference stands (after a
+pause, when the robot holds ``z_d`` at rest): the warped time restarts at
+the held one, ``tau = tau_0 + tau_ramp(t - t_0)``, costing another ``T/2``.
 """
 
 from omni_polar_control.errors import ParameterError, require_range
@@ -78,8 +82,25 @@ class StartRamp:
         if hasattr(self.reference, "reset"):
             self.reference.reset(*args, **kwargs)
         self._elapsed = 0.0
+        self._t0 = self._tau0 = 0.0
         if self.kind is ReferenceKind.PATH_FOLLOWING:
             self.reference.advance(0.0, 0.0)  # its first sample already at rest
+
+    def resume(self, t):
+        """Ramp again from rest at time ``t`` [s], from the reference as it stands there.
+
+        For tracking, the warped time at ``t`` becomes the new start; a path
+        keeps its parameter and its speed scale rises again from 0.
+        """
+        self._tau0 = self._warped(float(t))[0]
+        self._t0 = float(t)
+        self._elapsed = 0.0
+        if self.kind is ReferenceKind.PATH_FOLLOWING:
+            self.reference.advance(0.0, 0.0)
+
+    def _warped(self, t):
+        tau, d1, d2 = ramp_time(t - self._t0, self.duration)
+        return self._tau0 + tau, d1, d2
 
     def advance(self, dt, speed_scale=1.0):
         """Advance by ``dt`` [s]; a path-following reference at ``speed_scale`` times the ramp."""
@@ -96,7 +117,7 @@ class StartRamp:
         """Return the `ReferenceSample` at ``t`` [s] (stamped ``t``, values of the warped time)."""
         if self.kind is ReferenceKind.PATH_FOLLOWING:
             return self.reference.sample(t)
-        tau, d1, d2 = ramp_time(float(t), self.duration)
+        tau, d1, d2 = self._warped(float(t))
         s = self.reference.sample(tau)
         return ReferenceSample(float(t), s.z_d, s.z_d_dot * d1,
                                s.z_d_ddot * (d1 * d1) + s.z_d_dot * d2,

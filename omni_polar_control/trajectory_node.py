@@ -15,9 +15,10 @@ published (the controller then holds 0 V).
 Path following reads ``speed_scale`` from ``controller_state``: the path
 parameter advances only as fast as the wheels allow.
 
-With ``start_ramp_s > 0`` the reference starts from rest at each start
-and restart (`omni_polar_control.start_ramp`): its own time accelerates
-over that many seconds, so the robot is never asked to outrun it.
+With ``start_ramp_s > 0`` the reference starts from rest at each start,
+restart and resume after a pause (`omni_polar_control.start_ramp`): its own
+time accelerates over that many seconds, so the robot is never asked to
+outrun it. Each ramp costs ``start_ramp_s / 2`` of reference time.
 """
 
 import enum
@@ -68,7 +69,8 @@ PARAMS = (
     Param("follow_speed_scale", True, "path following slows with controller_state.speed_scale",
           "-"),
     Param("start_ramp_s", 0.0,
-          "the reference starts from rest over this time at each (re)start; 0 = off", "s",
+          "the reference starts from rest over this time at each (re)start and resume; "
+          "0 = off", "s",
           0.0, 60.0),
     Param("frame_id", "odom", "frame of the reference", "-", read_only=True),
 )
@@ -139,6 +141,9 @@ class TrajectoryNode(Node):
     # --------------------------------------------------------------- services
     def start(self):
         """Start, or resume after a pause (the time base continues)."""
+        if self.state is RunState.PAUSED and hasattr(self.reference, "resume"):
+            # The robot stands at the held z_d: leave it from rest, as at the start.
+            self.reference.resume(self.ref_time)
         self.state = RunState.RUNNING
         self._held = None
         # The time base runs from now: no idle or paused time gets counted.

@@ -196,7 +196,7 @@ def test_sigterm_last_write_is_zero_and_exit_code_0(listener, tmp_path):
     finally:
         cmd.stop()
         stop(proc)
-    assert rc == 0
+    assert rc == 0, (tmp_path / "term.log").read_text()
     lines = log.read_text().splitlines()
     assert any(line.split()[1:4] != ZERO_CODES for line in lines)  # it did drive
     assert lines[-1].split()[1:4] == ZERO_CODES

@@ -69,6 +69,39 @@ def test_path_following_advances_half_a_ramp_less_and_starts_at_rest():
     assert ramped.reference.phi == 0.0 and ramped.sample(0.0).z_d_dot[1] == 0.0
 
 
+def test_resume_leaves_the_held_pose_from_rest_and_lags_another_half_ramp():
+    # Paused at t = 5 s (after the first ramp: tau = 5 - T/2 = 4 s), resumed at the same
+    # reference time: z_d continues from the held value at rest, and once the second ramp
+    # is over the reference is T/2 later again: tau(t) = t - T.
+    raw = TrackingReference(rose(0.1, 0.3, 2.0), 0.0, 0.5)
+    ramped = StartRamp(TrackingReference(rose(0.1, 0.3, 2.0), 0.0, 0.5), T)
+    held = ramped.sample(5.0)
+    ramped.resume(5.0)
+    s = ramped.sample(5.0)
+    np.testing.assert_array_equal(s.z_d, held.z_d)
+    np.testing.assert_array_equal(s.z_d_dot, 0.0)
+    h = 1e-6
+    for t in np.linspace(5.1, 7.5, 9):
+        a, b = ramped.sample(t - h), ramped.sample(t + h)
+        np.testing.assert_allclose(ramped.sample(t).z_d_dot, (b.z_d - a.z_d) / (2 * h),
+                                   atol=1e-7)
+    np.testing.assert_allclose(ramped.sample(8.0).z_d, raw.sample(8.0 - T).z_d, atol=1e-15)
+    np.testing.assert_allclose(ramped.sample(8.0).z_d_dot, raw.sample(8.0 - T).z_d_dot,
+                               atol=1e-15)
+    ramped.reset()  # a restart forgets the resumes
+    np.testing.assert_allclose(ramped.sample(5.0).z_d, raw.sample(5.0 - T / 2).z_d, atol=1e-15)
+    # A path keeps its parameter and starts again at rest.
+    path = StartRamp(PathFollowingReference(rose(0.1, 0.3, 2.0), phi_dot=0.4, phi0=0.0), T)
+    for _ in range(400):
+        path.advance(0.01)
+    phi = path.reference.phi
+    path.resume(4.0)
+    assert path.reference.phi == phi and path.sample(4.0).z_d_dot[1] == 0.0
+    for _ in range(400):
+        path.advance(0.01)
+    assert path.reference.phi == pytest.approx(phi + 0.4 * (4.0 - T / 2), abs=1e-6)
+
+
 def test_bad_duration_is_refused_by_name():
     with pytest.raises(ParameterError, match="duration"):
         StartRamp(TrackingReference(rose(0.1, 0.3, 2.0), 0.0, 0.5), 0.0)
