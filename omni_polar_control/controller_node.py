@@ -13,9 +13,12 @@ switches (its ``name`` changes). An adaptive law keeps its estimates over
 these resets (the drive did not change); they start from the parameters
 only when the node starts.
 
-The reference is extrapolated from its stamp to the cycle's time with its
-own derivatives (z_d + ż_d Δ + z̈_d Δ²/2), so a reference published at the
-same rate but another phase adds no lag.
+The reference is carried from its stamp to the pose's stamp (the instant
+the counters were read) with its own derivatives (z_d + ż_d Δ + z̈_d Δ²/2):
+the law compares the pose with the reference at the same instant, as in
+the offline simulator, whatever the phases of the three nodes. (Carried to
+the cycle's time instead, the law drove z(t_pose) to z_d(now) and the robot
+led the reference by ż_d (now - t_pose): 2 mrad of φ on the demo ellipse.)
 
 Gains may be changed while running (``ros2 param set``); each change is
 validated twice (range table, then ``ControllerConfig.validate``) and
@@ -243,7 +246,7 @@ class ControllerNode(Node):
         restarted = self._ref_key is None or name != self._ref_key[0] \
             or raw.t < self._ref_key[1] - 1e-6
         self._ref_key = key
-        d = max(0.0, now - ref_stamp)
+        d = self.pose[0] - ref_stamp  # both fresh (checked), so |d| < 2 input_timeout_s
         z_d = raw.z_d + raw.z_d_dot * d + 0.5 * raw.z_d_ddot * d * d
         sample = ReferenceSample(raw.t + d, z_d, raw.z_d_dot + raw.z_d_ddot * d,
                                  raw.z_d_ddot, raw.kind, raw.path_parameter, raw.feasible)

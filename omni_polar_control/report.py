@@ -3,9 +3,12 @@
 Works on bags from the robot's ``ros2 bag record`` and from ``bringup
 --record`` alike (rosbag2 layout, MCAP or sqlite3), read with ``rosbags``.
 One row per ``controller_state`` message while the law ran; at each row the
-latest ``reference``, ``polar_pose`` (measured), ``wheel_states`` (applied
-voltage, wheel speeds) and, on the sim backend, ``sim/true_pose`` before it.
-The "true" pose is ``sim/true_pose`` where recorded, else the odometry's.
+latest ``polar_pose`` (measured), ``wheel_states`` (applied voltage, wheel
+speeds) and ``reference`` before it, and, on the sim backend, the
+``sim/true_pose`` of the pose's hardware cycle (same stamp). The "true" pose
+is ``sim/true_pose`` where recorded, else the odometry's. The reference is
+taken at the pose's stamp, extrapolated from its own with its derivatives
+(as the controller does), so the two nodes' phases add no error of their own.
 Then `omni_polar_control.analysis` computes the same metrics and draws the
 same figures as for a simulation, so real runs and simulations compare.
 """
@@ -47,8 +50,16 @@ def read_bag(path, namespace=""):
 
 
 def _latest(series, times, t):
+    """Return the last ``(stamp, msg)`` stamped at or before ``t``, or ``(None, None)``."""
     i = bisect.bisect_right(times, t) - 1
-    return series[i][1] if i >= 0 else None
+    return series[i] if i >= 0 else (None, None)
+
+
+def reference_at(msg, t_msg, t):
+    """Return ``(z_d, z_d')`` of a reference message carried from ``t_msg`` to ``t`` [s]."""
+    d = t - t_msg
+    zd, zd1, zd2 = (np.asarray(v, dtype=float) for v in (msg.z_d, msg.z_d_dot, msg.z_d_ddot))
+    return zd + zd1 * d + 0.5 * zd2 * d * d, zd1 + zd2 * d
 
 
 def curve_of(name):
@@ -80,12 +91,12 @@ def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace=""
     name, kind = "", ReferenceKind.TRACKING
     phi_true = None
     for t, st in states:
-        ref = _latest(*series["reference"], t)
-        pose = _latest(*series["polar_pose"], t)
-        wheels = _latest(*series["wheel_states"], t)
+        t_pose, pose = _latest(*series["polar_pose"], t)
+        t_ref, ref = _latest(*series["reference"], t)
+        _, wheels = _latest(*series["wheel_states"], t)
         if ref is None or pose is None or wheels is None:
             continue
-        truth = _latest(*series["sim/true_pose"], t)
+        _, truth = _latest(*series["sim/true_pose"], t_pose)
         z_meas = [pose.r, pose.phi, pose.theta]
         if truth is not None:
             p, q = truth.pose.pose.position, truth.pose.pose.orientation
@@ -99,8 +110,9 @@ def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace=""
         rows["t"].append(t)
         rows["z"].append(z)
         rows["z_meas"].append(z_meas)
-        rows["z_d"].append(list(ref.z_d))
-        rows["z_d_dot"].append(list(ref.z_d_dot))
+        z_d, z_d_dot = reference_at(ref, t_ref, t_pose)
+        rows["z_d"].append(z_d)
+        rows["z_d_dot"].append(z_d_dot)
         rows["voltage"].append(list(wheels.applied_voltage))
         rows["omega_meas"].append(list(wheels.velocity))
         rows["voltage_cmd"].append(list(st.voltage))

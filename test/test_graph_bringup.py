@@ -16,11 +16,12 @@ from rosproc import Listener, alive, children_of, executable, start, stop, wait_
 
 pytestmark = pytest.mark.graph
 
-# Measured here: 0.2 mm RMS position error over 10-40 s of the robot ellipse
-# (adaptive, practical, 100 Hz, sim plant with Coulomb f = 0.3 and 24 V limit,
-# odometry from the quantized encoders; 1.2 mm with the earlier plain-gradient
-# preset). Bound with a 10x margin for timing noise of the graph.
-ELLIPSE_RMS_BOUND_M = 0.002
+# Measured here: 0.07 mm RMS position error (3 runs: 0.067-0.072; max 0.15-0.31 mm)
+# over 10-20 s of the robot ellipse (adaptive, practical, 100 Hz, sim plant with
+# Coulomb f = 0.3 and 24 V limit, odometry from the quantized encoders). It was 0.2 mm
+# while the controller carried the reference to its cycle time instead of the pose's
+# stamp, 1.2 mm with the earlier plain-gradient preset. Bound: 14x, for graph timing.
+ELLIPSE_RMS_BOUND_M = 0.001
 
 
 def test_recorded_ellipse_run_tracks_and_bag_opens_with_mcap(tmp_path):

@@ -115,3 +115,52 @@ def test_bad_inputs_never_give_a_nonzero_command(tmp_path):
         feeder.thread.join(1.0)
         listener.close()
         stop(proc)
+
+
+def test_the_law_compares_the_pose_with_the_reference_at_the_pose_stamp(tmp_path):
+    # The pose is stamped 30 ms before the reference it is published with (as when the
+    # counters were read a while before the trajectory ticked); the reference moves at
+    # phi_d' = 0.5 rad/s. Carried to the pose's instant, phi_d = 0.5 * (-0.03) rad, so the
+    # error the law sees is phi - phi_d = 0 + 0.015 = +0.015 rad (+-0.005 when the latest
+    # pose and reference come from neighbouring 10 ms rounds). Carried to the cycle's own
+    # time instead (the old rule) it was -0.5 * (now - t_ref), between about -0.01 and 0.
+    from omni_polar_msgs.msg import ControllerState
+
+    proc = start([executable("controller_node"), "--ros-args", "-p", "controller:=robust",
+                  "-p", "preset:=practical", "-p", "input_timeout_s:=0.1",
+                  "-p", "soft_start_time_s:=0.0"], DOMAIN + 1,
+                 log_path=tmp_path / "controller.log")
+    listener = Listener(DOMAIN + 1, {"controller_state": ControllerState})
+    pubs = {"pose": listener.node.create_publisher(PolarPose, "polar_pose", 10),
+            "wheels": listener.node.create_publisher(WheelState, "wheel_states", 10),
+            "ref": listener.node.create_publisher(PolarReference, "reference", 10)}
+    run = {"on": True}
+
+    def loop():
+        while run["on"]:
+            msgs = good()
+            ref = msgs["ref"]
+            ref.kind, ref.z_d_dot = PolarReference.KIND_TRACKING, [0.0, 0.5, 0.0]
+            t = time.time()
+            for slot, offset in (("pose", -0.03), ("wheels", -0.03), ("ref", 0.0)):
+                msgs[slot].header.stamp = _now_stamp(offset - (time.time() - t))
+                pubs[slot].publish(msgs[slot])
+            time.sleep(0.01)
+
+    thread = threading.Thread(target=loop, daemon=True)
+    thread.start()
+    try:
+        def running():
+            return [m for _, m in listener.get("controller_state")
+                    if m.status == ControllerState.STATUS_RUNNING]
+
+        log = tmp_path / "controller.log"
+        assert wait_for(lambda: len(running()) > 60, 20.0), log.read_text()
+        errors = sorted(m.pose_error[1] for m in running()[-50:])
+        assert errors[len(errors) // 2] == pytest.approx(0.015, abs=0.004), errors
+        assert all(m.pose_error[0] == pytest.approx(-0.05) for m in running()[-50:])
+    finally:
+        run["on"] = False
+        thread.join(1.0)
+        listener.close()
+        stop(proc)
