@@ -6,3 +6,13 @@ import os
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", "42")
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# Test files that import ROS 2 (rclpy, messages, the installed nodes). The core
+# check on another Python (tools/run_core_tests.sh, no ROS there) leaves them
+# out; single ROS tests in other files carry the `ros` marker.
+ROS_TEST_FILES = [
+    "test_foundation.py", "test_graph_bringup.py", "test_graph_controller_inputs.py",
+    "test_graph_kill.py", "test_graph_nodes.py", "test_graph_ramp.py", "test_graph_single.py",
+    "test_graph_tf.py", "test_hw_node.py", "test_hw_node_faults.py", "test_ros_shutdown.py",
+]
+collect_ignore = ROS_TEST_FILES if os.environ.get("OMNI_POLAR_CORE_ONLY") == "1" else []

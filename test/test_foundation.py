@@ -157,3 +157,19 @@ def test_lint_ruff():
     out = subprocess.run([ruff, "check", "--no-cache", "."], cwd=REPO, capture_output=True,
                          text=True, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_every_test_file_that_imports_ros_is_listed_for_the_core_check():
+    # tools/run_core_tests.sh (Python 3.12, no ROS) leaves out conftest.ROS_TEST_FILES; a
+    # new ROS test file missing there would break that check on machines that have 3.12.
+    import re
+
+    from conftest import ROS_TEST_FILES
+
+    ros_import = re.compile(r"^\s*(from|import)\s+(rclpy|rosproc|omni_polar_msgs|rcl_interfaces"
+                            r"|std_srvs|nav_msgs|lifecycle_msgs|builtin_interfaces|"
+                            r"geometry_msgs|diagnostic_msgs|std_msgs)\b", re.M)
+    found = sorted(p.name for p in (REPO / "test").glob("test_*.py")
+                   if ros_import.search(p.read_text()))
+    assert set(found) - set(ROS_TEST_FILES) == set(), found
+    assert all((REPO / "test" / f).is_file() for f in ROS_TEST_FILES)

@@ -21,6 +21,7 @@ def test_defaults_build():
     assert cfg.pio.counters.data_port == 0xC0 and cfg.pio.dac.dal == 0xF0
 
 
+@pytest.mark.ros  # builds rcl_interfaces descriptors
 def test_every_parameter_documented_with_unit_default_and_range():
     names = [p.name for p in PARAMETERS]
     assert len(names) == len(set(names))

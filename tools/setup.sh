@@ -29,7 +29,7 @@ fi
 touch "$VENV/COLCON_IGNORE"
 
 STAMP="$VENV/.setup-stamp"
-WANT="$MODE $(cat "${REQS[@]}" tools/setup.sh | sha256sum | cut -c1-16)"
+WANT="$MODE $(cat "${REQS[@]}" requirements/core.txt tools/setup.sh | sha256sum | cut -c1-16)"
 if [ "$(cat "$STAMP" 2>/dev/null || true)" != "$WANT" ]; then
   echo "setup: installing Python packages (${REQS[*]})"
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check --upgrade pip 2>&1 \
