@@ -68,6 +68,9 @@ def build_parser():
     p.add_argument("--real-encoders", action="store_true",
                    help="quantized encoders (300 ppr x4 x gear ratio) and dead reckoning")
     p.add_argument("--gear-ratio", type=_positive("--gear-ratio"), default=20.0)
+    p.add_argument("--encoder-phase", type=float, default=0.5,
+                   help="where the wheels start within a count, fraction in [0, 1): "
+                        "0.5 mid-count (unbiased), 0 on an edge (worst case)")
     p.add_argument("--delay", action="store_true", help="one-sample command delay")
     p.add_argument("--dac-bits", type=int, default=None, help="DAC resolution [bits]")
     p.add_argument("--voltage-limit", type=_positive("--voltage-limit"), default=None,
@@ -155,6 +158,7 @@ def main(argv=None):
     config = ControllerConfig.preset(Preset(args.preset))
     opts = SimOptions(
         real_encoders=args.real_encoders, gear_ratio=args.gear_ratio,
+        encoder_phase=args.encoder_phase,
         dac_bits=args.dac_bits, delay_steps=1 if args.delay else 0,
         plant_voltage_limit=FROM_SCENARIO if args.voltage_limit is None else args.voltage_limit,
         disturbance=Disturbance.RANDOM if args.random_disturbance else Disturbance.CONSTANT,

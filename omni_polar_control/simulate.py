@@ -68,6 +68,14 @@ class SimOptions:
         Encoder pulses per motor revolution (300; ×4 quadrature).
     gear_ratio : float
         Motor turns per wheel turn ``r_g`` (20).
+    encoder_phase : float
+        In [0, 1): where each wheel's angle starts within its first count, as a
+        fraction of a count past the counter's edge. 0.5 (default) is the
+        middle of a count, the expected value of a start nobody aligned: the
+        readings are then unbiased. 0 starts exactly on an edge, the worst
+        case: every reading lags by half a count on average while the wheel
+        turns forward, and dead reckoning turns the whole path by that heading
+        bias (on `payload`, 11 m from the pole, it doubles the true error).
     dac_bits : int or None
         Quantize the commanded voltage to this many bits over
         ``±dac_range_v`` (None = ideal).
@@ -100,6 +108,7 @@ class SimOptions:
     real_encoders: bool = False
     encoder_ppr: int = 300
     gear_ratio: float = 20.0
+    encoder_phase: float = 0.5
     dac_bits: int | None = None
     dac_range_v: float = 24.0
     plant_voltage_limit: object = FROM_SCENARIO
@@ -122,6 +131,7 @@ class SimOptions:
         """Check the options; return ``self``. Raises `ParameterError`."""
         require_range("encoder_ppr", self.encoder_ppr, 1)
         require_range("gear_ratio", self.gear_ratio, 0.0, low_open=True)
+        require_range("encoder_phase", self.encoder_phase, 0.0, 1.0, high_open=True)
         if self.dac_bits is not None and not (
             isinstance(self.dac_bits, int) and 1 <= self.dac_bits <= 32
         ):
@@ -310,6 +320,7 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
         dac_lsb = 2.0 * opts.dac_range_v / 2**opts.dac_bits
     encoders = opts.real_encoders
     count_rad = _TWO_PI / opts.counts_per_rev
+    phase = float(opts.encoder_phase)  # the counters read 0 at the start: phase < 1
     dead_reckoning = encoders or opts.slip_fraction > 0.0
 
     # Initial state (wheels at rest).
@@ -348,9 +359,9 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
             phi_true = _unwrap(math.atan2(y, x), phi_true)
         if dead_reckoning:
             if encoders:
-                qm = (math.floor(q1 / count_rad) * count_rad,
-                      math.floor(q2 / count_rad) * count_rad,
-                      math.floor(q3 / count_rad) * count_rad)
+                qm = (math.floor(q1 / count_rad + phase) * count_rad,
+                      math.floor(q2 / count_rad + phase) * count_rad,
+                      math.floor(q3 / count_rad + phase) * count_rad)
                 wm = ((qm[0] - qm_prev[0]) / dt, (qm[1] - qm_prev[1]) / dt,
                       (qm[2] - qm_prev[2]) / dt) if k else (0.0, 0.0, 0.0)
             else:

@@ -108,6 +108,8 @@ PARAMETERS = (
     P("sim.slip", [0.0, 0.0, 0.0], "fraction of rim speed lost per wheel", "-"),
     P("sim.accel_noise", 0.0, "std of wheel acceleration noise", "rad/s^2", 0.0, 100.0),
     P("sim.count_noise", 0, "uniform jitter on readings", "counts", 0, 1000),
+    P("sim.encoder_phase", 0.5, "start within the first count: 0.5 mid-count (unbiased), "
+      "0 on an edge (readings half a count low)", "counts", 0.0, 0.999),
     P("sim.wheel_radius", 0.0508, "wheel radius R", "m", 0.001, 10.0),
     P("sim.wheel_base", 0.23, "L, centre to wheel", "m", 0.001, 10.0),
     P("sim.seed", 0, "noise seed", "-", 0, 2**31 - 1),
@@ -215,6 +217,7 @@ def build(values):
         encoder=enc, initial_pose=_vec3("sim.initial_pose", v["sim.initial_pose"]),
         slip=_vec3("sim.slip", v["sim.slip"]), accel_noise=float(v["sim.accel_noise"]),
         count_noise=int(v["sim.count_noise"]), seed=int(v["sim.seed"]),
+        encoder_phase=float(v["sim.encoder_phase"]),
     )
     safety = SafetyConfig(
         command_timeout_s=float(v["command_timeout_s"]),

@@ -118,15 +118,20 @@ class Listener:
 
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import qos_profile_sensor_data
+        from rclpy.qos import QoSProfile, qos_profile_sensor_data
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node("test_listener", context=self.context)
         self.records = {t: [] for t in topics}
         self.lock = threading.Lock()
+        # Deep queues: on 2 busy cores this thread can lag for 100 ms and more; with
+        # the default depths (5 for sensor data) the messages of that lag were lost
+        # and a deadline judged on the first one seen looked late (seen in a soak).
+        sensor = QoSProfile(depth=1000, reliability=qos_profile_sensor_data.reliability,
+                            durability=qos_profile_sensor_data.durability)
         for topic, msg_type in topics.items():
-            qos = qos_profile_sensor_data if topic == "wheel_states" else 10
+            qos = sensor if topic == "wheel_states" else QoSProfile(depth=1000)
             self.node.create_subscription(
                 msg_type, topic, lambda m, t=topic: self._on(t, m), qos)
         self.executor = SingleThreadedExecutor(context=self.context)

@@ -1,5 +1,6 @@
 """Tests of the adaptive law's practical form (issue 4; numbers in docs/adaptive.md)."""
 
+import dataclasses
 import math
 from dataclasses import replace
 
@@ -167,16 +168,24 @@ def test_practical_survives_rates_and_initial_errors(rate):
 
 
 def test_payload_adaptive_twice_as_good_as_robust_with_real_sensing():
-    # payload, 100 Hz, real encoders (r_g = 20) + one-sample delay, errors over 20-100 s.
-    # Measured (controller-visible pose): adaptive 0.086 mm, robust 0.183 mm (2.1x); heading
-    # 1.8e-5 vs 3.7e-3 rad. Ground truth is dominated by dead-reckoning drift (~0.4 mm for
-    # any controller), so the claim is on the measured pose.
+    # payload, 100 Hz, real encoders (r_g = 20, starting mid-count) + one-sample delay,
+    # errors over 20-100 s. Ground truth: adaptive 0.0871 mm, robust 0.184 mm (2.11x);
+    # measured (controller-visible) 0.0861 vs 0.183 mm (2.13x); heading 1.8e-5 vs 3.7e-3 rad.
+    # Encoders starting exactly on a count edge (the worst case, encoder_phase = 0) bias
+    # every reading by -1/2 count and dead reckoning turns the path: ground truth 0.522 vs
+    # 0.365 mm, drift no controller removes; the measured pose keeps 0.0858 vs 0.183 mm.
     sc = SCENARIOS["payload"]
     ada = simulate(sc, ControllerKind.ADAPTIVE, PRACTICAL, REAL).metrics
     rob = simulate(sc, ControllerKind.ROBUST, PRACTICAL, REAL).metrics
     assert not ada["diverged"]
+    assert rob["rms_position_error_m"] > 2.0 * ada["rms_position_error_m"]
     assert rob["rms_position_error_measured_m"] > 2.0 * ada["rms_position_error_measured_m"]
     assert rob["rms_heading_error_rad"] > 20 * ada["rms_heading_error_rad"]
+    edge = dataclasses.replace(REAL, encoder_phase=0.0)
+    ada = simulate(sc, ControllerKind.ADAPTIVE, PRACTICAL, edge).metrics
+    rob = simulate(sc, ControllerKind.ROBUST, PRACTICAL, edge).metrics
+    assert rob["rms_position_error_measured_m"] > 2.0 * ada["rms_position_error_measured_m"]
+    assert ada["rms_position_error_m"] > 3.0 * ada["rms_position_error_measured_m"]  # drift
 
 
 @pytest.mark.parametrize("name", ["limacon-x10", "limacon-x10-payload"])

@@ -35,7 +35,8 @@ def graph(tmp_path, request):
     domain = request.param
     procs = {}
     for name in NODES:
-        extra = ["-p", "auto_activate:=true"] if name == "hardware_node" else []
+        extra = ["-p", "auto_activate:=true", "-p",
+                 f"write_log_path:={tmp_path / 'hw.writes'}"] if name == "hardware_node" else []
         procs[name] = start([executable(name), "--ros-args", "--params-file", PARAMS, *extra],
                             domain, log_path=tmp_path / f"{name}.log")
     listener = Listener(domain, {"wheel_states": WheelState, "wheel_voltage_cmd": WheelVoltages,
@@ -50,11 +51,19 @@ def graph(tmp_path, request):
         assert listener.wait_all(15.0, count=50), {
             t: len(r) for t, r in listener.get_all().items()}
         time.sleep(0.5)
-        yield procs, listener
+        yield procs, listener, tmp_path / "hw.writes"
     finally:
         listener.close()
         for p in procs.values():
             stop(p)
+
+
+def settled(listener, topic, quiet=0.5, timeout=10.0):
+    """Wait until ``topic`` (whose publisher is dead) has had no message for ``quiet`` s."""
+    def still():
+        recs = listener.get(topic)
+        return bool(recs) and time.monotonic() - recs[-1][0] > quiet
+    return wait_for(still, timeout)
 
 
 def first_zero_after(records, t_from, field):
@@ -64,41 +73,52 @@ def first_zero_after(records, t_from, field):
     return None
 
 
+def read_writes(path):
+    """Return the hardware node's own record: ``(wall time [s], volts)`` per DAC write."""
+    rows = []
+    for line in path.read_text().splitlines():
+        f = line.split()
+        rows.append((float(f[0]), [float(v) for v in f[4:7]]))
+    return rows
+
+
 @pytest.mark.parametrize("graph", [31], indirect=True)
 def test_sigkill_controller_hardware_zero_within_timeout(graph):
-    procs, listener = graph
+    # Judged on the hardware node's own write log (same system clock as the stamps),
+    # not on wheel_states as this process received them: a lagging listener loses
+    # best-effort messages and would see the zero late.
+    procs, listener, writes_path = graph
     os.kill(procs["controller_node"].pid, signal.SIGKILL)
-    time.sleep(0.3)
+    assert settled(listener, "wheel_voltage_cmd")  # every command sent has arrived
     cmds = listener.get("wheel_voltage_cmd")
     last_cmd = max(stamp(m) for _, m in cmds)
     # The last commands before the kill were non-zero: the robot was driven.
     assert any(v != 0.0 for v in cmds[-1][1].voltage)
-    # Waiting here only absorbs a lagging listener; the deadline is judged by stamps.
+
     def zero_and_after():
-        states = listener.get("wheel_states")
-        t = first_zero_after(states, last_cmd, "applied_voltage")
-        return t is not None and sum(stamp(m) > t for _, m in states) >= 20
+        rows = read_writes(writes_path)
+        zeros = [t for t, v in rows if t > last_cmd and v == [0.0, 0.0, 0.0]]
+        return zeros and sum(t > zeros[0] for t, _ in rows) >= 20
 
     wait_for(zero_and_after, 5.0)
-    states = listener.get("wheel_states")
-    t_zero = first_zero_after(states, last_cmd, "applied_voltage")
-    assert t_zero is not None, (
-        f"applied voltage never went to 0: {len(states)} states, last "
-        f"{states[-1][1].applied_voltage if states else None}, counts "
-        f"{ {t: len(r) for t, r in listener.get_all().items()} }")
-    assert t_zero - last_cmd <= 0.2 + PERIOD + MARGIN
+    rows = read_writes(writes_path)
+    assert any(v != [0.0, 0.0, 0.0] for t, v in rows if t <= last_cmd)  # it did drive
+    zeros = [t for t, v in rows if t > last_cmd and v == [0.0, 0.0, 0.0]]
+    assert zeros, f"applied voltage never went to 0: last writes {rows[-3:]}"
+    t_zero = zeros[0]
+    assert t_zero - last_cmd <= 0.2 + PERIOD + MARGIN, (t_zero - last_cmd, rows[-40:])
     # It stays at 0 V.
-    later = [m for _, m in listener.get("wheel_states") if stamp(m) > t_zero]
-    assert later and all(all(v == 0.0 for v in m.applied_voltage) for m in later)
+    later = [v for t, v in rows if t > t_zero]
+    assert later and all(v == [0.0, 0.0, 0.0] for v in later)
 
 
 @pytest.mark.parametrize("graph,victim,topic", [(32, "odometry_node", "polar_pose"),
                                                 (33, "trajectory_node", "reference")],
                          indirect=["graph"])
 def test_sigkill_input_node_controller_commands_zero(graph, victim, topic):
-    procs, listener = graph
+    procs, listener, _ = graph
     os.kill(procs[victim].pid, signal.SIGKILL)
-    time.sleep(0.3)
+    assert settled(listener, topic)  # every message the victim sent has arrived
     last_input = max(stamp(m) for _, m in listener.get(topic))
 
     def zero_and_after():

@@ -33,16 +33,18 @@ def run(cfg, volts, seconds, dt=0.01):
     return sim, raw
 
 
-def test_wheel_follows_eq11_and_counts_are_quantised():
-    cfg = SimConfig(f=(0.0, 0.0, 0.0), coulomb_friction=False)
+@pytest.mark.parametrize("phase", [0.5, 0.0])
+def test_wheel_follows_eq11_and_counts_are_quantised(phase):
+    cfg = SimConfig(f=(0.0, 0.0, 0.0), coulomb_friction=False, encoder_phase=phase)
     sim, raw = run(cfg, [12.0, -6.0, 0.0], 2.0)
     a, b, t = 0.4, 0.4, 2.0
-    # omega(t) = (a U / b)(1 - e^{-bt}); angle = ws t - ws (1 - e^{-bt}) / b.
+    # omega(t) = (a U / b)(1 - e^{-bt}); angle = ws t - ws (1 - e^{-bt}) / b; the wheel
+    # starts `phase` of a count past an edge, so the reading is floor(angle / c + phase).
     for i, u in enumerate([12.0, -6.0, 0.0]):
         ws = a * u / b
         assert sim.omega[i] == pytest.approx(ws * (1 - math.exp(-b * t)), rel=1e-9, abs=1e-12)
         ang = ws * t - ws * (1 - math.exp(-b * t)) / b
-        expect = math.floor(ang / (2 * math.pi / 24000)) % (1 << 32)
+        expect = math.floor(ang / (2 * math.pi / 24000) + phase) % (1 << 32)
         assert raw[i] == expect
 
 

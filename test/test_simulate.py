@@ -7,6 +7,7 @@ import pytest
 
 from omni_polar_control.analysis import SimResult, distance_to_curve, metrics
 from omni_polar_control.controllers import ControllerConfig, ControllerKind, Preset
+from omni_polar_control.errors import ParameterError
 from omni_polar_control.kinematics import Geometry, body_from_wheel_speeds
 from omni_polar_control.motor import MotorParams
 from omni_polar_control.odometry import DeadReckoning
@@ -138,6 +139,25 @@ def test_quantized_encoders():
     assert np.max(np.abs(res.omega_meas[1:] - res.omega[:-1])) < 2 * step + 0.05
     # Measured pose: dead reckoning of whole counts stays within ~1 mm here.
     assert 0 < np.max(np.abs(res.z_meas[:, 0] - res.z[:, 0])) < 1e-3
+
+
+def test_encoder_phase_sets_the_reading_bias():
+    # A reading floor(q/c + p) c errs by (p - 1, p] counts: on average -1/2 count per wheel
+    # at p = 0 (start on an edge) and 0 at p = 1/2 (mid-count), once the wheels have turned
+    # through many counts. theta is linear in the wheel angles (R/(3L) times their sum, no
+    # slip), so the measured heading's mean error is R/(3L) * 3 * (p - 1/2) counts.
+    c = 2 * math.pi / (300 * 4 * 20)
+    sc = _scenario(duration_s=4.0)
+    bias = {}
+    for phase in (0.0, 0.5):
+        res = simulate(sc, None, PAPER, SimOptions(real_encoders=True, encoder_phase=phase),
+                       controller=Scripted(lambda k: (6, -2, 3)))
+        bias[phase] = float(np.mean(res.z_meas[100:, 2] - res.z[100:, 2]))
+    expect = G.R / (3 * G.L) * 3 * (0.0 - 0.5) * c
+    assert bias[0.0] == pytest.approx(expect, rel=0.1)
+    assert abs(bias[0.5]) < 0.1 * abs(expect)
+    with pytest.raises(ParameterError, match="encoder_phase"):
+        SimOptions(encoder_phase=1.0).validate()
 
 
 def test_one_sample_delay_dac_and_clamp():

@@ -28,7 +28,8 @@ from omni_polar_control.scenarios import SCENARIOS  # noqa: E402
 from omni_polar_control.simulate import SimOptions, simulate  # noqa: E402
 
 A, R, PI = ControllerKind.ADAPTIVE, ControllerKind.ROBUST, ControllerKind.CARTESIAN_PI
-REAL = "real"  # real encoders (r_g = 20) and a one-sample delay
+REAL = "real"  # real encoders (r_g = 20, starting mid-count) and a one-sample delay
+EDGE = "edge"  # the same with the wheels starting exactly on a count edge (worst case)
 
 #: The issue-4 additions to PRACTICAL, switched off: the practical preset before issue 4.
 OLD = dict(normalisation=0.0, lambda_beta=2.0, lambda_f=0.0, adaptation_error_limit=None,
@@ -90,7 +91,10 @@ INIT_ERRORS = [(1.5, 1.5), (0.5, 0.5), (1.5, 0.5), (0.5, 1.5)]
 
 
 def _options(realism):
-    return SimOptions(real_encoders=True, delay_steps=1) if realism == REAL else None
+    if realism is None:
+        return None
+    return SimOptions(real_encoders=True, delay_steps=1,
+                      encoder_phase=0.0 if realism == EDGE else 0.5)
 
 
 def _run(job):
@@ -408,6 +412,9 @@ def _closing_note(results):
     pay_r = g(rob, "payload", REAL, "rms_position_error_measured_m")
     pay_ai, pay_ri = g(fin, "payload", None), g(rob, "payload", None)
     pay_at, pay_rt = g(fin, "payload", REAL), g(rob, "payload", REAL)
+    edge_a = _run(("payload", A, Preset.PRACTICAL, FINAL, EDGE, None, None))[1]
+    edge_r = _run(("payload", R, Preset.PRACTICAL, FINAL, EDGE, None, None))[1]
+    edge_at, edge_rt = edge_a["rms_position_error_m"], edge_r["rms_position_error_m"]
     l10_a, l10_p = g(fin, "limacon-x10", None), g(pi, "limacon-x10", None)
     l10p_a, l10p_p = g(fin, "limacon-x10-payload", None), g(pi, "limacon-x10-payload", None)
     l10pr_a = g(fin, "limacon-x10-payload", REAL)
@@ -441,14 +448,19 @@ def _closing_note(results):
         "",
         "Goals, measured (final practical preset, 100 Hz, 24 V, f on):",
         "",
-        f"- `payload`, real encoders + delay, measured (controller-visible) RMS "
-        f"position error: adaptive {_fmt(pay_a, 1e3)} mm vs robust {_fmt(pay_r, 1e3)} mm "
-        f"({_fmt(pay_r / pay_a)}×); ideal sensing {_fmt(pay_ai, 1e3)} vs "
-        f"{_fmt(pay_ri, 1e3)} mm ({_fmt(pay_ri / pay_ai)}×). **Ground-truth** error with "
-        f"real encoders is {_fmt(pay_at, 1e3)} vs {_fmt(pay_rt, 1e3)} mm: it is dominated "
-        "by dead-reckoning drift of the quantized counts (the robust law with the "
-        "*true* α, β gives 0.48 mm true against 0.02 mm measured), which no "
-        "controller can remove; that part of the goal is not met.",
+        f"- `payload`, real encoders + delay, **ground-truth** RMS position error: "
+        f"adaptive {_fmt(pay_at, 1e3)} mm vs robust {_fmt(pay_rt, 1e3)} mm "
+        f"({_fmt(pay_rt / pay_at)}×); measured (controller-visible) {_fmt(pay_a, 1e3)} vs "
+        f"{_fmt(pay_r, 1e3)} mm ({_fmt(pay_r / pay_a)}×); ideal sensing {_fmt(pay_ai, 1e3)} "
+        f"vs {_fmt(pay_ri, 1e3)} mm ({_fmt(pay_ri / pay_ai)}×). The encoders start "
+        "mid-count (`encoder_phase = 0.5`: unbiased readings, the expected value of a "
+        "start nobody aligned). Started exactly on a count edge instead (the worst "
+        "case: every reading half a count low on average), dead reckoning turns the "
+        "whole path by the resulting heading bias, 11 m from the pole, and the ground "
+        f"truth becomes {_fmt(edge_at, 1e3)} vs {_fmt(edge_rt, 1e3)} mm while the measured "
+        f"errors stay {_fmt(edge_a['rms_position_error_measured_m'], 1e3)} vs "
+        f"{_fmt(edge_r['rms_position_error_measured_m'], 1e3)} mm: sensor drift that no "
+        "controller can remove (in that case the 2× holds on the measured pose only).",
         f"- `limacon-x10`: path error {_fmt(l10_a, 1e3)} mm vs PI {_fmt(l10_p, 1e3)} mm "
         f"({_fmt(l10_p / l10_a)}×); `limacon-x10-payload`: {_fmt(l10p_a, 1e3)} vs "
         f"{_fmt(l10p_p, 1e3)} mm ({_fmt(l10p_p / l10p_a)}×), with real encoders + delay "

@@ -56,6 +56,11 @@ class SimConfig:
         Standard deviation [rad/s²] of white noise on each wheel's acceleration.
     count_noise : int
         Uniform jitter [counts] added to each reading (0: none).
+    encoder_phase : float
+        In [0, 1): where each wheel starts within its first count, as a
+        fraction of a count past the counter's edge (0.5: mid-count, unbiased
+        readings; 0: on an edge, every reading half a count low on average).
+        See `omni_polar_control.simulate.SimOptions.encoder_phase`.
     max_step_s, substep_s : float
         Cap on one advance and the integration substep [s].
     seed : int
@@ -71,6 +76,7 @@ class SimConfig:
     slip: tuple = (0.0, 0.0, 0.0)
     accel_noise: float = 0.0
     count_noise: int = 0
+    encoder_phase: float = 0.5
     max_step_s: float = 0.05
     substep_s: float = 0.001
     seed: int = 0
@@ -180,7 +186,8 @@ class SimBackend(Backend):
         """Advance to now and return the quantised counters (uint32, chip signs)."""
         self._sync()
         rpc = self.config.encoder.rad_per_count
-        counts = np.floor(self.angle / rpc).astype(np.int64) * self._signs
+        counts = np.floor(self.angle / rpc + self.config.encoder_phase).astype(np.int64) \
+            * self._signs
         k = self.config.count_noise
         if k:
             counts = counts + self._rng.integers(-k, k + 1, 3)
