@@ -105,15 +105,10 @@ def main(argv=None):
 
         return run_single(args, ros_args)
     from omni_polar_control.bringup_graph import Graph
+    from omni_polar_control.ros_shutdown import StopRequest
 
     graph = Graph(args, ros_args)
-    stop = {"signal": None}
-
-    def on_signal(signum, _frame):
-        stop["signal"] = signum
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = StopRequest().install()
     try:
         return graph.run(stop)
     finally:

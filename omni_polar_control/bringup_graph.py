@@ -154,7 +154,7 @@ class Graph:
         next_status = time.monotonic() + a.status_period
         last_counts = dict(self.monitor.counts)
         last_t = time.monotonic()
-        while stop["signal"] is None:
+        while not stop:
             if not self._check_children():
                 return 1
             rclpy.spin_once(self.monitor, timeout_sec=0.05)

@@ -3,11 +3,13 @@
 Judged by message stamps (every node stamps with the same system clock):
 - controller killed → the hardware applies 0 V within command_timeout_s
   (0.2 s) + one cycle (10 ms) of the last command's stamp;
-- odometry or trajectory killed → the controller commands 0 V within
-  input_timeout_s (0.1 s) + one cycle of the last pose / reference stamp.
+- odometry or trajectory killed → no command stamped later than
+  input_timeout_s (0.1 s) + one cycle after the last pose / reference stamp
+  is non-zero (each command carries the time its cycle judged the inputs).
 A 60 ms margin covers the 5–15 ms stalls of these machines (several can
-stack). Before each kill the robot must be really driven (non-zero volts),
-so the zero checks can fail.
+stack) where the judgement needs one (the hardware's write times). Before
+each kill the robot must be really driven (non-zero volts), so the zero
+checks can fail.
 """
 
 import os
@@ -128,10 +130,20 @@ def test_sigkill_input_node_controller_commands_zero(graph, victim, topic):
 
     wait_for(zero_and_after, 5.0)
     cmds = listener.get("wheel_voltage_cmd")
+    # What the listener saw around the kill, for the message of any failure below.
+    seen = [(round(stamp(m) - last_input, 4), list(m.voltage)) for _, m in cmds
+            if -0.1 < stamp(m) - last_input < 0.3]
     before = [m for _, m in cmds if stamp(m) <= last_input]
-    assert before and any(v != 0.0 for v in before[-1].voltage)
+    assert before and any(v != 0.0 for v in before[-1].voltage), seen
     t_zero = first_zero_after(cmds, last_input, "voltage")
-    assert t_zero is not None, "controller never commanded 0 V"
-    assert t_zero - last_input <= 0.1 + PERIOD + MARGIN
+    assert t_zero is not None, ("controller never commanded 0 V", seen)
+    # The rule, by the controller's own stamps (each command is stamped with the time its
+    # cycle judged the inputs): no command stamped later than the input timeout plus one
+    # cycle after the last input is non-zero. A stalled process delays its cycles but
+    # cannot break this, so no stall margin is needed for it.
+    late = [list(m.voltage) for _, m in cmds if stamp(m) > last_input + 0.1 + PERIOD]
+    assert late and all(v == [0.0, 0.0, 0.0] for v in late), seen
+    # And the controller kept cycling (liveness, with room for a long stall).
+    assert t_zero - last_input <= 0.1 + PERIOD + 0.5, seen
     later = [m for _, m in cmds if stamp(m) > t_zero]
     assert later and all(all(v == 0.0 for v in m.voltage) for m in later)
