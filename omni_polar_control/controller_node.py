@@ -44,6 +44,7 @@ from omni_polar_control.controllers import (
 )
 from omni_polar_control.errors import OmniPolarError
 from omni_polar_control.kinematics import Geometry
+from omni_polar_control.references import carry
 from omni_polar_control.ros_params import Param, check_update, declare_all
 from omni_polar_control.ros_shutdown import init, spin, try_shutdown
 from omni_polar_control.types import LimitFlags, Measurement, ReferenceSample
@@ -247,9 +248,9 @@ class ControllerNode(Node):
             or raw.t < self._ref_key[1] - 1e-6
         self._ref_key = key
         d = self.pose[0] - ref_stamp  # both fresh (checked), so |d| < 2 input_timeout_s
-        z_d = raw.z_d + raw.z_d_dot * d + 0.5 * raw.z_d_ddot * d * d
-        sample = ReferenceSample(raw.t + d, z_d, raw.z_d_dot + raw.z_d_ddot * d,
-                                 raw.z_d_ddot, raw.kind, raw.path_parameter, raw.feasible)
+        z_d, z_d_dot = carry(raw.z_d, raw.z_d_dot, raw.z_d_ddot, d)
+        sample = ReferenceSample(raw.t + d, z_d, z_d_dot, raw.z_d_ddot, raw.kind,
+                                 raw.path_parameter, raw.feasible)
         meas = Measurement(now, self.pose[1], self.wheels[1])
         if not self.running or restarted:
             self.controller.reset(meas, keep_estimates=True)

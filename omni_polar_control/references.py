@@ -415,6 +415,29 @@ class RegulationReference:
         """Do nothing: the goal does not move."""
 
 
+def carry(z_d, z_d_dot, z_d_ddot, d):
+    """Carry a reference sample ``d`` seconds along its own derivatives.
+
+    ``z_d + ż_d d + z̈_d d²/2`` and ``ż_d + z̈_d d``: how the controller node
+    and ``bag_report`` take a sample stamped at one instant to the instant a
+    pose was measured (``d`` of a few periods, either sign).
+
+    Parameters
+    ----------
+    z_d, z_d_dot, z_d_ddot : sequence of 3 float
+        The sample [m, rad, rad] and its first two time derivatives.
+    d : float
+        Time to carry it [s].
+
+    Returns
+    -------
+    z_d, z_d_dot : numpy.ndarray, shape (3,)
+    """
+    zd1 = np.asarray(z_d_dot, dtype=float)
+    zd2 = np.asarray(z_d_ddot, dtype=float)
+    return np.asarray(z_d, dtype=float) + zd1 * d + 0.5 * zd2 * d * d, zd1 + zd2 * d
+
+
 # --- feasibility ---------------------------------------------------------------
 
 

@@ -23,6 +23,7 @@ import numpy as np
 
 from omni_polar_control.analysis import SimResult, write_csv, write_figures, write_metrics
 from omni_polar_control.kinematics import cartesian_to_polar
+from omni_polar_control.references import carry
 from omni_polar_control.types import ReferenceKind
 
 
@@ -57,9 +58,7 @@ def _latest(series, times, t):
 
 def reference_at(msg, t_msg, t):
     """Return ``(z_d, z_d')`` of a reference message carried from ``t_msg`` to ``t`` [s]."""
-    d = t - t_msg
-    zd, zd1, zd2 = (np.asarray(v, dtype=float) for v in (msg.z_d, msg.z_d_dot, msg.z_d_ddot))
-    return zd + zd1 * d + 0.5 * zd2 * d * d, zd1 + zd2 * d
+    return carry(msg.z_d, msg.z_d_dot, msg.z_d_ddot, t - t_msg)
 
 
 def curve_of(name):
