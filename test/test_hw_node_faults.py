@@ -44,17 +44,21 @@ def test_silent_board_stops_node_with_exit_1(listener, tmp_path):
         proc, log = start_node(tmp_path, "silent", board)
         cmd = Commander(listener.node, (9.0, 9.0, 9.0))
         try:
-            assert wait_for(lambda: any(moving(m) for m in states_after(listener, 0)), 25.0)
+            node_log = tmp_path / "silent.log"
+            assert wait_for(lambda: any(moving(m) for m in states_after(listener, 0)), 25.0), \
+                node_log.read_text()
             board.silent = True
-            assert wait_for(lambda: proc.poll() is not None, 10.0), "node kept running"
+            assert wait_for(lambda: proc.poll() is not None, 10.0), \
+                ("node kept running", node_log.read_text())
             rc = proc.returncode
             # The board's own watchdog brings its outputs to the zero codes.
-            assert wait_for(lambda: board.outputs()[0] == (8192, 8192, 8192), 2.0)
+            assert wait_for(lambda: board.outputs()[0] == (8192, 8192, 8192), 2.0), \
+                board.outputs()
         finally:
             cmd.stop()
             stop(proc)
-    assert rc == 1
-    assert "backend error" in (tmp_path / "silent.log").read_text()
+    assert rc == 1, node_log.read_text()
+    assert "backend error" in node_log.read_text(), node_log.read_text()
 
 
 def test_frozen_counters_fault(listener, tmp_path):
