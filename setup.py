@@ -13,14 +13,14 @@ PACKAGE = "omni_polar"
 # name -> module:function; every one is a ``ros2 run omni_polar <name>``.
 EXECUTABLES = {
     "hardware_node": "omni_polar_hw.hardware_node:main",
-    "odometry_node": "omni_polar_control.odometry_node:main",
-    "trajectory_node": "omni_polar_control.trajectory_node:main",
-    "controller_node": "omni_polar_control.controller_node:main",
-    "bringup": "omni_polar_control.bringup:main",
-    "sim": "omni_polar_control.sim_cli:main",
-    "bag_report": "omni_polar_control.report:main",
-    "dds_check": "omni_polar_control.dds_check:main",
-    "record": "omni_polar_control.recorder:main",
+    "odometry_node": "omni_polar_control.nodes.odometry_node:main",
+    "trajectory_node": "omni_polar_control.nodes.trajectory_node:main",
+    "controller_node": "omni_polar_control.nodes.controller_node:main",
+    "bringup": "omni_polar_control.cli.bringup:main",
+    "sim": "omni_polar_control.sim.sim_cli:main",
+    "bag_report": "omni_polar_control.cli.report:main",
+    "dds_check": "omni_polar_control.cli.dds_check:main",
+    "record": "omni_polar_control.cli.recorder:main",
 }
 
 setup(

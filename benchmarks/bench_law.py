@@ -14,15 +14,15 @@ import timeit
 
 import numpy as np
 
-from omni_polar_control import kinematics as km
-from omni_polar_control import law
-from omni_polar_control.controllers import (
+from omni_polar_control.core import kinematics as km
+from omni_polar_control.core import law
+from omni_polar_control.core.controllers import (
     ControllerConfig,
     ControllerKind,
     Preset,
     make_controller,
 )
-from omni_polar_control.types import Measurement, ReferenceSample
+from omni_polar_control.core.types import Measurement, ReferenceSample
 
 L, R = 0.23, 0.0508
 KP = np.array([7.5, 7.5, 7.5])

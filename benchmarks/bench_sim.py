@@ -10,10 +10,10 @@ import time
 
 import numpy as np
 
-from omni_polar_control.controllers import ControllerConfig, ControllerKind, Preset
-from omni_polar_control.scenarios import SCENARIOS
-from omni_polar_control.simulate import SimOptions, simulate
-from omni_polar_control.types import ControlOutput
+from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
+from omni_polar_control.core.types import ControlOutput
+from omni_polar_control.sim.scenarios import SCENARIOS
+from omni_polar_control.sim.simulate import SimOptions, simulate
 
 
 class _Null:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from omni_polar_control.errors import ParameterError, require_range
+from omni_polar_control.core.errors import ParameterError, require_range
 
 _WRAP = 1 << 32
 _HALF = 1 << 31

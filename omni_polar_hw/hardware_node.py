@@ -20,9 +20,9 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.time import Time
 
-from omni_polar_control.errors import OmniPolarError
-from omni_polar_control.ros_params import check_update
-from omni_polar_control.ros_shutdown import init, try_shutdown
+from omni_polar_control.core.errors import OmniPolarError
+from omni_polar_control.nodes.ros_params import check_update
+from omni_polar_control.nodes.ros_shutdown import init, try_shutdown
 from omni_polar_hw.backends.base import BackendError
 from omni_polar_hw.encoders import EncoderDecoder, EncoderFault
 from omni_polar_hw.node_config import PARAMETERS, BackendKind, build, make_backend

@@ -1,7 +1,7 @@
 """The hardware node's parameter table and what it builds, free of ROS.
 
 `PARAMETERS` is the one table, rows of the shared
-`omni_polar_control.param_table.Param` (name, default, description, unit,
+`omni_polar_control.core.param_table.Param` (name, default, description, unit,
 range, choices). The node declares each with the ParameterDescriptor made
 from it and checks run-time changes with it; `build` turns
 a ``{name: value}`` dict into the configured objects (and raises
@@ -12,10 +12,10 @@ ROS. Register offsets are plain integers (ROS parameters have no hex).
 import enum
 from dataclasses import dataclass
 
-from omni_polar_control.errors import ParameterError
-from omni_polar_control.kinematics import Geometry
-from omni_polar_control.motor import MotorParams
-from omni_polar_control.param_table import Param
+from omni_polar_control.core.errors import ParameterError
+from omni_polar_control.core.kinematics import Geometry
+from omni_polar_control.core.param_table import Param
+from omni_polar_control.plants.motor import MotorParams
 from omni_polar_hw.backends.hctl2032 import Hctl2032Wiring
 from omni_polar_hw.backends.pio import PioConfig
 from omni_polar_hw.backends.pio_da import PioDaWiring

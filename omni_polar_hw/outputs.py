@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from omni_polar_control.errors import ParameterError, require_range
+from omni_polar_control.core.errors import ParameterError, require_range
 
 
 class OutputMode(enum.Enum):

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from omni_polar_control.errors import require_range
+from omni_polar_control.core.errors import require_range
 from omni_polar_hw.outputs import CommandRefusal, OutputStage, SlewLimiter, validate_command
 
 

@@ -7,19 +7,19 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from omni_polar_control import law
-from omni_polar_control.adaptation import (
+from omni_polar_control.core import law
+from omni_polar_control.core.adaptation import (
     Estimates,
     adaptation_update,
     discrete_rule,
     gradient_rule,
     regressors,
 )
-from omni_polar_control.controllers import ControllerConfig, ControllerKind, Preset
-from omni_polar_control.motor import MotorParams
-from omni_polar_control.presets import AdaptationRule, EstimateWindup, Leakage
-from omni_polar_control.scenarios import SCENARIOS
-from omni_polar_control.simulate import SimOptions, simulate
+from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
+from omni_polar_control.core.presets import AdaptationRule, EstimateWindup, Leakage
+from omni_polar_control.plants.motor import MotorParams
+from omni_polar_control.sim.scenarios import SCENARIOS
+from omni_polar_control.sim.simulate import SimOptions, simulate
 
 PRACTICAL = ControllerConfig.preset(Preset.PRACTICAL)
 #: PRACTICAL as it was before issue 4 (the PI baseline is defined with it).
@@ -126,7 +126,7 @@ def test_f_hat_is_projected_and_published():
     c = cfg(lambda_f=1e6, f_min=-0.5, f_max=0.5)
     est, _ = adaptation_update(c, Estimates(0.4, 0.4, 0.0), res, 0.01)
     assert est.f in (-0.5, 0.5)
-    from omni_polar_control.controllers import make_controller
+    from omni_polar_control.core.controllers import make_controller
 
     assert set(make_controller(ControllerKind.ADAPTIVE, PRACTICAL).estimates()) == {
         "alpha_hat", "beta_hat", "f_hat"}
@@ -213,8 +213,8 @@ def test_estimates_converge_towards_true_values_when_excited():
 
 
 def test_reset_keeps_learned_estimates_only_when_asked():
-    from omni_polar_control.controllers import make_controller
-    from omni_polar_control.types import Measurement
+    from omni_polar_control.core.controllers import make_controller
+    from omni_polar_control.core.types import Measurement
 
     # 10 s of `payload` (true alpha 0.25, beta 0.3; estimates start at 0.4, 0.4): they move.
     sc = SCENARIOS["payload"].with_changes(duration_s=10.0)
@@ -230,8 +230,8 @@ def test_reset_keeps_learned_estimates_only_when_asked():
 
 
 def test_pi_integrators_reset_even_when_estimates_are_kept():
-    from omni_polar_control.controllers import make_controller
-    from omni_polar_control.types import Measurement
+    from omni_polar_control.core.controllers import make_controller
+    from omni_polar_control.core.types import Measurement
 
     sc = SCENARIOS["payload"].with_changes(duration_s=3.0)
     ctl = make_controller(ControllerKind.CARTESIAN_PI, PRACTICAL)

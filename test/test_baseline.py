@@ -1,19 +1,19 @@
-"""Tests of the Cartesian PI baseline (omni_polar_control.baseline)."""
+"""Tests of the Cartesian PI baseline (omni_polar_control.core.baseline)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from omni_polar_control import kinematics as km
-from omni_polar_control.baseline import CartesianPIController, cartesian_reference
-from omni_polar_control.controllers import (
+from omni_polar_control.core import kinematics as km
+from omni_polar_control.core.baseline import CartesianPIController, cartesian_reference
+from omni_polar_control.core.controllers import (
     ControllerConfig,
     ControllerKind,
     Preset,
     make_controller,
 )
-from omni_polar_control.types import LimitFlags, Measurement, ReferenceSample
+from omni_polar_control.core.types import LimitFlags, Measurement, ReferenceSample
 
 GEOM = km.Geometry()
 PAPER = ControllerConfig.preset(Preset.PAPER)

@@ -1,4 +1,4 @@
-"""Tests of omni_polar_control.controllers, presets, limits and adaptation."""
+"""Tests of omni_polar_control.core.controllers, presets, limits and adaptation."""
 
 import itertools
 import math
@@ -9,18 +9,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from omni_polar_control import kinematics as km
-from omni_polar_control import law
-from omni_polar_control.controllers import (
+from omni_polar_control.core import kinematics as km
+from omni_polar_control.core import law
+from omni_polar_control.core.controllers import (
     ControllerConfig,
     ControllerKind,
     Preset,
     make_controller,
     robustness_check,
 )
-from omni_polar_control.errors import ParameterError
-from omni_polar_control.limits import quintic_weight, soft_start
-from omni_polar_control.types import LimitFlags, Measurement, ReferenceKind, ReferenceSample
+from omni_polar_control.core.errors import ParameterError
+from omni_polar_control.core.limits import quintic_weight, soft_start
+from omni_polar_control.core.types import LimitFlags, Measurement, ReferenceKind, ReferenceSample
 
 PAPER = ControllerConfig.preset(Preset.PAPER)
 PRACTICAL = ControllerConfig.preset(Preset.PRACTICAL)
@@ -388,7 +388,7 @@ def test_practical_controllers_converge_on_circle(kind, tol):
 @given(st.lists(st.lists(st.one_of(huge, st.sampled_from([math.nan, math.inf, -math.inf])),
                          min_size=3, max_size=3), min_size=1, max_size=4))
 def test_all_finite_agrees_with_an_element_test_on_the_safe_side(vectors):
-    from omni_polar_control.limits import all_finite
+    from omni_polar_control.core.limits import all_finite
 
     arrays = [np.array(v) for v in vectors]
     exact = all(np.all(np.isfinite(a)) for a in arrays)

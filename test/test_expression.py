@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from omni_polar_control.errors import ExpressionError
-from omni_polar_control.expression import MAX_DEPTH, MAX_LENGTH, parse_curve
+from omni_polar_control.core.errors import ExpressionError
+from omni_polar_control.core.expression import MAX_DEPTH, MAX_LENGTH, parse_curve
 
 CURVES = [
     "r = 5*cos(phi/3) + 6",

@@ -10,21 +10,22 @@ import pytest
 
 from rosproc import INSTALL, REPO, executable, start, stop
 
-# Modules of omni_polar_control that are ROS shells (allowed to import rclpy);
-# every other module there is core and must import without it.
-ROS_MODULES = {"conversions", "dds_check", "bringup", "bringup_graph", "bringup_single", "report",
-               "recorder", "ros_params", "ros_shutdown"}
+# The ROS-free layers (folders): every module there must import without ROS.
+ROS_FREE_LAYERS = ("core", "plants", "sim")
 
 
 def core_modules():
     pkg = REPO / "omni_polar_control"
-    names = sorted(p.stem for p in pkg.glob("*.py") if p.stem != "__init__")
-    return [n for n in names if n not in ROS_MODULES and not n.endswith("_node")]
+    names = []
+    for layer in ROS_FREE_LAYERS:
+        names += sorted(f"{layer}.{p.stem}" for p in (pkg / layer).glob("*.py")
+                        if p.stem != "__init__")
+    return names
 
 
 def test_core_imports_without_rclpy():
     mods = core_modules()
-    assert {"errors", "types", "motor"} <= set(mods)
+    assert {"core.errors", "core.types", "plants.motor", "sim.simulate"} <= set(mods)
     # A meta-path finder that refuses rclpy and the message packages: if any
     # core module imports them (even indirectly) the import fails loudly.
     code = (
@@ -55,7 +56,7 @@ def test_blocker_catches_a_ros_import():
         "        if name.split('.')[0] == 'rclpy':\n"
         "            raise ImportError('core imported ' + name)\n"
         "sys.meta_path.insert(0, Block())\n"
-        "import omni_polar_control.dds_check\n"
+        "import omni_polar_control.cli.dds_check\n"
     )
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True,
                          text=True, timeout=120)
@@ -113,7 +114,7 @@ def test_every_interface_crosses_dds_between_two_processes(tmp_path):
     finally:
         stop(talker)
     assert out.returncode == 0, out.stderr
-    from omni_polar_control.dds_check import sample_messages
+    from omni_polar_control.cli.dds_check import sample_messages
 
     lines = {ln.split(" ", 1)[0]: ln for ln in out.stdout.splitlines()}
     for topic, msg in sample_messages().items():

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from omni_polar_control.errors import ParameterError
+from omni_polar_control.core.errors import ParameterError
 from omni_polar_hw.encoders import EncoderConfig, EncoderDecoder, EncoderFault, wrap_difference
 
 

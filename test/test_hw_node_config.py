@@ -5,7 +5,7 @@ import pathlib
 import pytest
 import yaml
 
-from omni_polar_control.errors import ParameterError
+from omni_polar_control.core.errors import ParameterError
 from omni_polar_hw.node_config import DEFAULTS, PARAMETERS, BackendKind, build, parse_schedule
 from omni_polar_hw.outputs import OutputMode
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from omni_polar_control.kinematics import Geometry, wheel_speeds_from_body
-from omni_polar_control.motor import MotorParams
+from omni_polar_control.core.kinematics import Geometry, wheel_speeds_from_body
+from omni_polar_control.plants.motor import MotorParams
 from omni_polar_hw.backends.sim import SimBackend, SimConfig
 from omni_polar_hw.encoders import EncoderConfig
 from omni_polar_hw.outputs import OutputStage

@@ -1,12 +1,12 @@
-"""Tests of omni_polar_control.kinematics (Eqs. 1, 2, 8)."""
+"""Tests of omni_polar_control.core.kinematics (Eqs. 1, 2, 8)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from omni_polar_control import kinematics as km
-from omni_polar_control.errors import ParameterError
+from omni_polar_control.core import kinematics as km
+from omni_polar_control.core.errors import ParameterError
 
 L = 0.23
 R = 0.0508

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from omni_polar_control.errors import ParameterError
-from omni_polar_control.kinematics import Geometry, p_matrix
-from omni_polar_control.odometry import DeadReckoning
+from omni_polar_control.core.errors import ParameterError
+from omni_polar_control.core.kinematics import Geometry, p_matrix
+from omni_polar_control.core.odometry import DeadReckoning
 
 GEOM = Geometry()
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from omni_polar_control.errors import ParameterError
-from omni_polar_control.references import (
+from omni_polar_control.core.errors import ParameterError
+from omni_polar_control.core.references import (
     PathFollowingReference,
     RegulationReference,
     ThetaMode,
@@ -20,7 +20,7 @@ from omni_polar_control.references import (
     peak_wheel_speed,
     rose,
 )
-from omni_polar_control.types import ReferenceKind
+from omni_polar_control.core.types import ReferenceKind
 
 CURVES = {
     "rose-1/3": rose(5.0, 6.0, 1.0 / 3.0),

@@ -5,7 +5,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from omni_polar_control.report import reference_at
+from omni_polar_control.cli.report import reference_at
 
 
 def test_reference_is_carried_to_the_pose_stamp_with_its_derivatives():

@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-import omni_polar_control.ros_shutdown as rs
+import omni_polar_control.nodes.ros_shutdown as rs
 from rosproc import executable, start, stop, wait_for
 
 
@@ -44,7 +44,7 @@ SPIN_SCRIPT = """
 import os, signal, sys, threading, time
 import rclpy
 from std_msgs.msg import Int32
-from omni_polar_control.ros_shutdown import init, spin, try_shutdown
+from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 stop = init(sys.argv[:1])
 node = rclpy.create_node('spin_probe')
 pub = node.create_publisher(Int32, 'probe', 10)

@@ -5,15 +5,15 @@ import math
 import numpy as np
 import pytest
 
-from omni_polar_control.errors import ExpressionError, ParameterError
-from omni_polar_control.references import (
+from omni_polar_control.core.errors import ExpressionError, ParameterError
+from omni_polar_control.core.references import (
     PathFollowingReference,
     ThetaMode,
     TrackingReference,
     peak_speed,
 )
-from omni_polar_control.scenarios import SCENARIOS, get_scenario, scenario_from_curve
-from omni_polar_control.types import ReferenceKind
+from omni_polar_control.core.types import ReferenceKind
+from omni_polar_control.sim.scenarios import SCENARIOS, get_scenario, scenario_from_curve
 
 NAMES = ["rose-1/3", "rose-4", "rose-1/3-jump", "limacon", "limacon-24v", "ellipse-robot",
          "limacon-robot", "payload", "limacon-x10", "limacon-x10-payload"]

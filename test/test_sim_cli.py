@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from omni_polar_control.sim_cli import main
+from omni_polar_control.sim.sim_cli import main
 
 
 def test_list(capsys):

@@ -5,15 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from omni_polar_control.analysis import SimResult, distance_to_curve, metrics
-from omni_polar_control.controllers import ControllerConfig, ControllerKind, Preset
-from omni_polar_control.errors import ParameterError
-from omni_polar_control.kinematics import Geometry, body_from_wheel_speeds
-from omni_polar_control.motor import MotorParams
-from omni_polar_control.odometry import DeadReckoning
-from omni_polar_control.references import circle, limacon
-from omni_polar_control.scenarios import SCENARIOS, scenario_from_curve
-from omni_polar_control.simulate import (
+from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
+from omni_polar_control.core.errors import ParameterError
+from omni_polar_control.core.kinematics import Geometry, body_from_wheel_speeds
+from omni_polar_control.core.odometry import DeadReckoning
+from omni_polar_control.core.references import circle, limacon
+from omni_polar_control.core.types import ControlOutput, LimitFlags, ReferenceKind
+from omni_polar_control.plants.motor import MotorParams
+from omni_polar_control.sim.analysis import SimResult, distance_to_curve, metrics
+from omni_polar_control.sim.scenarios import SCENARIOS, scenario_from_curve
+from omni_polar_control.sim.simulate import (
     Disturbance,
     SimOptions,
     _plant_period,
@@ -21,7 +22,6 @@ from omni_polar_control.simulate import (
     dead_reckon_step,
     simulate,
 )
-from omni_polar_control.types import ControlOutput, LimitFlags, ReferenceKind
 
 PAPER = ControllerConfig.preset(Preset.PAPER)
 PRACTICAL = ControllerConfig.preset(Preset.PRACTICAL)

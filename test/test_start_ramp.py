@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from omni_polar_control.controllers import ControllerConfig, ControllerKind, Preset
-from omni_polar_control.errors import ParameterError
-from omni_polar_control.references import PathFollowingReference, TrackingReference, rose
-from omni_polar_control.scenarios import SCENARIOS
-from omni_polar_control.simulate import SimOptions, simulate
-from omni_polar_control.start_ramp import StartRamp, ramp_time
+from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
+from omni_polar_control.core.errors import ParameterError
+from omni_polar_control.core.references import PathFollowingReference, TrackingReference, rose
+from omni_polar_control.core.start_ramp import StartRamp, ramp_time
+from omni_polar_control.sim.scenarios import SCENARIOS
+from omni_polar_control.sim.simulate import SimOptions, simulate
 
 T = 2.0
 

@@ -14,18 +14,18 @@ import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-from omni_polar_control.controllers import (  # noqa: E402
+from omni_polar_control.core.controllers import (  # noqa: E402
     ControllerConfig,
     ControllerKind,
     Preset,
 )
-from omni_polar_control.presets import (  # noqa: E402
+from omni_polar_control.core.presets import (  # noqa: E402
     AdaptationRule,
     EstimateWindup,
     Leakage,
 )
-from omni_polar_control.scenarios import SCENARIOS  # noqa: E402
-from omni_polar_control.simulate import SimOptions, simulate  # noqa: E402
+from omni_polar_control.sim.scenarios import SCENARIOS  # noqa: E402
+from omni_polar_control.sim.simulate import SimOptions, simulate  # noqa: E402
 
 A, R, PI = ControllerKind.ADAPTIVE, ControllerKind.ROBUST, ControllerKind.CARTESIAN_PI
 REAL = "real"  # real encoders (r_g = 20, starting mid-count) and a one-sample delay

@@ -13,13 +13,13 @@ import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-from omni_polar_control.controllers import (  # noqa: E402
+from omni_polar_control.core.controllers import (  # noqa: E402
     ControllerConfig,
     ControllerKind,
     Preset,
 )
-from omni_polar_control.scenarios import SCENARIOS  # noqa: E402
-from omni_polar_control.simulate import SimOptions, simulate  # noqa: E402
+from omni_polar_control.sim.scenarios import SCENARIOS  # noqa: E402
+from omni_polar_control.sim.simulate import SimOptions, simulate  # noqa: E402
 
 REALISM_SCENARIOS = ("ellipse-robot", "limacon-robot", "limacon-x10", "limacon-x10-payload",
                      "payload")
@@ -91,7 +91,7 @@ def main(argv=None):
         "# Simulation results",
         "",
         "Written by `tools/results_table.py` (do not edit by hand; run it again).",
-        "Every named scenario of EQUATIONS.md (definitions in `omni_polar_control/scenarios.py`)",
+        "Every named scenario (definitions in `omni_polar_control/sim/scenarios.py`)",
         "with each controller and both presets, on the ideal plant of the scenario: Eq. 11",
         "drives, `f = 0.3` on every wheel, ideal encoders, no delay; the plant's voltage clamp",
         "is the scenario's (none for the paper's simulations, 24 V for the robot ones). Errors",

@@ -21,7 +21,7 @@ control word 0x90 sets 8255 mode 0 with A as input, B and C as outputs.
 import time
 from dataclasses import dataclass
 
-from omni_polar_control.errors import ParameterError
+from omni_polar_control.core.errors import ParameterError
 
 #: SEL1, SEL2 levels for the bytes, most significant first (datasheet table).
 BYTE_SELECT = ((0, 1), (1, 1), (0, 0), (1, 0))

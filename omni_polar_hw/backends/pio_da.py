@@ -14,7 +14,7 @@ and the channel-in-chip in bits 6-7), then a dummy write to
 
 from dataclasses import dataclass
 
-from omni_polar_control.errors import ParameterError
+from omni_polar_control.core.errors import ParameterError
 
 
 @dataclass(frozen=True)

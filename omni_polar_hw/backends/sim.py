@@ -4,9 +4,9 @@ Each `read_counts` advances the plant by the wall-clock time elapsed since
 the previous one (capped at ``max_step_s``, so a stalled process does not
 make the robot leap), with the voltages last written held constant (zero-
 order hold, as the DAC does). Wheel speeds follow Eq. 11,
-``omega_dot = alpha U - beta omega - f`` (`omni_polar_control.motor`), with
+``omega_dot = alpha U - beta omega - f`` (`omni_polar_control.plants.motor`), with
 α, β from a `ParamSchedule`; the pose integrates ``[x', y', theta'] =
-P(theta)^-1 R omega_ground`` (Eq. 2, `omni_polar_control.kinematics`).
+P(theta)^-1 R omega_ground`` (Eq. 2, `omni_polar_control.core.kinematics`).
 The counters are quantised like the real ones (counts/rev of the encoder
 configuration, 32-bit wrap, per-wheel sign) and the voltages are those the
 DAC codes represent, so the DAC resolution is in the loop too.
@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from omni_polar_control.kinematics import Geometry, body_from_wheel_speeds
-from omni_polar_control.motor import MotorParams, ParamSchedule
+from omni_polar_control.core.kinematics import Geometry, body_from_wheel_speeds
+from omni_polar_control.plants.motor import MotorParams, ParamSchedule
 from omni_polar_hw.backends.base import Backend, BackendError, BackendHealth, BackendStatus
 from omni_polar_hw.encoders import EncoderConfig
 
@@ -60,7 +60,7 @@ class SimConfig:
         In [0, 1): where each wheel starts within its first count, as a
         fraction of a count past the counter's edge (0.5: mid-count, unbiased
         readings; 0: on an edge, every reading half a count low on average).
-        See `omni_polar_control.simulate.SimOptions.encoder_phase`.
+        See `omni_polar_control.sim.simulate.SimOptions.encoder_phase`.
     max_step_s, substep_s : float
         Cap on one advance and the integration substep [s].
     seed : int

@@ -1,0 +1,1 @@
+"""Command-line tools around the graph: bringup, recorder, bag report, DDS check."""

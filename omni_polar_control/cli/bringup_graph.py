@@ -1,0 +1,201 @@
+"""The multi-process graph of `omni_polar_control.cli.bringup`: children and a monitor node."""
+
+import shutil
+import subprocess
+import sys
+import time
+
+import rclpy
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
+from std_srvs.srv import Trigger
+
+from omni_polar_control.cli.bringup_args import NODES, executable, node_overrides
+from omni_polar_control.cli.processes import spawn, stop_process
+from omni_polar_control.cli.recorder import TOPICS
+from omni_polar_control.nodes.ros_shutdown import try_shutdown
+from omni_polar_msgs.msg import ControllerState, PolarPose, WheelState
+
+STATUS_NAMES = {ControllerState.STATUS_IDLE: "idle", ControllerState.STATUS_RUNNING: "running",
+                ControllerState.STATUS_HOLD_ZERO: "hold-0V",
+                ControllerState.STATUS_ERROR: "error"}
+
+
+class Monitor(Node):
+    """Watches the graph's topics for bringup: rates, last values."""
+
+    def __init__(self):
+        super().__init__("bringup_monitor")
+        self.counts = {"wheel_states": 0, "polar_pose": 0, "controller_state": 0}
+        self.last_state = None
+        self.last_wheels = None
+        self.create_subscription(WheelState, "wheel_states", self._on_wheels,
+                                 qos_profile_sensor_data)
+        self.create_subscription(PolarPose, "polar_pose",
+                                 lambda m: self._count("polar_pose"), 10)
+        self.create_subscription(ControllerState, "controller_state", self._on_state, 10)
+
+    def _count(self, name):
+        self.counts[name] += 1
+
+    def _on_wheels(self, msg):
+        self.counts["wheel_states"] += 1
+        self.last_wheels = msg
+
+    def _on_state(self, msg):
+        self.counts["controller_state"] += 1
+        self.last_state = msg
+
+    def call(self, srv_type, name, request, timeout=5.0):
+        """Call a service and wait; return the response or None."""
+        client = self.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                return None
+            future = client.call_async(request)
+            rclpy.spin_until_future_complete(self, future, timeout_sec=timeout)
+            return future.result()
+        finally:
+            self.destroy_client(client)
+
+
+class Graph:
+    """The children, their order, and the safe stop."""
+
+    def __init__(self, args, ros_args):
+        self.args = args
+        self.ros_args = ros_args
+        self.procs = {}
+        self.monitor = None
+        self.died = None
+        self.t_running = None
+
+    # ------------------------------------------------------------------ start
+    def _start_children(self):
+        a = self.args
+        for name in NODES:
+            cmd = executable(name) + ["--ros-args", "--params-file", str(a.params),
+                                      *node_overrides(a, name), *self.ros_args]
+            self.procs[name] = spawn(cmd)
+        if a.record is not None:
+            self.procs["recorder"] = spawn(self._record_cmd())
+
+    def _record_cmd(self):
+        a = self.args
+        if shutil.which("ros2") and subprocess.run(["ros2", "bag", "-h"], capture_output=True,
+                                                   check=False).returncode == 0:
+            # The robot PC: the real rosbag2 recorder, MCAP storage.
+            return ["ros2", "bag", "record", "-s", "mcap", "-o", str(a.record), *TOPICS,
+                    *self.ros_args]
+        return executable("record") + [str(a.record), *self.ros_args]
+
+    def _check_children(self):
+        for name, proc in self.procs.items():
+            code = proc.poll()
+            if code is not None:
+                self.died = (name, code)
+                print(f"bringup: {name} died (exit code {code}); stopping the graph",
+                      file=sys.stderr, flush=True)
+                return False
+        return True
+
+    def _spin_until(self, predicate, timeout, what):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if not self._check_children():
+                return False
+            rclpy.spin_once(self.monitor, timeout_sec=0.05)
+            if predicate():
+                return True
+        print(f"bringup: timed out after {timeout:.0f} s waiting for {what}", file=sys.stderr,
+              flush=True)
+        return False
+
+    def _lifecycle(self, transition_id, label, timeout=10.0):
+        req = ChangeState.Request()
+        req.transition.id = transition_id
+        res = self.monitor.call(ChangeState, "hardware_node/change_state", req, timeout)
+        ok = res is not None and res.success
+        if not ok:
+            print(f"bringup: hardware_node {label} failed", file=sys.stderr, flush=True)
+        return ok
+
+    def run(self, stop):
+        """Start, supervise until stop or death; return the exit code."""
+        # bringup owns SIGINT/SIGTERM (its safe stop needs a live context).
+        rclpy.init(args=["bringup", "--ros-args", *self.ros_args],
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.monitor = Monitor()
+        self._start_children()
+        up = self.args.startup_timeout
+        m = self.monitor
+        if not self._spin_until(lambda: all(
+                m.count_publishers(t) > 0 for t in ("controller_state", "reference")) and
+                m.count_subscribers("wheel_voltage_cmd") > 0, up, "the nodes to come up"):
+            return 1
+        if not (self._lifecycle(Transition.TRANSITION_CONFIGURE, "configure")
+                and self._lifecycle(Transition.TRANSITION_ACTIVATE, "activate")):
+            return 1
+        if not self._spin_until(lambda: m.counts["wheel_states"] > 0 and
+                                m.counts["polar_pose"] > 0, up, "wheel_states and polar_pose"):
+            return 1
+        if m.call(Trigger, "trajectory_node/start", Trigger.Request()) is None:
+            print("bringup: trajectory_node/start did not answer", file=sys.stderr, flush=True)
+            return 1
+        self.t_running = time.monotonic()
+        print(f"bringup: running ({'sim' if self.args.sim else 'hardware'}; "
+              f"params {self.args.params})", flush=True)
+        return self._supervise(stop)
+
+    def _supervise(self, stop):
+        a = self.args
+        next_status = time.monotonic() + a.status_period
+        last_counts = dict(self.monitor.counts)
+        last_t = time.monotonic()
+        while not stop:
+            if not self._check_children():
+                return 1
+            rclpy.spin_once(self.monitor, timeout_sec=0.05)
+            now = time.monotonic()
+            if a.duration and now - self.t_running >= a.duration:
+                break
+            if a.status_period and now >= next_status:
+                print(self._status_line(last_counts, now - last_t), flush=True)
+                last_counts, last_t = dict(self.monitor.counts), now
+                next_status = now + a.status_period
+        return 0
+
+    def _status_line(self, last, dt):
+        m = self.monitor
+        rates = " ".join(f"{k}={(m.counts[k] - last[k]) / dt:.0f}Hz" for k in m.counts)
+        s = m.last_state
+        tail = ""
+        if s is not None:
+            est = " ".join(f"{n}={v:.3f}" for n, v in zip(s.estimate_names, s.estimate_values))
+            e = s.pose_error
+            tail = (f" {STATUS_NAMES.get(s.status, s.status)} e_r={e[0] * 1000:+.1f}mm "
+                    f"e_phi={e[1]:+.4f}rad e_theta={e[2]:+.4f}rad "
+                    f"U=[{', '.join(f'{v:+.1f}' for v in s.voltage)}]V {est}"
+                    f" overruns={s.overruns}")
+        return f"bringup: t={time.monotonic() - self.t_running:.0f}s {rates}{tail}"
+
+    # ------------------------------------------------------------------- stop
+    def shutdown(self):
+        """Safe order: 0 V first (deactivate), then the others, hardware last."""
+        hw = self.procs.get("hardware_node")
+        if self.monitor is not None and hw is not None and hw.poll() is None:
+            self._lifecycle(Transition.TRANSITION_DEACTIVATE, "deactivate", timeout=2.0)
+        for name in ("controller_node", "trajectory_node", "odometry_node", "recorder"):
+            if name in self.procs:
+                stop_process(self.procs[name])
+        if hw is not None:
+            stop_process(hw)
+        if self.monitor is not None:
+            self.monitor.destroy_node()
+        try_shutdown()
+        if self.died is not None:
+            print(f"bringup: stopped after {self.died[0]} died", file=sys.stderr, flush=True)
+

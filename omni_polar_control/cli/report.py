@@ -1,0 +1,173 @@
+"""bag_report: a recorded bag → the offline simulator's metrics, CSV and figures.
+
+Works on bags from the robot's ``ros2 bag record`` and from ``bringup
+--record`` alike (rosbag2 layout, MCAP or sqlite3), read with ``rosbags``.
+One row per ``controller_state`` message while the law ran; at each row the
+latest ``polar_pose`` (measured), ``wheel_states`` (applied voltage, wheel
+speeds) and ``reference`` before it, and, on the sim backend, the
+``sim/true_pose`` of the pose's hardware cycle (same stamp). The "true" pose
+is ``sim/true_pose`` where recorded, else the odometry's. The reference is
+taken at the pose's stamp, extrapolated from its own with its derivatives
+(as the controller does), so the two nodes' phases add no error of their own.
+Then `omni_polar_control.sim.analysis` computes the same metrics and draws the
+same figures as for a simulation, so real runs and simulations compare.
+"""
+
+import argparse
+import bisect
+import math
+import pathlib
+import sys
+
+import numpy as np
+
+from omni_polar_control.core.kinematics import cartesian_to_polar
+from omni_polar_control.core.references import carry
+from omni_polar_control.core.types import ReferenceKind
+from omni_polar_control.sim.analysis import SimResult, write_csv, write_figures, write_metrics
+
+
+def read_bag(path, namespace=""):
+    """Return ``{topic_suffix: [(t_stamp, msg), ...]}`` for the topics bringup records."""
+    from rosbags.rosbag2 import Reader
+
+    from omni_polar_control.cli.recorder import TOPICS, typestore_with_project_types
+
+    store = typestore_with_project_types()
+    wanted = {}
+    for topic in TOPICS:
+        full = topic if topic.startswith("/") else f"{namespace.rstrip('/')}/{topic}"
+        wanted[full] = topic
+    out = {t: [] for t in TOPICS}
+    with Reader(pathlib.Path(path)) as reader:
+        conns = [c for c in reader.connections if c.topic in wanted]
+        for conn, _t_ns, raw in reader.messages(connections=conns):
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            stamp = msg.header.stamp
+            out[wanted[conn.topic]].append((stamp.sec + stamp.nanosec * 1e-9, msg))
+    for series in out.values():
+        series.sort(key=lambda item: item[0])
+    return out
+
+
+def _latest(series, times, t):
+    """Return the last ``(stamp, msg)`` stamped at or before ``t``, or ``(None, None)``."""
+    i = bisect.bisect_right(times, t) - 1
+    return series[i] if i >= 0 else (None, None)
+
+
+def reference_at(msg, t_msg, t):
+    """Return ``(z_d, z_d')`` of a reference message carried from ``t_msg`` to ``t`` [s]."""
+    return carry(msg.z_d, msg.z_d_dot, msg.z_d_ddot, t - t_msg)
+
+
+def curve_of(name):
+    """Return the curve a reference name stands for (a scenario or ``r = ...``), or None."""
+    from omni_polar_control.core.references import curve_from_text
+    from omni_polar_control.sim.scenarios import SCENARIOS
+
+    if name in SCENARIOS:
+        return SCENARIOS[name].curve
+    if name.startswith("r ="):
+        try:
+            return curve_from_text(name)
+        except ValueError:
+            return None
+    return None
+
+
+def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace=""):
+    """Build a `SimResult` from a bag (see module doc)."""
+    data = read_bag(path, namespace)
+    states = [(t, m) for t, m in data["controller_state"] if m.status == 1]
+    if not states:
+        raise ValueError(f"bag {path}: no controller_state with the law running")
+    series = {k: (v, [t for t, _ in v]) for k, v in data.items()}
+    rows = {k: [] for k in ("t", "z", "z_meas", "z_d", "z_d_dot", "voltage", "voltage_cmd",
+                            "omega_meas", "omega_star", "eta", "pose_error", "flags",
+                            "speed_scale", "path_parameter")}
+    estimates = {}
+    name, kind = "", ReferenceKind.TRACKING
+    phi_true = None
+    for t, st in states:
+        t_pose, pose = _latest(*series["polar_pose"], t)
+        t_ref, ref = _latest(*series["reference"], t)
+        _, wheels = _latest(*series["wheel_states"], t)
+        if ref is None or pose is None or wheels is None:
+            continue
+        _, truth = _latest(*series["sim/true_pose"], t_pose)
+        z_meas = [pose.r, pose.phi, pose.theta]
+        if truth is not None:
+            p, q = truth.pose.pose.position, truth.pose.pose.orientation
+            yaw = math.atan2(2 * q.w * q.z, 1 - 2 * q.z * q.z)
+            r, phi_true = cartesian_to_polar(p.x, p.y, polar_origin,
+                                             pose.phi if phi_true is None else phi_true)
+            yaw += 2 * math.pi * round((pose.theta - yaw) / (2 * math.pi))
+            z = [r, phi_true, yaw]
+        else:
+            z = z_meas
+        rows["t"].append(t)
+        rows["z"].append(z)
+        rows["z_meas"].append(z_meas)
+        z_d, z_d_dot = reference_at(ref, t_ref, t_pose)
+        rows["z_d"].append(z_d)
+        rows["z_d_dot"].append(z_d_dot)
+        rows["voltage"].append(list(wheels.applied_voltage))
+        rows["omega_meas"].append(list(wheels.velocity))
+        rows["voltage_cmd"].append(list(st.voltage))
+        rows["omega_star"].append(list(st.omega_star))
+        rows["eta"].append(list(st.eta))
+        rows["pose_error"].append(list(st.pose_error))
+        rows["flags"].append(int(st.flags))
+        rows["speed_scale"].append(st.speed_scale)
+        rows["path_parameter"].append(ref.path_parameter)
+        for n, v in zip(st.estimate_names, st.estimate_values):
+            estimates.setdefault(n, []).append(v)
+        name, kind = ref.name, ReferenceKind(ref.kind)
+    t0 = rows["t"][0]
+    arrays = {k: np.asarray(v) for k, v in rows.items()}
+    arrays["t"] = arrays["t"] - t0
+    ctrl = states[-1][1]
+    n = len(arrays["t"])
+    estimates = {k: v for k, v in estimates.items() if len(v) == n}
+    return SimResult.from_arrays(
+        arrays.pop("t"), arrays.pop("z"), arrays.pop("z_d"), arrays.pop("voltage"),
+        **arrays, estimates=estimates, name=name, controller=ctrl.controller,
+        preset=ctrl.preset, kind=kind, curve=curve_of(name), settle_time_s=settle_time_s,
+        rate_hz=(n - 1) / (states[-1][0] - states[0][0]) if n > 1 else math.nan)
+
+
+def main(argv=None):
+    """Entry point: ``bag_report BAG --out DIR``."""
+    p = argparse.ArgumentParser(prog="bag_report", description=__doc__.splitlines()[0])
+    p.add_argument("bag", type=pathlib.Path, help="rosbag2 folder (metadata.yaml + data)")
+    p.add_argument("--out", type=pathlib.Path, required=True, help="output folder")
+    p.add_argument("--settle-time", type=float, default=10.0,
+                   help="errors are measured from this time on [s] (default 10)")
+    p.add_argument("--polar-origin", type=float, nargs=2, default=(0.0, 0.0),
+                   metavar=("X", "Y"), help="pole of (r, phi) in odom [m] (default 0 0)")
+    p.add_argument("--namespace", default="", help="namespace the graph ran in")
+    args = p.parse_args(argv)
+    if not (args.bag / "metadata.yaml").is_file():
+        p.error(f"bag: {args.bag} is not a rosbag2 folder (no metadata.yaml)")
+    if not args.settle_time >= 0:
+        p.error(f"--settle-time must be >= 0 s, got {args.settle_time}")
+    try:
+        run = run_from_bag(args.bag, args.settle_time, tuple(args.polar_origin),
+                           args.namespace)
+    except ValueError as exc:
+        print(f"bag_report: {exc}", file=sys.stderr)
+        return 1
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_metrics(run, args.out / "metrics.json")
+    write_csv(run, args.out / "timeseries.csv")
+    write_figures(run, args.out)
+    m = run.metrics
+    print(f"bag_report: {len(run.t)} rows, rms position error "
+          f"{m.get('rms_position_error_m', math.nan) * 1000:.2f} mm, max "
+          f"{m.get('max_position_error_m', math.nan) * 1000:.2f} mm -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The control core: kinematics, laws, adaptation, references, odometry (numpy only, no ROS)."""

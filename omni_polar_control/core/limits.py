@@ -1,0 +1,286 @@
+"""Practical limits shared by every controller: soft start and uniform saturation.
+
+Rules (documented here once, used by `controllers` and `baseline`):
+
+- **Voltage limit.** If ``max |U_i| > U_max`` the whole vector is scaled by
+  ``U_max / max |U_i|``: the wheels keep their ratios, so the platform keeps
+  its direction of motion and only slows down (clipping each wheel would
+  turn it).
+- **omega* limit.** The same uniform scaling of the kinematic command, done
+  inside the law (`omni_polar_control.core.law.evaluate`) so ``omega*'`` and the
+  backstepping terms stay consistent with the scaled command.
+- **speed_scale.** ``min(1, s_omega, s_U)`` with ``s_omega = omega*_max /
+  max |omega*_i|`` and ``s_U = U_max / max |U_i|`` (each 1 when its limit did
+  not act): the fraction of its speed the reference may keep. A
+  path-following reference advances its parameter by that fraction, so it
+  slows exactly as much as the wheels had to be slowed.
+- **Soft start.** Over ``soft_start_time_s`` after reset the reference is
+  ``z0 + w(s) (z_ref - z0)`` with ``s = (t - t0)/T`` and the quintic
+  ``w = 10 s^3 - 15 s^4 + 6 s^5`` (``w, w', w''`` are 0 at ``s = 0`` and
+  ``w = 1``, ``w' = w'' = 0`` at ``s = 1``), with the exact first and second
+  derivatives, so the law starts with zero pose error and the transition
+  has continuous velocity and acceleration. Angles blend as the unwrapped
+  numbers they are (no re-wrapping), as the law uses them.
+- **Smoothed speed_scale** (``speed_scale_time_constant > 0``). The raw
+  factor reacts within one period to a ``U`` that itself reacts within one
+  period to the reference's rate: sampled, that loop can oscillate
+  (``speed_scale`` 1 -> 0.6 -> 1 ... and ``U`` swinging between the limits).
+  The published factor is then the raw one passed through a first-order lag
+  ``s += (dt / tau) (s_raw - s)`` (``dt / tau`` capped at 1), so the path's
+  rate changes smoothly. 0 = the raw factor.
+"""
+
+import math
+
+import numpy as np
+
+from omni_polar_control.core.errors import require_range
+from omni_polar_control.core.types import (
+    ControlOutput,
+    LimitFlags,
+    ReferenceSample,
+    fast_frozen,
+    zero_output,
+)
+
+
+def quintic_weight(s):
+    """Return ``(w, dw/ds, d2w/ds2)`` of the smooth step ``10 s^3 - 15 s^4 + 6 s^5``.
+
+    Clamped: ``(0, 0, 0)`` for ``s <= 0`` and ``(1, 0, 0)`` for ``s >= 1``.
+    """
+    if s <= 0.0:
+        return 0.0, 0.0, 0.0
+    if s >= 1.0:
+        return 1.0, 0.0, 0.0
+    s2 = s * s
+    w = s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
+    dw = 30.0 * s2 * (1.0 - 2.0 * s + s2)
+    ddw = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2)
+    return w, dw, ddw
+
+
+def soft_start(reference, z0, elapsed, duration):
+    """Blend ``reference`` from the pose ``z0`` over ``duration`` seconds.
+
+    Parameters
+    ----------
+    reference : ReferenceSample
+        The real reference at this instant.
+    z0 : numpy.ndarray, shape (3,)
+        Pose measured at reset [m, rad, rad].
+    elapsed : float
+        Time since reset [s].
+    duration : float
+        Soft-start time [s]; <= 0 disables.
+
+    Returns
+    -------
+    sample : ReferenceSample
+        The blended reference (``reference`` itself once the blend is over).
+    active : bool
+        True while blending.
+    """
+    if duration <= 0.0 or elapsed >= duration:
+        return reference, False
+    w, dw, ddw = quintic_weight(elapsed / duration)
+    dw /= duration
+    ddw /= duration * duration
+    diff = np.asarray(reference.z_d, dtype=float) - z0
+    zd = np.asarray(reference.z_d_dot, dtype=float)
+    zdd = np.asarray(reference.z_d_ddot, dtype=float)
+    blended = ReferenceSample(
+        t=reference.t,
+        z_d=z0 + w * diff,
+        # d/dt [z0 + w (z_ref - z0)] = w' (z_ref - z0) + w z_ref'
+        z_d_dot=dw * diff + w * zd,
+        z_d_ddot=ddw * diff + 2.0 * dw * zd + w * zdd,
+        kind=reference.kind,
+        path_parameter=reference.path_parameter,
+        feasible=reference.feasible,
+    )
+    return blended, True
+
+
+def uniform_factor(values, limit):
+    """Return ``(factor, peak)`` of the uniform limit for a 3-sequence of floats.
+
+    ``peak = max |v_i|``; ``factor = limit / peak`` when ``peak > limit``, else 1,
+    so ``factor * v`` keeps the direction of ``v`` with ``max |.| <= limit``.
+
+    Parameters
+    ----------
+    values : sequence of 3 float
+    limit : float
+        > 0; inf = no limit.
+
+    Returns
+    -------
+    factor : float
+        In ``(0, 1]``; 1 when nothing is scaled.
+    peak : float
+    """
+    v0, v1, v2 = values
+    peak = max(abs(v0), abs(v1), abs(v2))
+    return (limit / peak if peak > limit else 1.0), peak
+
+
+def all_finite(*arrays):
+    """Return True if every element of every array (or sequence of floats) is finite.
+
+    One ``math.isfinite`` on the sum of everything: a nan or an inf anywhere
+    makes the sum non-finite (``inf - inf`` is nan). Finite values whose sum
+    overflows (magnitudes near 1e308) also count as non-finite: the safe side,
+    since every caller then commands 0 V. For a handful of 3-vectors per
+    control step this is several times faster than a test per element.
+    """
+    total = 0.0
+    for a in arrays:
+        total += sum(a.ravel().tolist() if isinstance(a, np.ndarray) else a)
+    return math.isfinite(total)
+
+
+def finite_or_zero(x):
+    """Return ``x`` as a float array with non-finite entries set to 0."""
+    a = np.asarray(x, dtype=float)
+    return np.where(np.isfinite(a), a, 0.0)
+
+
+class ControllerBase:
+    """What every controller shares: reset, soft start, input and output guards.
+
+    Subclasses implement ``_reset_state()`` and ``_compute(z, omega, ref, dt)``
+    returning ``(voltage, omega_star, eta, pose_error, flags, speed_scale, ok)``
+    (arrays of shape (3,), ``flags`` an int of `LimitFlags` bits) where ``ok``
+    is True only when every one of those numbers was checked finite. `step`
+    never returns a non-finite number: a non-finite input, an arithmetic
+    error, or a non-finite result gives 0 V (`types.zero_output` with the
+    flags that acted, ``speed_scale = 0``, the estimates unchanged), and
+    records the reason in ``last_fault`` and the count in ``fault_count``
+    (the node reports it as
+    ``ControllerState.STATUS_ERROR``).
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        Validated on construction.
+    """
+
+    kind = None
+
+    def __init__(self, config):
+        self.config = config.validate()
+        self._z0 = None
+        self._t0 = 0.0
+        self._speed_scale = 1.0
+        self.last_fault = None
+        self.fault_count = 0
+        self._reset_state()
+
+    def _reset_state(self):
+        """Reset integrators and estimates (subclasses)."""
+
+    def estimates(self):
+        """Return the named estimates published with each output."""
+        return {}
+
+    def reset(self, measurement, keep_estimates=False):
+        """Start (again) from ``measurement``: the soft start begins at its pose and time.
+
+        Parameters
+        ----------
+        measurement : Measurement
+        keep_estimates : bool
+            Keep what an adaptive law has learned of the drive (``alpha_hat``,
+            ``beta_hat``, ``f_hat``): the motors did not change because the
+            inputs paused or the reference restarted. Integrators of the
+            other laws are reset either way (they would only wind up).
+        """
+        z = np.asarray(measurement.z, dtype=float)
+        self._z0 = z.copy() if all_finite(z) else None
+        self._t0 = float(measurement.t)
+        self._speed_scale = 1.0
+        self.last_fault = None
+        if keep_estimates:
+            self._reset_integrators()
+        else:
+            self._reset_state()
+
+    def _reset_integrators(self):
+        """Reset what must restart with the soft start but is not an estimate."""
+        self._reset_state()
+
+    def _fault(self, reason, pose_error=None, flags=None):
+        self.last_fault = reason
+        self.fault_count += 1
+        pe = None if pose_error is None else finite_or_zero(pose_error)
+        out = zero_output(pe, LimitFlags.NONE if flags is None else flags)
+        return ControlOutput(out.voltage, out.omega_star, out.eta, out.pose_error,
+                             self.estimates(), out.flags, 0.0)  # fmt: skip
+
+    def step(self, measurement, reference, dt):
+        """Compute one period's output.
+
+        Parameters
+        ----------
+        measurement : Measurement
+            Latest pose and wheel speeds.
+        reference : ReferenceSample
+            The reference at this instant.
+        dt : float
+            Period [s] >= 0 over which integrators and estimates advance.
+
+        Returns
+        -------
+        ControlOutput
+            Always finite (0 V and ``last_fault`` set when the law could not run).
+
+        Raises
+        ------
+        ParameterError
+            If ``dt`` is negative or not finite.
+        """
+        # Overflow on absurd inputs is expected: the result is then non-finite and turned
+        # into 0 V, so numpy's warning would only be noise.
+        with np.errstate(all="ignore"):
+            return self._step(measurement, reference, dt)
+
+    def _step(self, measurement, reference, dt):
+        """Do the work of `step`."""
+        given = dt
+        try:
+            dt = float(dt)
+        except (TypeError, ValueError):
+            dt = math.nan
+        if not 0.0 <= dt < math.inf:  # the checked path only when it will raise
+            require_range("dt", given, 0.0)
+        self.last_fault = None
+        z = np.asarray(measurement.z, dtype=float)
+        omega = np.asarray(measurement.omega, dtype=float)
+        if self._z0 is None:
+            self.reset(measurement)
+        ref_arrays = (reference.z_d, reference.z_d_dot, reference.z_d_ddot)
+        if not (z.shape == omega.shape == (3,) and all_finite(z, omega, *ref_arrays)
+                and math.isfinite(measurement.t) and self._z0 is not None):  # fmt: skip
+            return self._fault("non-finite or malformed measurement or reference")
+        ref, blending = soft_start(
+            reference, self._z0, float(measurement.t) - self._t0, self.config.soft_start_time_s
+        )
+        try:
+            voltage, omega_star, eta, pose_error, flags, speed_scale, ok = self._compute(
+                z, omega, ref, dt)
+        except (ArithmeticError, ValueError) as exc:  # overflow, 0-division, math domain
+            return self._fault(f"law raised {exc!r}", z - np.asarray(ref.z_d, dtype=float))
+        if not ok:
+            return self._fault("law produced non-finite values", pose_error,
+                               LimitFlags(flags))  # fmt: skip
+        if blending:
+            flags |= LimitFlags.SOFT_START.value
+        tau = getattr(self.config, "speed_scale_time_constant", 0.0)
+        if tau > 0.0:
+            k = min(1.0, dt / tau)
+            self._speed_scale += k * (speed_scale - self._speed_scale)
+            speed_scale = self._speed_scale
+        return fast_frozen(ControlOutput, voltage=voltage, omega_star=omega_star, eta=eta,
+                           pose_error=pose_error, estimates=self.estimates(),
+                           flags=LimitFlags(flags), speed_scale=speed_scale)  # fmt: skip

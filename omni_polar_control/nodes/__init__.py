@@ -1,0 +1,1 @@
+"""The rclpy nodes and their ROS helpers (message conversions, parameter tables, shutdown)."""

@@ -1,0 +1,219 @@
+"""The one place where ROS messages meet the core's arrays.
+
+Message modules are imported inside the functions, so importing this module
+costs nothing and the core never depends on it. Each ``*_from_msg`` function
+returns None for a message that must not be used (non-finite values, wrong
+frame): the caller treats that like a missing input (0 V), never like data.
+"""
+
+import math
+
+import numpy as np
+
+from omni_polar_control.core.types import LimitFlags, ReferenceKind, ReferenceSample
+
+
+def stamp_to_seconds(stamp):
+    """``builtin_interfaces/Time`` → float seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def seconds_to_stamp(t):
+    """Float seconds → ``builtin_interfaces/Time``."""
+    from builtin_interfaces.msg import Time
+
+    sec = math.floor(t)
+    return Time(sec=int(sec), nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
+
+
+def _finite(*values):
+    return all(np.all(np.isfinite(np.asarray(v, dtype=float))) for v in values)
+
+
+def yaw_to_quaternion(yaw):
+    """Return ``geometry_msgs/Quaternion`` of a rotation ``yaw`` [rad] about z."""
+    from geometry_msgs.msg import Quaternion
+
+    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+
+
+def quaternion_to_yaw(q):
+    """Return the yaw [rad] in (-pi, pi] of a ``geometry_msgs/Quaternion``."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+# ------------------------------------------------------------------- wheel state
+def wheel_state_from_msg(msg):
+    """Return ``(t, angle (3,), velocity (3,), faults)`` or None if unusable."""
+    angle = np.array(msg.angle, dtype=float)
+    vel = np.array(msg.velocity, dtype=float)
+    if angle.shape != (3,) or vel.shape != (3,) or not _finite(angle, vel):
+        return None
+    return stamp_to_seconds(msg.header.stamp), angle, vel, int(msg.faults)
+
+
+def wheel_voltages_msg(t, voltage, frame_id="base_link"):
+    """Return ``omni_polar_msgs/WheelVoltages`` for ``voltage`` (3,) [V] at ``t`` [s]."""
+    from omni_polar_msgs.msg import WheelVoltages
+
+    msg = WheelVoltages(voltage=[float(v) for v in voltage])
+    msg.header.stamp = seconds_to_stamp(t)
+    msg.header.frame_id = frame_id
+    return msg
+
+
+# ------------------------------------------------------------------- polar pose
+def polar_pose_msg(t, z, z_dot, xy, frame_id="odom"):
+    """Return ``omni_polar_msgs/PolarPose`` of ``z``, ``z_dot`` (3,), ``xy`` (2,)."""
+    from omni_polar_msgs.msg import PolarPose
+
+    msg = PolarPose(r=float(z[0]), phi=float(z[1]), theta=float(z[2]),
+                    r_dot=float(z_dot[0]), phi_dot=float(z_dot[1]),
+                    theta_dot=float(z_dot[2]), x=float(xy[0]), y=float(xy[1]))
+    msg.header.stamp = seconds_to_stamp(t)
+    msg.header.frame_id = frame_id
+    return msg
+
+
+def polar_pose_from_msg(msg, frame_id="odom"):
+    """Return ``(t, z (3,))`` or None if non-finite, r < 0 or in another frame."""
+    z = np.array([msg.r, msg.phi, msg.theta], dtype=float)
+    if msg.header.frame_id != frame_id or not _finite(z, msg.r_dot, msg.phi_dot,
+                                                       msg.theta_dot) or z[0] < 0:
+        return None
+    return stamp_to_seconds(msg.header.stamp), z
+
+
+def transform_msg(t, pose, frame_id="odom", child_frame_id="base_link"):
+    """Return the ``geometry_msgs/TransformStamped`` of ``child_frame_id`` in ``frame_id``.
+
+    Parameters
+    ----------
+    t : float
+        Stamp [s].
+    pose : array_like, shape (3,)
+        ``[x, y, theta]`` of the child in the parent [m, m, rad] (z = 0: planar).
+    """
+    from geometry_msgs.msg import TransformStamped
+
+    msg = TransformStamped()
+    msg.header.stamp = seconds_to_stamp(t)
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    msg.transform.translation.x = float(pose[0])
+    msg.transform.translation.y = float(pose[1])
+    msg.transform.rotation = yaw_to_quaternion(float(pose[2]))
+    return msg
+
+
+def odometry_msg(t, pose, world_twist, body_twist, covariance, frame_id="odom",
+                 child_frame_id="base_link", twist_variance=1e-4):
+    """Return ``nav_msgs/Odometry`` (REP-105: pose in odom, twist in base_link).
+
+    Parameters
+    ----------
+    pose : array_like, shape (3,)
+        ``[x, y, theta]`` [m, m, rad].
+    world_twist, body_twist : array_like, shape (3,)
+        ``[v_x, v_y, w]`` in odom and in base_link [m/s, m/s, rad/s].
+    covariance : array_like, shape (3, 3)
+        Of ``[x, y, theta]``; placed in the 6x6 (x, y, z, roll, pitch, yaw).
+        z, roll and pitch get a tiny variance (the robot is planar: known).
+    """
+    from nav_msgs.msg import Odometry
+
+    del world_twist  # REP-105 wants the twist in the child frame
+    msg = Odometry()
+    msg.header.stamp = seconds_to_stamp(t)
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    msg.pose.pose.position.x = float(pose[0])
+    msg.pose.pose.position.y = float(pose[1])
+    msg.pose.pose.orientation = yaw_to_quaternion(float(pose[2]))
+    cov = np.zeros((6, 6))
+    idx = [0, 1, 5]
+    c = np.asarray(covariance, dtype=float)
+    for i in range(3):
+        for j in range(3):
+            cov[idx[i], idx[j]] = c[i, j]
+    cov[2, 2] = cov[3, 3] = cov[4, 4] = 1e-9
+    msg.pose.covariance = cov.ravel().tolist()
+    msg.twist.twist.linear.x = float(body_twist[0])
+    msg.twist.twist.linear.y = float(body_twist[1])
+    msg.twist.twist.angular.z = float(body_twist[2])
+    tw = np.diag([twist_variance, twist_variance, 1e-9, 1e-9, 1e-9, twist_variance])
+    msg.twist.covariance = tw.ravel().tolist()
+    return msg
+
+
+def pose_correction_from_msg(msg, frame_id="odom"):
+    """``PoseWithCovarianceStamped`` → ``(t, x, y, yaw, cov (3, 3))`` or None."""
+    p = msg.pose.pose
+    full = np.array(msg.pose.covariance, dtype=float).reshape(6, 6)
+    cov = full[np.ix_([0, 1, 5], [0, 1, 5])]
+    vals = [p.position.x, p.position.y, p.orientation.x, p.orientation.y,
+            p.orientation.z, p.orientation.w]
+    if msg.header.frame_id != frame_id or not _finite(vals, cov):
+        return None
+    return (stamp_to_seconds(msg.header.stamp), p.position.x, p.position.y,
+            quaternion_to_yaw(p.orientation), cov)
+
+
+# ------------------------------------------------------------------- reference
+def reference_msg(t, sample, name, frame_id="odom"):
+    """Return ``omni_polar_msgs/PolarReference`` of a `ReferenceSample` at ``t`` [s]."""
+    from omni_polar_msgs.msg import PolarReference
+
+    msg = PolarReference(kind=int(sample.kind), z_d=[float(v) for v in sample.z_d],
+                         z_d_dot=[float(v) for v in sample.z_d_dot],
+                         z_d_ddot=[float(v) for v in sample.z_d_ddot],
+                         reference_time=float(sample.t),
+                         path_parameter=float(sample.path_parameter),
+                         feasible=bool(sample.feasible), name=name)
+    msg.header.stamp = seconds_to_stamp(t)
+    msg.header.frame_id = frame_id
+    return msg
+
+
+def reference_from_msg(msg, frame_id="odom"):
+    """Return ``(t_stamp, ReferenceSample, name)`` or None if unusable."""
+    if msg.header.frame_id != frame_id or not _finite(msg.z_d, msg.z_d_dot, msg.z_d_ddot,
+                                                       msg.reference_time):
+        return None
+    try:
+        kind = ReferenceKind(msg.kind)
+    except ValueError:
+        return None
+    sample = ReferenceSample(float(msg.reference_time), np.array(msg.z_d, dtype=float),
+                             np.array(msg.z_d_dot, dtype=float),
+                             np.array(msg.z_d_ddot, dtype=float), kind,
+                             float(msg.path_parameter), bool(msg.feasible))
+    return stamp_to_seconds(msg.header.stamp), sample, msg.name
+
+
+# ------------------------------------------------------------- controller state
+def controller_state_msg(t, controller, preset, status, out, compute_time, overruns, cycle,
+                         frame_id="odom"):
+    """Return ``omni_polar_msgs/ControllerState`` of a `ControlOutput` (or None → zeros)."""
+    from omni_polar_msgs.msg import ControllerState
+
+    msg = ControllerState(controller=controller, preset=preset, status=int(status),
+                          compute_time=float(compute_time), overruns=int(overruns),
+                          cycle=int(cycle))
+    msg.header.stamp = seconds_to_stamp(t)
+    msg.header.frame_id = frame_id
+    if out is not None:
+        msg.pose_error = [float(v) for v in out.pose_error]
+        msg.eta = [float(v) for v in out.eta]
+        msg.omega_star = [float(v) for v in out.omega_star]
+        msg.voltage = [float(v) for v in out.voltage]
+        msg.estimate_names = list(out.estimates)
+        msg.estimate_values = [float(v) for v in out.estimates.values()]
+        msg.flags = int(out.flags)
+        msg.speed_scale = float(out.speed_scale)
+    return msg
+
+
+def flags_from_msg(msg):
+    """Return the `LimitFlags` of a ``ControllerState``."""
+    return LimitFlags(int(msg.flags))

@@ -1,0 +1,177 @@
+"""odometry_node: wheel state → dead reckoning (Eq. 2) → polar pose and nav_msgs/Odometry.
+
+Subscribes ``wheel_states`` (sensor-data QoS) and the optional
+``pose_correction`` (geometry_msgs/PoseWithCovarianceStamped); publishes
+``polar_pose`` and ``odom`` once per wheel state; serves ``~/set_pose``.
+A wheel state with non-finite values, or stamped earlier than the previous
+one, is dropped and counted (no pose is published for it, so the controller
+sees its input go stale and commands 0 V).
+
+With ``publish_tf`` (default) the same pose is broadcast as the TF
+``odom -> base_link`` (REP-105) through ``tf2_ros.TransformBroadcaster``.
+tf2_ros ships with a system ROS 2 (the robot PC) but not with the PyPI
+wheels: there the node says so once and ``odom`` alone carries the pose.
+"""
+
+import math
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+
+from omni_polar_control.core.errors import require_finite
+from omni_polar_control.core.kinematics import Geometry
+from omni_polar_control.core.odometry import DeadReckoning
+from omni_polar_control.nodes import conversions as conv
+from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
+from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
+from omni_polar_msgs.msg import PolarPose, WheelState
+from omni_polar_msgs.srv import SetPose
+
+PARAMS = (
+    Param("wheel_distance_l", 0.23, "centre-to-wheel distance L", "m", 0.01, 5.0, True),
+    Param("wheel_radius_r", 0.0508, "wheel radius R", "m", 0.001, 1.0, True),
+    Param("initial_pose", [0.01, 0.0, 0.0], "start pose (x, y, theta) of base_link in odom",
+          "m, m, rad", -1e4, 1e4, True, length=3),
+    Param("polar_origin", [0.0, 0.0], "pole (x, y) of the polar coordinates in odom", "m",
+          -1e4, 1e4, True, length=2),
+    Param("counts_per_wheel_rev", 24000.0,
+          "encoder counts per wheel turn (300 x 4 x gear ratio); sets the covariance",
+          "1/rev", 1.0, 1e9, True),
+    Param("slip_fraction", 0.01, "1-sigma wheel slip as a fraction of each increment", "-",
+          0.0, 1.0),
+    Param("correction_timeout_s", 0.5, "pose corrections older than this are ignored", "s",
+          0.0, 60.0),
+    Param("odom_frame", "odom", "frame of the pose (REP-105)", "-", read_only=True),
+    Param("base_frame", "base_link", "child frame of odom (REP-105)", "-", read_only=True),
+    Param("publish_tf", True, "broadcast odom -> base_link on /tf (needs tf2_ros)", "-",
+          read_only=True),
+)
+
+
+def make_broadcaster(node):
+    """Return a ``tf2_ros.TransformBroadcaster`` for ``node``, or None without tf2_ros."""
+    try:
+        from tf2_ros import TransformBroadcaster
+    except ImportError:
+        return None
+    return TransformBroadcaster(node)
+
+
+class OdometryNode(Node):
+    """Dead reckoning node (see module doc)."""
+
+    def __init__(self, **kwargs):
+        super().__init__("odometry_node", **kwargs)
+        p = declare_all(self, PARAMS)
+        self.add_on_set_parameters_callback(lambda ps: check_update(PARAMS, ps))
+        self.odo = DeadReckoning(
+            Geometry(L=p["wheel_distance_l"], R=p["wheel_radius_r"]),
+            initial_pose=p["initial_pose"], polar_origin=p["polar_origin"],
+            count_resolution=2 * math.pi / p["counts_per_wheel_rev"],
+            slip_fraction=p["slip_fraction"])
+        self.odom_frame = p["odom_frame"]
+        self.base_frame = p["base_frame"]
+        self.tf = make_broadcaster(self) if p["publish_tf"] else None
+        if p["publish_tf"] and self.tf is None:
+            self.get_logger().warn("publish_tf: tf2_ros is not installed (ROS from PyPI "
+                                   "wheels?): no /tf, the odom topic carries the pose")
+        self.dropped = 0
+        self.corrections = 0
+        self._last_stamp = None
+        self.pose_pub = self.create_publisher(PolarPose, "polar_pose", 10)
+        self.odom_pub = self.create_publisher(Odometry, "odom", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(WheelState, "wheel_states", self.on_wheels,
+                                 qos_profile_sensor_data)
+        self.create_subscription(PoseWithCovarianceStamped, "pose_correction",
+                                 self.on_correction, 10)
+        self.create_service(SetPose, "~/set_pose", self.on_set_pose)
+        self.create_timer(1.0, self.publish_diagnostics)
+
+    def on_wheels(self, msg):
+        """Integrate one wheel state and publish the poses."""
+        got = conv.wheel_state_from_msg(msg)
+        if got is None or (self._last_stamp is not None and got[0] < self._last_stamp):
+            self.dropped += 1
+            self.get_logger().warn("dropped an unusable wheel state (non-finite or old)",
+                                   throttle_duration_sec=1.0)
+            return
+        t, angle, _vel, _faults = got
+        self._last_stamp = t
+        self.odo.update(angle, t)
+        r, phi = self.odo.polar
+        rates = self.odo.polar_rates()
+        pose = self.odo.pose
+        self.pose_pub.publish(conv.polar_pose_msg(t, (r, phi, pose[2]), rates, pose[:2],
+                                                  self.odom_frame))
+        self.odom_pub.publish(conv.odometry_msg(t, pose, self.odo.world_twist(),
+                                                self.odo.twist_body, self.odo.covariance,
+                                                self.odom_frame, self.base_frame))
+        if self.tf is not None:
+            self.tf.sendTransform(conv.transform_msg(t, pose, self.odom_frame, self.base_frame))
+
+    def on_correction(self, msg):
+        """Fuse an external pose (Kalman rule of `DeadReckoning.correct`)."""
+        got = conv.pose_correction_from_msg(msg, self.odom_frame)
+        now = self.get_clock().now().nanoseconds * 1e-9
+        timeout = self.get_parameter("correction_timeout_s").value
+        if got is None or now - got[0] > timeout:
+            self.dropped += 1
+            return
+        try:
+            self.odo.correct(got[1], got[2], got[3], got[4])
+            self.corrections += 1
+        except ValueError as exc:
+            self.dropped += 1
+            self.get_logger().warn(f"pose correction refused: {exc}")
+
+    def on_set_pose(self, request, response):
+        """Set the pose; refuse non-finite values with a reason."""
+        try:
+            # All three checked before any is set: a refused request changes nothing.
+            pose = [require_finite(n, v) for n, v in (("x", request.x), ("y", request.y),
+                                                       ("theta", request.theta))]
+            self.odo.set_pose(*pose)
+        except ValueError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        response.success = True
+        response.message = f"pose set to x={request.x} y={request.y} theta={request.theta}"
+        self.get_logger().info(response.message)
+        return response
+
+    def publish_diagnostics(self):
+        """Publish counts of dropped inputs and corrections on /diagnostics."""
+        st = DiagnosticStatus(name=f"{self.get_name()}: odometry", hardware_id="omni_polar")
+        st.level = DiagnosticStatus.OK if self.dropped == 0 else DiagnosticStatus.WARN
+        st.message = "ok" if self.dropped == 0 else f"{self.dropped} inputs dropped"
+        st.values = [KeyValue(key="dropped_inputs", value=str(self.dropped)),
+                     KeyValue(key="corrections", value=str(self.corrections))]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(arr)
+
+
+def main(args=None):
+    """Run the node until SIGINT, SIGTERM or shutdown."""
+    stop = init(args)
+    node = None
+    try:
+        node = OdometryNode()
+        spin(node, stop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

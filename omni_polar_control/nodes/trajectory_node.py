@@ -1,0 +1,252 @@
+"""trajectory_node: publishes the polar reference (z_d, ż_d, z̈_d) at a fixed rate.
+
+The reference is a named scenario (EQUATIONS.md), a user curve ``r = f(phi)``
+in tracking or path-following mode, or regulation to a fixed pose.
+
+Time base: ``reference_time`` starts at 0 on ``~/start`` (or at launch with
+``autostart``), advances with the node's clock while running, stands still
+while paused (the message then holds z_d with zero rates, kind REGULATION),
+and returns to 0 on ``~/restart`` or when the reference parameters change.
+The controller re-arms its soft start whenever ``reference_time`` goes
+backwards or the reference's ``name`` changes, so a restart blends from the
+robot's actual pose instead of jumping. Before the first start nothing is
+published (the controller then holds 0 V).
+
+Path following reads ``speed_scale`` from ``controller_state``: the path
+parameter advances only as fast as the wheels allow.
+
+With ``start_ramp_s > 0`` the reference starts from rest at each start,
+restart and resume after a pause (`omni_polar_control.core.start_ramp`): its own
+time accelerates over that many seconds, so the robot is never asked to
+outrun it. Each ramp costs ``start_ramp_s / 2`` of reference time.
+"""
+
+import enum
+import math
+import sys
+
+import numpy as np
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from omni_polar_control.core.errors import OmniPolarError
+from omni_polar_control.core.references import (
+    PathFollowingReference,
+    RegulationReference,
+    ThetaMode,
+    TrackingReference,
+    curve_from_text,
+)
+from omni_polar_control.core.start_ramp import StartRamp
+from omni_polar_control.core.types import ReferenceKind, ReferenceSample
+from omni_polar_control.nodes import conversions as conv
+from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
+from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
+from omni_polar_control.sim.scenarios import SCENARIOS
+from omni_polar_msgs.msg import ControllerState, PolarReference
+
+MODES = ("tracking", "path_following", "regulation")
+
+PARAMS = (
+    Param("rate_hz", 100.0, "publishing rate", "Hz", 1.0, 1000.0, True),
+    Param("scenario", "ellipse-robot",
+          "named reference from EQUATIONS.md; empty: use curve/mode below", "-",
+          choices=("", *SCENARIOS)),
+    Param("curve", "0.2 + 0.1*cos(phi)", "user curve r = f(phi), in metres", "m"),
+    Param("mode", "tracking", "kind of reference for a user curve", "-", choices=MODES),
+    Param("phi0", 0.0, "initial phi_d", "rad", -1e3, 1e3),
+    Param("phi_rate", 0.2, "phi_d' for tracking, or for path following when path_speed is 0",
+          "rad/s", -10.0, 10.0),
+    Param("path_speed", 0.0, "path speed v_d for path following (0: use phi_rate)", "m/s",
+          -5.0, 5.0),
+    Param("theta_mode", "fixed", "heading: fixed theta_d or tangent to the curve (Eq. 42)",
+          "-", choices=("fixed", "tangent")),
+    Param("theta_d", math.pi / 2, "held heading in fixed mode", "rad", -1e3, 1e3),
+    Param("goal", [0.2, 0.0, math.pi / 2], "regulation goal (r, phi, theta)", "m, rad, rad",
+          -1e3, 1e3, length=3),
+    Param("autostart", True, "start publishing at launch", "-"),
+    Param("follow_speed_scale", True, "path following slows with controller_state.speed_scale",
+          "-"),
+    Param("start_ramp_s", 0.0,
+          "the reference starts from rest over this time at each (re)start and resume; "
+          "0 = off", "s",
+          0.0, 60.0),
+    Param("frame_id", "odom", "frame of the reference", "-", read_only=True),
+)
+
+
+class RunState(enum.Enum):
+    """Where the reference's time base is."""
+
+    IDLE = 0
+    RUNNING = 1
+    PAUSED = 2
+
+
+def build_reference(p):
+    """Return ``(reference, name)`` from the parameter values ``p`` (a dict).
+
+    Raises
+    ------
+    OmniPolarError
+        For a bad curve or parameter, naming it.
+    """
+    ref, name = _build_unramped(p)
+    if p.get("start_ramp_s", 0.0) > 0.0:
+        ref = StartRamp(ref, p["start_ramp_s"])
+    return ref, name
+
+
+def _build_unramped(p):
+    if p["scenario"]:
+        return SCENARIOS[p["scenario"]].make_reference(), p["scenario"]
+    mode = p["mode"]
+    if mode == "regulation":
+        return RegulationReference(p["goal"]), f"regulation to {list(p['goal'])}"
+    curve = curve_from_text(p["curve"])
+    theta_mode = ThetaMode.TANGENT if p["theta_mode"] == "tangent" else ThetaMode.FIXED
+    if mode == "tracking":
+        ref = TrackingReference(curve, p["phi0"], p["phi_rate"], theta_mode, p["theta_d"])
+    elif p["path_speed"] != 0.0:
+        ref = PathFollowingReference(curve, v_d=p["path_speed"], phi0=p["phi0"],
+                                     theta_mode=theta_mode, theta_d=p["theta_d"])
+    else:
+        ref = PathFollowingReference(curve, phi_dot=p["phi_rate"], phi0=p["phi0"],
+                                     theta_mode=theta_mode, theta_d=p["theta_d"])
+    return ref, f"r = {p['curve']}"
+
+
+class TrajectoryNode(Node):
+    """Reference publisher (see module doc)."""
+
+    def __init__(self, **kwargs):
+        super().__init__("trajectory_node", **kwargs)
+        self.params = declare_all(self, PARAMS)
+        self.reference, self.name = build_reference(self.params)
+        self.state = RunState.RUNNING if self.params["autostart"] else RunState.IDLE
+        self.ref_time = 0.0
+        self.speed_scale = 1.0
+        self._last_tick = None
+        self._held = None
+        self.period = 1.0 / self.params["rate_hz"]
+        self.pub = self.create_publisher(PolarReference, "reference", 10)
+        self.create_subscription(ControllerState, "controller_state", self.on_state, 10)
+        self.create_service(Trigger, "~/start", self.on_start)
+        self.create_service(Trigger, "~/pause", self.on_pause)
+        self.create_service(Trigger, "~/restart", self.on_restart)
+        self.add_on_set_parameters_callback(self.on_params)
+        self.create_timer(self.period, self.tick)
+
+    # --------------------------------------------------------------- services
+    def start(self):
+        """Start, or resume after a pause (the time base continues)."""
+        if self.state is RunState.PAUSED and hasattr(self.reference, "resume"):
+            # The robot stands at the held z_d: leave it from rest, as at the start.
+            self.reference.resume(self.ref_time)
+        self.state = RunState.RUNNING
+        self._held = None
+        # The time base runs from now: no idle or paused time gets counted.
+        self._last_tick = self.get_clock().now().nanoseconds * 1e-9
+
+    def on_start(self, _req, res):
+        """Service ``~/start``: see `start`."""
+        self.start()
+        res.success, res.message = True, f"running {self.name} at t = {self.ref_time:.3f} s"
+        return res
+
+    def on_pause(self, _req, res):
+        """Freeze the time base; the robot holds the current z_d."""
+        if self.state is not RunState.RUNNING:
+            res.success, res.message = False, f"not running ({self.state.name.lower()})"
+            return res
+        self.state = RunState.PAUSED
+        res.success, res.message = True, f"paused at t = {self.ref_time:.3f} s"
+        return res
+
+    def on_restart(self, _req, res):
+        """Back to reference time 0 (the controller soft-starts from where it is)."""
+        self.restart()
+        res.success, res.message = True, f"restarted {self.name}"
+        return res
+
+    def restart(self):
+        """Reset the time base and the path parameter; keep the run state."""
+        self.ref_time = 0.0
+        self._held = None
+        # Time 0 is now: the next tick adds only what elapsed since, not the
+        # time of a slow switch (parsing a curve) before it.
+        self._last_tick = self.get_clock().now().nanoseconds * 1e-9
+        if hasattr(self.reference, "reset"):
+            self.reference.reset()
+        if self.state is RunState.PAUSED:
+            self.state = RunState.RUNNING
+
+    def on_params(self, params):
+        """Validate, then switch to the new reference (time base back to 0)."""
+        result = check_update(PARAMS, params)
+        if not result.successful:
+            return result
+        new = dict(self.params)
+        for prm in params:
+            if prm.name in new:
+                v = prm.value
+                new[prm.name] = list(v) if hasattr(v, "__len__") and not isinstance(v, str) \
+                    else v
+        try:
+            ref, name = build_reference(new)
+        except OmniPolarError as exc:
+            result.successful, result.reason = False, str(exc)
+            return result
+        self.params, self.reference, self.name = new, ref, name
+        self.restart()
+        self.get_logger().info(f"reference switched to {name}")
+        return result
+
+    def on_state(self, msg):
+        """Keep the controller's speed_scale (path following slows with it)."""
+        if math.isfinite(msg.speed_scale):
+            self.speed_scale = min(1.0, max(0.0, msg.speed_scale))
+
+    # ------------------------------------------------------------------- loop
+    def tick(self):
+        """Advance the time base and publish one reference sample."""
+        now = self.get_clock().now().nanoseconds * 1e-9
+        dt = 0.0 if self._last_tick is None else min(now - self._last_tick, 5 * self.period)
+        self._last_tick = now
+        if self.state is RunState.IDLE:
+            return
+        if self.state is RunState.RUNNING:
+            scale = self.speed_scale if self.params["follow_speed_scale"] else 1.0
+            self.reference.advance(dt, scale)
+            self.ref_time += dt
+            sample = self.reference.sample(self.ref_time)
+        else:
+            if self._held is None:
+                s = self.reference.sample(self.ref_time)
+                z3 = np.zeros(3)
+                self._held = ReferenceSample(self.ref_time, s.z_d, z3, z3.copy(),
+                                             ReferenceKind.REGULATION, s.path_parameter)
+            sample = self._held
+        self.pub.publish(conv.reference_msg(now, sample, self.name,
+                                            self.params["frame_id"]))
+
+
+def main(args=None):
+    """Run the node until SIGINT, SIGTERM or shutdown."""
+    stop = init(args)
+    node = None
+    try:
+        node = TrajectoryNode()
+        spin(node, stop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Plant models: what the simulator and the ``sim`` backend drive (numpy only, no ROS)."""

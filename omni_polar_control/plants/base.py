@@ -1,0 +1,52 @@
+"""The one plant interface: what the offline simulator and the ``sim`` backend drive.
+
+A plant holds the true state of the robot: three wheel angles and speeds (what
+the encoders see) and the body's pose in ``odom`` (what a motion-capture
+system would see; with slip the two disagree). The caller holds the voltages
+constant over each `Plant.step` (zero-order hold, as the DAC does) and has
+already limited them to what the drives can take.
+"""
+
+import abc
+import enum
+
+
+class PlantKind(enum.Enum):
+    """Which plant model."""
+
+    EQ11 = "eq11"              # the paper's: three independent drives (Eq. 11)
+    RIGID_BODY = "rigid_body"  # one rigid body on three motor-driven wheels, with slip
+    MUJOCO = "mujoco"          # a multibody model: wheels with passive rollers, contact
+
+
+class Plant(abc.ABC):
+    """A three-wheel omnidirectional robot: voltages in, wheel angles and body pose out."""
+
+    @abc.abstractmethod
+    def reset(self, pose, t=0.0):
+        """Put the body at rest at ``pose`` = ``(x, y, theta)`` [m, m, rad]; clock to ``t`` [s]."""
+
+    @abc.abstractmethod
+    def step(self, volts, dt):
+        """Advance ``dt`` [s] with ``volts`` (shape (3,), [V]) held constant."""
+
+    @property
+    @abc.abstractmethod
+    def t(self):
+        """The plant's time [s]."""
+
+    @abc.abstractmethod
+    def wheel_angles(self):
+        """Return the wheel angles [rad], shape (3,): what the encoders count."""
+
+    @abc.abstractmethod
+    def wheel_speeds(self):
+        """Return the wheel speeds [rad/s], shape (3,)."""
+
+    @abc.abstractmethod
+    def pose(self):
+        """Return the true body pose ``(x, y, theta)`` [m, m, rad] in ``odom``."""
+
+    @abc.abstractmethod
+    def body_velocity(self):
+        """Return the true body velocity ``(x', y', theta')`` [m/s, m/s, rad/s] in ``odom``."""

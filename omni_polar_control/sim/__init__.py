@@ -1,0 +1,1 @@
+"""The offline simulator: scenarios, the closed loop, metrics, figures, the ``sim`` CLI."""
