@@ -1,5 +1,5 @@
 # The two commands of the README, plus setup. Each is a script under tools/.
-.PHONY: setup test test-core demo bench results clean
+.PHONY: setup test test-core demo figure bench results clean
 setup:
 	bash tools/setup.sh
 test:
@@ -8,6 +8,9 @@ test-core:
 	bash tools/run_core_tests.sh
 demo:
 	bash tools/demo.sh
+# The README's figure (docs/img/demo_path.png) from the last `make demo`.
+figure:
+	bash tools/env_run.sh python tools/demo_figure.py
 bench:
 	bash tools/bench.sh
 results:

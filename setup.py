@@ -21,6 +21,7 @@ EXECUTABLES = {
     "bag_report": "omni_polar_control.cli.report:main",
     "dds_check": "omni_polar_control.cli.dds_check:main",
     "record": "omni_polar_control.cli.recorder:main",
+    "identify": "omni_polar_control.cli.identify:main",
 }
 
 setup(

@@ -18,6 +18,7 @@ import os
 import pathlib
 import statistics
 import sys
+import tempfile
 import time
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
@@ -34,7 +35,7 @@ def node_jitter(rate, seconds, domain=69):
     lis = Listener(domain, {"wheel_states": WheelState})
     cmd = [sys.executable, "-m", "omni_polar_hw.hardware_node", "--ros-args",
            "--params-file", str(REPO / "config" / "sim.yaml"), "-p", f"rate_hz:={rate}"]
-    proc = start(cmd, domain, log_path=f"/tmp/bench_hw_{rate}.log",
+    proc = start(cmd, domain, log_path=os.path.join(tempfile.gettempdir(), f"bench_hw_{rate}.log"),
                  PYTHONPATH=f"{REPO}:{os.environ.get('PYTHONPATH', '')}")
     try:
         wait_for(lambda: len(lis.get("wheel_states")) > 10, 15.0)

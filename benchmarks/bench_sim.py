@@ -3,7 +3,9 @@
 Run: ``python benchmarks/bench_sim.py``. Prints, per controller, the real-time
 factor (simulated seconds per wall second) including law, plant, reference
 and logging, and the simulator's own overhead with a do-nothing controller.
-Targets: >= 200x at 100 Hz and >= 20x at 1 kHz.
+Targets: >= 200x at 100 Hz and >= 20x at 1 kHz. Last, each plant alone
+(`omni_polar_control.plants.factory.make_plant`): microseconds per 10 ms
+``step`` plus ``state`` (what the simulator calls each period at 100 Hz).
 """
 
 import time
@@ -11,7 +13,11 @@ import time
 import numpy as np
 
 from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
+from omni_polar_control.core.errors import ParameterError
 from omni_polar_control.core.types import ControlOutput
+from omni_polar_control.plants.base import PlantKind
+from omni_polar_control.plants.eq11 import Eq11Config, Friction
+from omni_polar_control.plants.factory import make_plant
 from omni_polar_control.sim.scenarios import SCENARIOS
 from omni_polar_control.sim.simulate import SimOptions, simulate
 
@@ -67,6 +73,34 @@ def main():
             for preset in Preset:
                 row(name, rate, kind.value, preset.value, "ideal",
                     _bench(name, duration, kind, preset))
+
+    print()
+    print(f"{'plant alone':30s} {'us/step':>8s}  (10 ms steps, 1 substep for eq11)")
+    for name, kind, eq11 in (
+            ("eq11 constant f", PlantKind.EQ11, Eq11Config(f=(0.3,) * 3, substep_s=0.01)),
+            ("eq11 coulomb", PlantKind.EQ11,
+             Eq11Config(f=(0.3,) * 3, friction=Friction.COULOMB, substep_s=0.01)),
+            ("rigid_body", PlantKind.RIGID_BODY, None), ("mujoco", PlantKind.MUJOCO, None)):
+        try:
+            us = _bench_plant(kind, eq11)
+        except ParameterError as exc:  # a plant that is not installed
+            print(f"{name:30s} {'-':>8s}  ({exc})")
+            continue
+        print(f"{name:30s} {us:8.1f}")
+
+
+def _bench_plant(kind, eq11, steps=2000):
+    """Return microseconds per ``step(u, 0.01)`` + ``state()``, best of 3."""
+    best = None
+    for _ in range(3):
+        plant = make_plant(kind, (0.3, 0.0, 0.0), eq11=eq11)
+        t0 = time.perf_counter()
+        for k in range(steps):
+            plant.step((6.0, -3.0 + 0.001 * k, 2.0), 0.01)
+            plant.state()
+        wall = (time.perf_counter() - t0) / steps * 1e6
+        best = wall if best is None else min(best, wall)
+    return best
 
 
 if __name__ == "__main__":

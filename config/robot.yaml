@@ -1,18 +1,17 @@
 # The paper's robot: HCTL-2032 counters on an ICP DAS PIO-D48, a PIO-DA DAC card.
-# Run as root or with CAP_SYS_RAWIO (see docs/hardware.md).
+# Run as root or with CAP_SYS_RAWIO (see docs/hardware.md). Loaded after
+# config/platform.yaml (the robot description, robot.*, for every node).
 hardware_node:
   ros__parameters:
     backend: pio
     rate_hz: 100.0
+    sync: sample_triggered        # write a command when it answers the newest reading
     auto_activate: false          # bringup drives the lifecycle
     exit_on_error: true
     command_timeout_s: 0.2
     slew_rate_v_per_s: 480.0
     frozen_voltage_v: 6.0
     frozen_cycles: 50
-    encoder.pulses_per_rev: 300
-    encoder.quadrature: 4
-    encoder.gear_ratio: 20.0      # not given by the paper: check the gearheads
     encoder.signs: [1, 1, 1]      # flip a wheel whose count runs against the model
     encoder.max_wheel_speed: 60.0
     output.mode: bipolar          # or magnitude_direction for speed-input drivers
@@ -41,11 +40,8 @@ hardware_node:
 
 odometry_node:
   ros__parameters:
-    wheel_distance_l: 0.23
-    wheel_radius_r: 0.0508
     initial_pose: [0.01, 0.0, 0.0]     # the paper's robot runs start at r = 0.01 m
     polar_origin: [0.0, 0.0]
-    counts_per_wheel_rev: 24000.0      # 300 pulses x 4 x gear ratio 20
     slip_fraction: 0.01
     publish_tf: true                   # odom -> base_link on /tf (tf2_ros: system ROS)
 
@@ -53,7 +49,7 @@ trajectory_node:
   ros__parameters:
     rate_hz: 100.0
     start_ramp_s: 2.0                  # start each run from rest (longer for heavy loads)
-    scenario: ellipse-robot            # EQUATIONS.md names; "" = curve/mode below
+    scenario: ellipse-robot            # docs/theory.md, Scenarios; "" = curve/mode
     curve: "0.2 + 0.1*cos(phi)"
     mode: tracking
     phi_rate: 0.2
@@ -64,6 +60,5 @@ controller_node:
     controller: adaptive               # kinematic | robust | adaptive | cartesian_pi
     preset: practical                  # paper | practical
     rate_hz: 100.0
+    sync: sample_triggered             # step on each hardware sample; rate_hz is then a check
     input_timeout_s: 0.1
-    wheel_distance_l: 0.23
-    wheel_radius_r: 0.0508

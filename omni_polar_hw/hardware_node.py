@@ -1,47 +1,59 @@
 """The hardware node: a lifecycle node owning counters and motor outputs.
 
 configure opens the backend (and writes 0 V), activate starts the fixed-rate
-loop, deactivate / cleanup / shutdown / error write 0 V. Each cycle reads
-the counters, publishes ``wheel_states`` (sensor-data QoS) and writes what
-`omni_polar_hw.safety.CommandGate` decides. A latched fault (backend error,
+loop, deactivate / cleanup / shutdown / error write 0 V. The loop is the
+robot's sample clock: each cycle reads the counters and publishes them as
+``wheel_states`` (sensor-data QoS, numbered by ``cycle``, stamped with the
+read time); `omni_polar_hw.safety.CommandGate` decides what reaches the DAC.
+
+``sync`` (`omni_polar_hw.sample_sync`): ``sample_triggered`` (default) writes
+a command when it arrives if it answers the newest reading or the one before
+it (``WheelVoltages.reading_cycle``); the cycle itself writes only a stop (0 V:
+timeout, refused command, e-stop, fault), otherwise the DAC holds the last
+voltage, also through a missed sample (no answer within 1.5 periods,
+counted). ``free_running`` writes the latest command at each cycle, as before.
+Each ``wheel_states`` carries the read→write latency of the last answer
+written and the missed / stale counts; ``/diagnostics`` their summary.
+The real-time options (`omni_polar_control.nodes.realtime`) are applied at
+the first configure; a refusal fails the configure with the reason.
+A latched fault (backend error,
 frozen counters, an exception in the loop) writes 0 V and takes the node
 through the lifecycle error transition to unconfigured; with
 ``exit_on_error`` the process then exits with code 1. SIGINT / SIGTERM end
 the spin and the last write is 0 V; the exit code is then 0.
 """
 
-import math
 import sys
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.qos import qos_profile_sensor_data
-from rclpy.time import Time
 
 from omni_polar_control.core.errors import OmniPolarError
+from omni_polar_control.nodes import realtime
 from omni_polar_control.nodes.ros_params import check_update
-from omni_polar_control.nodes.ros_shutdown import init, try_shutdown
+from omni_polar_control.nodes.ros_shutdown import init, make_executor, try_shutdown
+from omni_polar_hw import hw_messages
 from omni_polar_hw.backends.base import BackendError
 from omni_polar_hw.encoders import EncoderDecoder, EncoderFault
+from omni_polar_hw.hw_services import EstopAndDiagnostics
 from omni_polar_hw.node_config import PARAMETERS, BackendKind, build, make_backend
 from omni_polar_hw.safety import CommandGate, Fault
+from omni_polar_hw.sample_sync import AnswerTracker, SampledWrites
 
 OK = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
 ERROR = TransitionCallbackReturn.ERROR
 
 
-class HardwareNode(LifecycleNode):
+class HardwareNode(EstopAndDiagnostics, LifecycleNode):
     """See the module docstring. Parameters: `omni_polar_hw.node_config.PARAMETERS`."""
 
     def __init__(self, **kwargs):
         super().__init__("hardware_node", **kwargs)
-        from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
-        from std_msgs.msg import Bool
-        from std_srvs.srv import Trigger
 
         from omni_polar_msgs.msg import WheelState, WheelVoltages
 
@@ -59,22 +71,20 @@ class HardwareNode(LifecycleNode):
         self._timer = None
         self._estopped = False
         self._log = None
-        self._stats = {"cycles": 0, "overruns": 0, "jumps": 0, "backend_errors": 0}
+        self._stats = hw_messages.CycleStats()
         self._fault_text = ""
-        self._window = (time.monotonic(), 0)
-        self._rate = 0.0
+        self._writes = None        # sample_sync.SampledWrites: what to write, when
+        self._last_cmd = None      # the DacCommand last written
+        self._realtime_done = False
+        # bringup --single-process: called with each published wheel state (direct calls).
+        self.state_sinks = []
         self._WheelState = WheelState
         self._Odometry = Odometry
-        self._DiagnosticArray = DiagnosticArray
         self.pub_state = self.create_publisher(WheelState, "wheel_states", qos_profile_sensor_data)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pub_pose = None
-        self.create_subscription(WheelVoltages, "wheel_voltage_cmd", self._on_command, 10)
-        self.create_subscription(Bool, "estop", self._on_estop_topic, 10)
-        self.create_service(Trigger, "~/estop", self._srv_estop)
-        self.create_service(Trigger, "~/clear_estop", self._srv_clear)
-        period = float(self.get_parameter("diagnostics_period_s").value)
-        self.create_timer(period, self._publish_diagnostics)
+        self.sub_cmd = self.create_subscription(WheelVoltages, "wheel_voltage_cmd",
+                                                self.on_command, 10)
+        self.create_estop_and_diagnostics()
 
     # -- lifecycle -------------------------------------------------------------
     def on_configure(self, state):
@@ -85,6 +95,18 @@ class HardwareNode(LifecycleNode):
         except OmniPolarError as e:
             self.get_logger().error(f"bad parameters: {e}")
             return FAILURE
+        if not self._realtime_done:
+            try:
+                done = realtime.apply(self.cfg.realtime)
+            except OmniPolarError as e:
+                self.get_logger().error(f"real-time options: {e}")
+                return FAILURE
+            self._realtime_done = True
+            if done:
+                self.get_logger().info(f"real-time: {', '.join(done)}")
+        self._frame = self.get_parameter("frame_id").value
+        self._check_stamp = bool(self.get_parameter("check_command_stamp").value)
+        self._period = 1.0 / self.cfg.rate_hz
         self.backend = make_backend(self.cfg)
         try:
             self.backend.open()
@@ -93,6 +115,8 @@ class HardwareNode(LifecycleNode):
             self.backend = None
             return FAILURE
         self.gate = CommandGate(self.cfg.safety, self.cfg.stage)
+        self._writes = SampledWrites(self.gate, AnswerTracker(self.cfg.sync, self._period),
+                                     self._period)
         if self._estopped:
             self.gate.estop()
         self.decoder = EncoderDecoder(self.cfg.encoder)
@@ -110,12 +134,13 @@ class HardwareNode(LifecycleNode):
         except BackendError as e:
             self.get_logger().error(f"backend failed at activation: {e}")
             return FAILURE
-        self._stats["cycles"] = 0
-        self._last_t = None
+        self._stats.restart()
+        self._writes.restart()
         self.gate.set_active(True)
         self._timer = self.create_timer(1.0 / self.cfg.rate_hz, self._cycle)
         self.get_logger().info(
-            f"active: {self.cfg.backend.value} backend at {self.cfg.rate_hz} Hz")
+            f"active: {self.cfg.backend.value} backend at {self.cfg.rate_hz} Hz, "
+            f"{self.cfg.sync.value}")
         return OK
 
     def on_deactivate(self, state):
@@ -154,6 +179,9 @@ class HardwareNode(LifecycleNode):
 
     def _write(self, cmd):
         self.backend.write_outputs(cmd)
+        self._last_cmd = cmd
+        if self._writes is not None:
+            self._writes.written(time.monotonic())
         if self._log is not None:
             self._log.write(f"{time.time():.6f} {' '.join(map(str, cmd.codes))} "
                             f"{' '.join(f'{v:.6f}' for v in cmd.volts)}\n")
@@ -201,141 +229,67 @@ class HardwareNode(LifecycleNode):
         try:
             self._cycle_inner()
         except BackendError as e:
-            self._stats["backend_errors"] += 1
+            self._stats.counts["backend_errors"] += 1
             self._fault(Fault.BACKEND, f"backend error: {e}")
         except Exception as e:  # a bug must still stop the motors
             self._fault(Fault.BACKEND, f"exception in the loop: {e!r}")
 
     def _cycle_inner(self):
         now = time.monotonic()
-        period = 1.0 / self.cfg.rate_hz
-        dt = period if self._last_t is None else now - self._last_t
-        self._last_t = now
-        extra = Fault.NONE
-        if dt > 2.0 * period:  # started later than one whole period
-            self._stats["overruns"] += 1
-            extra |= Fault.OVERRUN
+        dt, extra = self._stats.tick(now, self._period)
         raw = self.backend.read_counts()
+        t_read = time.monotonic()
         stamp = self.get_clock().now()
         reading = self.decoder.update(raw, dt)
         if reading.faults & EncoderFault.JUMP:
-            self._stats["jumps"] += 1
+            self._stats.counts["jumps"] += 1
             extra |= Fault.COUNTER_JUMP
         frozen = self.gate.check_frozen(reading.delta)
-        out = self.gate.step(now, dt)
-        self._write(out.command)
-        self._stats["cycles"] += 1
-        msg = self._WheelState()
-        msg.header.stamp = stamp.to_msg()
-        msg.header.frame_id = self.get_parameter("frame_id").value
-        msg.cycle = self._stats["cycles"]
-        msg.raw_counts = [int(x) for x in reading.raw]
-        msg.counts = [int(x) for x in reading.counts]
-        msg.angle = [float(x) for x in reading.angle]
-        msg.velocity = [float(x) for x in reading.velocity]
-        msg.applied_voltage = [float(x) for x in out.command.volts]
-        msg.faults = int(out.faults | extra)
-        self.pub_state.publish(msg)
-        if self.pub_pose is not None:
-            self._publish_true_pose(stamp)
+        cycle = self._stats.counts["cycles"] + 1
+        # Sample-triggered, the cycle writes only a stop; an answer is written on arrival.
+        out = self._writes.on_cycle(now, dt, cycle, t_read)
+        if out.command is not None:
+            self._write(out.command)
+        self._stats.counts["cycles"] = cycle
+        msg = hw_messages.fill_wheel_state(
+            self._WheelState(), stamp, self._frame, cycle, reading, self._last_cmd,
+            out.faults | extra, self._writes.tracker)
         if frozen.any():
+            self.pub_state.publish(msg)
             wheels = [i + 1 for i in range(3) if frozen[i]]
             self._fault(Fault.COUNTER_FROZEN, f"counter frozen on wheel(s) {wheels}")
-
-    def _publish_true_pose(self, stamp):
-        pose = self.backend.true_pose()
-        if pose is None:
             return
-        x, y, th = pose
-        m = self._Odometry()
-        m.header.stamp = stamp.to_msg()
-        m.header.frame_id = "odom"
-        m.child_frame_id = "base_link"
-        m.pose.pose.position.x = x
-        m.pose.pose.position.y = y
-        m.pose.pose.orientation.z = math.sin(th / 2.0)
-        m.pose.pose.orientation.w = math.cos(th / 2.0)
-        v = getattr(self.backend, "body_velocity", None)
-        if v is not None:  # world-frame rates -> base_link twist
-            c, s = math.cos(th), math.sin(th)
-            m.twist.twist.linear.x = c * v[0] + s * v[1]
-            m.twist.twist.linear.y = -s * v[0] + c * v[1]
-            m.twist.twist.angular.z = float(v[2])
-        self.pub_pose.publish(m)
+        # The sample goes on first (direct calls in one process, else the topic); what is
+        # only for monitoring follows.
+        for sink in self.state_sinks:
+            sink(msg)
+        self.pub_state.publish(msg)
+        if self.pub_pose is not None:
+            pose = self.backend.true_pose()
+            if pose is not None:
+                self.pub_pose.publish(hw_messages.fill_true_pose(
+                    self._Odometry(), stamp, pose, getattr(self.backend, "body_velocity", None)))
 
     # -- inputs ------------------------------------------------------------------
-    def _on_command(self, msg):
-        if self.gate is None:
+    def on_command(self, msg):
+        """Take a ``WheelVoltages``; sample-triggered, write it now if it answers in time."""
+        if self._writes is None:
             return
         age = None
         st = msg.header.stamp
-        if self.get_parameter("check_command_stamp").value and (st.sec or st.nanosec):
-            age = (self.get_clock().now() - Time.from_msg(st)).nanoseconds * 1e-9
-        self.gate.submit(list(msg.voltage), time.monotonic(), age)
-
-    def _engage_estop(self):
-        self._estopped = True
-        if self.gate is not None:
-            self.gate.estop()
-            self._write_zero()  # now, not at the next cycle
-
-    def _on_estop_topic(self, msg):
-        if msg.data:
-            self._engage_estop()
-
-    def _srv_estop(self, request, response):
-        self._engage_estop()
-        self.get_logger().warning("e-stop latched")
-        response.success = True
-        response.message = "e-stop latched: 0 V, commands ignored until ~/clear_estop"
-        return response
-
-    def _srv_clear(self, request, response):
-        self._estopped = False
-        if self.gate is not None:
-            self.gate.clear_estop()
-        response.success = True
-        response.message = "e-stop cleared; 0 V until a new command"
-        return response
-
-    # -- diagnostics ---------------------------------------------------------------
-    def _publish_diagnostics(self):
-        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-
-        t0, c0 = self._window
-        now, c = time.monotonic(), self._stats["cycles"]
-        if now > t0 and c >= c0:
-            self._rate = (c - c0) / (now - t0)
-        self._window = (now, c)
-        st = DiagnosticStatus()
-        st.name = "hardware_node: hardware"
-        st.hardware_id = self.cfg.backend.value if self.cfg else "none"
-        level, text = DiagnosticStatus.OK, "ok"
-        vals = {"state": self._state_machine.current_state[1],
-                "rate_hz_target": f"{self.cfg.rate_hz if self.cfg else 0.0:.1f}",
-                "rate_hz_achieved": f"{self._rate:.1f}", "estop": str(self._estopped)}
-        vals.update({k: str(v) for k, v in self._stats.items()})
-        if self.gate is not None:
-            vals.update({k: str(v) for k, v in self.gate.counts.items()})
-            vals["latched_faults"] = str(self.gate.latched)
-            if self.gate.latched:
-                level, text = DiagnosticStatus.ERROR, self._fault_text or "fault latched"
-        if self._fault_text and level == DiagnosticStatus.OK:
-            level, text = DiagnosticStatus.ERROR, self._fault_text
-        if self.backend is not None:
-            h = self.backend.health()
-            vals["backend_status"] = h.status.value
-            vals["backend_message"] = h.message
-            vals["backend_errors"] = str(h.errors)
-            vals.update({f"backend_{k}": v for k, v in (h.details or {}).items()})
-        if level == DiagnosticStatus.OK and self._estopped:
-            level, text = DiagnosticStatus.WARN, "e-stop latched"
-        st.level, st.message = level, text
-        st.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
-        arr = self._DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [st]
-        self.pub_diag.publish(arr)
+        if self._check_stamp and (st.sec or st.nanosec):
+            age = (self.get_clock().now().nanoseconds - st.sec * 10**9 - st.nanosec) * 1e-9
+        cmd = self._writes.on_command(list(msg.voltage), msg.reading_cycle, time.monotonic(),
+                                      age)
+        if cmd is None:
+            return
+        try:
+            self._write(cmd)
+        except BackendError as e:
+            self._stats.counts["backend_errors"] += 1
+            self._fault(Fault.BACKEND, f"backend error: {e}")
+        except Exception as e:  # a bug must still stop the motors
+            self._fault(Fault.BACKEND, f"exception writing a command: {e!r}")
 
 
 def main(args=None):
@@ -348,7 +302,7 @@ def main(args=None):
         if node.auto_activate:
             if node.trigger_configure() != OK or node.trigger_activate() != OK:
                 node.exit_code = 1  # standalone and not running: say so
-        executor = SingleThreadedExecutor()
+        executor = make_executor(node.get_parameter("executor").value)
         executor.add_node(node)
         while not stop and rclpy.ok() and node.exit_code is None:
             executor.spin_once(timeout_sec=0.1)

@@ -7,15 +7,29 @@ from it and checks run-time changes with it; `build` turns
 a ``{name: value}`` dict into the configured objects (and raises
 `ParameterError` naming the parameter), so the mapping is tested without
 ROS. Register offsets are plain integers (ROS parameters have no hex).
+
+The robot description (`omni_polar_control.core.robot_description.ROBOT`:
+geometry, encoder resolution, drives) is part of the table, as in every
+node. The sim backend's plant truth (``sim.alpha``, ``sim.beta``,
+``sim.wheel_radius``, ``sim.wheel_base``) defaults to -1, meaning "the robot
+description's value"; set it to make the plant differ from what the
+controller and the odometry believe.
 """
 
 import enum
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from omni_polar_control.core.errors import ParameterError
 from omni_polar_control.core.kinematics import Geometry
 from omni_polar_control.core.param_table import Param
+from omni_polar_control.core.robot_description import PLATFORM_FIELDS, ROBOT, platform_fields
+from omni_polar_control.core.sampling import SYNC_CHOICES, SyncMode
+from omni_polar_control.nodes.realtime import NAMES as REALTIME_NAMES
+from omni_polar_control.nodes.realtime import REALTIME
+from omni_polar_control.plants.base import PlantKind
+from omni_polar_control.plants.factory import parse_plant_kind
 from omni_polar_control.plants.motor import MotorParams
+from omni_polar_control.plants.platform import PlatformParams
 from omni_polar_hw.backends.hctl2032 import Hctl2032Wiring
 from omni_polar_hw.backends.pio import PioConfig
 from omni_polar_hw.backends.pio_da import PioDaWiring
@@ -43,10 +57,19 @@ class BackendKind(enum.Enum):
 
 
 P = Param
+SAME = -1.0  # a sim.* plant-truth value that follows the robot description
+# sim.* plant truth -> the robot description row it follows when SAME.
+PLANT_TRUTH = {"sim.alpha": ("robot.drive.alpha_nominal", 1e-6),
+               "sim.beta": ("robot.drive.beta_nominal", 0.0),
+               "sim.wheel_radius": ("robot.wheel_radius_r", 0.001),
+               "sim.wheel_base": ("robot.wheel_distance_l", 0.001)}
 PARAMETERS = (
     P("backend", "sim", "hardware backend: sim, pio or serial",
       "-", choices=("sim", "pio", "serial")),
-    P("rate_hz", 100.0, "loop rate", "Hz", 1.0, 2000.0),
+    P("rate_hz", 100.0, "loop rate: the robot's sample clock", "Hz", 1.0, 2000.0),
+    P("sync", "sample_triggered", "sample_triggered: a command is written when it arrives if "
+      "it answers the newest reading (or the one before); free_running: written at the next "
+      "cycle (omni_polar_hw.sample_sync)", "-", choices=SYNC_CHOICES),
     P("auto_activate", False, "configure and activate at start (standalone use)", "-"),
     P("exit_on_error", True, "leave the process with code 1 after a fault (0 V written)", "-"),
     P("command_timeout_s", 0.2, "command age beyond which 0 V is applied", "s", 0.001, 10.0),
@@ -60,9 +83,6 @@ PARAMETERS = (
     P("diagnostics_period_s", 1.0, "/diagnostics period", "s", 0.05, 60.0),
     P("frame_id", "base_link", "frame of the wheel state header", "-"),
     P("write_log_path", "", "if set, append every DAC write (codes, volts) to this file", "-"),
-    P("encoder.pulses_per_rev", 300, "encoder lines per motor turn", "-", 1, 1000000),
-    P("encoder.quadrature", 4, "counts per line (4X mode)", "-", 1, 4),
-    P("encoder.gear_ratio", 20.0, "motor turns per wheel turn r_g", "-", 0.001, 10000.0),
     P("encoder.signs", [1, 1, 1], "+1/-1 per wheel: count direction vs model", "-"),
     P("encoder.max_wheel_speed", 60.0, "above this an increment is a jump fault",
       "rad/s", 0.1, 10000.0),
@@ -98,8 +118,10 @@ PARAMETERS = (
     P("serial.timeout_s", 0.02, "response wait per attempt", "s", 0.001, 1.0),
     P("serial.retries", 2, "extra attempts per request", "-", 0, 20),
     P("serial.watchdog_ms", 250, "board-side watchdog", "ms", 10, 60000),
-    P("sim.alpha", 0.4, "Eq. 11 alpha", "rad/(s^2 V)", 1e-6, 1000.0),
-    P("sim.beta", 0.4, "Eq. 11 beta", "1/s", 0.0, 1000.0),
+    P("sim.alpha", SAME, "plant's Eq. 11 alpha; -1 = robot.drive.alpha_nominal",
+      "rad/(s^2 V)", SAME, 1000.0),
+    P("sim.beta", SAME, "plant's Eq. 11 beta; -1 = robot.drive.beta_nominal", "1/s",
+      SAME, 1000.0),
     P("sim.f", [0.3, 0.3, 0.3], "Eq. 11 f per wheel", "rad/s^2"),
     P("sim.coulomb_friction", True, "f opposes motion and holds a wheel at rest", "-"),
     P("sim.schedule", "", "alpha/beta intervals 't0 t1 alpha beta; ...'",
@@ -110,10 +132,16 @@ PARAMETERS = (
     P("sim.count_noise", 0, "uniform jitter on readings", "counts", 0, 1000),
     P("sim.encoder_phase", 0.5, "start within the first count: 0.5 mid-count (unbiased), "
       "0 on an edge (readings half a count low)", "counts", 0.0, 0.999),
-    P("sim.wheel_radius", 0.0508, "wheel radius R", "m", 0.001, 10.0),
-    P("sim.wheel_base", 0.23, "L, centre to wheel", "m", 0.001, 10.0),
+    P("sim.wheel_radius", SAME, "plant's wheel radius R; -1 = robot.wheel_radius_r", "m",
+      SAME, 10.0),
+    P("sim.wheel_base", SAME, "plant's L, centre to wheel; -1 = robot.wheel_distance_l", "m",
+      SAME, 10.0),
     P("sim.seed", 0, "noise seed", "-", 0, 2**31 - 1),
-)
+    P("sim.plant", "eq11", "plant model: eq11 (the paper's Eq. 11 drives: sim.alpha, beta, f, "
+      "schedule, coulomb_friction, slip, accel_noise), rigid_body (one body on three "
+      "motor-driven wheels, with slip) or mujoco (multibody, passive rollers); these two take "
+      "the robot.* platform rows", "-", choices=("eq11", "rigid_body", "mujoco")),
+) + ROBOT + REALTIME
 DEFAULTS = {p.name: p.default for p in PARAMETERS}
 
 
@@ -145,6 +173,42 @@ def parse_schedule(text):
     return tuple(out)
 
 
+def _sim_config(v, enc):
+    """Build the sim backend's `SimConfig` from the (resolved) values ``v``.
+
+    The Eq. 11 plant's parameters are checked here, so a bad one fails the
+    configuration naming its ``sim.*`` parameter (not the backend's open).
+    The rigid-body and multibody plants get the robot description's platform
+    with the plant-truth geometry ``sim.wheel_base``, ``sim.wheel_radius``.
+    """
+    kind = parse_plant_kind(v["sim.plant"], "sim.plant")
+    geometry = Geometry(L=float(v["sim.wheel_base"]), R=float(v["sim.wheel_radius"]))
+    platform = None
+    if kind is not PlantKind.EQ11:
+        try:
+            platform = PlatformParams(geometry=geometry, **platform_fields(v))
+        except ParameterError as e:
+            raise ParameterError(PLATFORM_FIELDS.get(e.name, e.name), e.value, e.reason) from None
+    sim = SimConfig(
+        motor=MotorParams(float(v["sim.alpha"]), float(v["sim.beta"])),
+        schedule=parse_schedule(v["sim.schedule"]), f=_vec3("sim.f", v["sim.f"]),
+        coulomb_friction=bool(v["sim.coulomb_friction"]),
+        geometry=geometry,
+        encoder=enc, initial_pose=_vec3("sim.initial_pose", v["sim.initial_pose"]),
+        slip=_vec3("sim.slip", v["sim.slip"]), accel_noise=float(v["sim.accel_noise"]),
+        count_noise=int(v["sim.count_noise"]), seed=int(v["sim.seed"]),
+        encoder_phase=float(v["sim.encoder_phase"]), plant_kind=kind, platform=platform,
+    )
+    if kind is PlantKind.EQ11:
+        try:
+            sim.eq11_config()
+        except ParameterError as e:  # alpha/beta here can only be a schedule entry's
+            name = "schedule" if e.name in ("alpha", "beta") or e.name.startswith("intervals") \
+                else e.name
+            raise ParameterError(f"sim.{name}", e.value, e.reason) from None
+    return sim
+
+
 @dataclass(frozen=True)
 class NodeConfig:
     """Everything the node builds from its parameters."""
@@ -157,6 +221,8 @@ class NodeConfig:
     pio: PioConfig
     serial: SerialConfig
     sim: SimConfig
+    sync: SyncMode = SyncMode.SAMPLE_TRIGGERED
+    realtime: dict = field(default_factory=dict)
 
 
 def build(values):
@@ -170,7 +236,8 @@ def build(values):
                 x = v[p.name] = float(x)
             except (TypeError, ValueError):
                 raise ParameterError(p.name, x, "must be a number") from None
-        if p.low is not None and not (p.low <= x <= p.high):
+        xs = x if isinstance(x, (list, tuple)) else [x]
+        if p.low is not None and not all(p.low <= e <= p.high for e in xs):
             raise ParameterError(p.name, x, f"must be in [{p.low}, {p.high}]")
     mode = OutputMode.parse(v["output.mode"])
     maps = [
@@ -181,10 +248,15 @@ def build(values):
                    direction_high_is_negative=bool(v["output.direction_high_is_negative"]))
         for s in _signs("output.signs", v["output.signs"])
     ]
+    for name, (robot, low) in PLANT_TRUTH.items():
+        if v[name] == SAME:
+            v[name] = float(v[robot])
+        elif v[name] < low:
+            raise ParameterError(name, v[name], f"must be -1 (= {robot}) or >= {low}")
     enc = EncoderConfig(
-        pulses_per_rev=int(v["encoder.pulses_per_rev"]), quadrature=int(v["encoder.quadrature"]),
-        gear_ratio=float(v["encoder.gear_ratio"]), signs=_signs("encoder.signs",
-                                                                v["encoder.signs"]),
+        pulses_per_rev=int(v["robot.encoder.pulses_per_rev"]),
+        quadrature=int(v["robot.encoder.quadrature"]), gear_ratio=float(v["robot.gear_ratio"]),
+        signs=_signs("encoder.signs", v["encoder.signs"]),
         max_wheel_speed=float(v["encoder.max_wheel_speed"]),
         filter_tau=float(v["encoder.filter_tau_s"]),
     )
@@ -209,22 +281,14 @@ def build(values):
     ser = SerialConfig(port=v["serial.port"], baudrate=int(v["serial.baudrate"]),
                        timeout_s=float(v["serial.timeout_s"]), retries=int(v["serial.retries"]),
                        watchdog_ms=int(v["serial.watchdog_ms"]))
-    sim = SimConfig(
-        motor=MotorParams(float(v["sim.alpha"]), float(v["sim.beta"])),
-        schedule=parse_schedule(v["sim.schedule"]), f=_vec3("sim.f", v["sim.f"]),
-        coulomb_friction=bool(v["sim.coulomb_friction"]),
-        geometry=Geometry(L=float(v["sim.wheel_base"]), R=float(v["sim.wheel_radius"])),
-        encoder=enc, initial_pose=_vec3("sim.initial_pose", v["sim.initial_pose"]),
-        slip=_vec3("sim.slip", v["sim.slip"]), accel_noise=float(v["sim.accel_noise"]),
-        count_noise=int(v["sim.count_noise"]), seed=int(v["sim.seed"]),
-        encoder_phase=float(v["sim.encoder_phase"]),
-    )
+    sim = _sim_config(v, enc)
     safety = SafetyConfig(
         command_timeout_s=float(v["command_timeout_s"]),
         slew_rate=float(v["slew_rate_v_per_s"]),
         frozen_voltage=float(v["frozen_voltage_v"]), frozen_cycles=int(v["frozen_cycles"]))
     return NodeConfig(BackendKind.parse(v["backend"]), float(v["rate_hz"]), safety, enc,
-                      OutputStage(maps), pio, ser, sim)
+                      OutputStage(maps), pio, ser, sim, sync=SyncMode.parse(v["sync"]),
+                      realtime={n: v[n] for n in REALTIME_NAMES})
 
 
 def make_backend(cfg):

@@ -69,8 +69,9 @@ class CycleOutput:
 
     Attributes
     ----------
-    command : omni_polar_hw.outputs.DacCommand
+    command : omni_polar_hw.outputs.DacCommand or None
         Codes to write; ``command.volts`` are the applied model volts [V].
+        None: write nothing, the DAC holds (``step(..., hold=True)``).
     faults : Fault
         Bits describing this cycle.
     safety_stop : bool
@@ -195,15 +196,20 @@ class CommandGate:
             self.latch_fault(Fault.COUNTER_FROZEN)
         return frozen
 
-    def step(self, now, dt):
+    def step(self, now, dt, hold=False):
         """Decide this cycle's write.
 
         Parameters
         ----------
         now : float
-            Monotonic time [s] of this cycle.
+            Monotonic time [s] of this cycle (or of a command's arrival).
         dt : float
-            Time since the previous cycle [s] (for the slew limit).
+            Time since the previous write [s] (for the slew limit).
+        hold : bool
+            The sample-triggered cycle: when the command may stand, write
+            nothing (the DAC holds what the last command set; commands are
+            written when they arrive) and return ``command=None``. A stop is
+            returned (0 V) all the same.
 
         Returns
         -------
@@ -231,6 +237,8 @@ class CommandGate:
         if stop:
             self.slew.reset()
             cmd = self.stage.zero()
+        elif hold:
+            return CycleOutput(None, faults, False)
         else:
             dt = float(dt) if math.isfinite(dt) and dt > 0 else 0.0
             lim = self.stage.limits  # clamp before the slew so it never winds up

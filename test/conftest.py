@@ -12,7 +12,10 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # out; single ROS tests in other files carry the `ros` marker.
 ROS_TEST_FILES = [
     "test_foundation.py", "test_graph_bringup.py", "test_graph_controller_inputs.py",
-    "test_graph_kill.py", "test_graph_nodes.py", "test_graph_ramp.py", "test_graph_single.py",
-    "test_graph_tf.py", "test_hw_node.py", "test_hw_node_faults.py", "test_ros_shutdown.py",
+    "test_controller_sampling.py", "test_graph_kill.py", "test_graph_nodes.py",
+    "test_graph_ramp.py", "test_graph_single.py", "test_graph_sync.py",
+    "test_graph_tf.py", "test_hw_messages.py", "test_hw_node.py", "test_hw_node_faults.py",
+    "test_graph_robot_description.py", "test_ros_shutdown.py", "test_graph_plants.py",
+    "test_graph_identify.py",
 ]
 collect_ignore = ROS_TEST_FILES if os.environ.get("OMNI_POLAR_CORE_ONLY") == "1" else []

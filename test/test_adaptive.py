@@ -1,4 +1,4 @@
-"""Tests of the adaptive law's practical form (issue 4; numbers in docs/adaptive.md)."""
+"""Tests of the adaptive law's practical form (sampling remedies; numbers in docs/adaptive.md)."""
 
 import dataclasses
 import math
@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from omni_polar_control.core import law
+from omni_polar_control.core import law_engine
 from omni_polar_control.core.adaptation import (
     Estimates,
     adaptation_update,
@@ -15,14 +15,14 @@ from omni_polar_control.core.adaptation import (
     gradient_rule,
     regressors,
 )
+from omni_polar_control.core.adaptation_options import AdaptationRule, EstimateWindup, Leakage
 from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
-from omni_polar_control.core.presets import AdaptationRule, EstimateWindup, Leakage
 from omni_polar_control.plants.motor import MotorParams
 from omni_polar_control.sim.scenarios import SCENARIOS
 from omni_polar_control.sim.simulate import SimOptions, simulate
 
 PRACTICAL = ControllerConfig.preset(Preset.PRACTICAL)
-#: PRACTICAL as it was before issue 4 (the PI baseline is defined with it).
+#: PRACTICAL as it was before the sampled-adaptation remedies (the PI baseline is defined with it).
 OLD = ControllerConfig.preset(Preset.PRACTICAL, normalisation=0.0, lambda_beta=2.0,
                               lambda_f=0.0, adaptation_error_limit=None,
                               speed_scale_time_constant=0.0, speed_voltage_margin=1.0)
@@ -34,7 +34,7 @@ def law_result(eta_scale=1.0, f_hat=0.0):
     """Return an evaluation with a sizeable eta: robot 2 cm off, wheels 0.5 rad/s off."""
     z, zd = [0.3, 0.2, 1.6], [0.32, 0.21, math.pi / 2]
     w = np.array([2.0, -1.0, 0.5]) * eta_scale
-    res = law.evaluate(z, w, zd, [0.01, 0.3, 0.0], [0.0, 0.0, 0.0], 0.4, 0.4,
+    res = law_engine.evaluate(z, w, zd, [0.01, 0.3, 0.0], [0.0, 0.0, 0.0], 0.4, 0.4,
                        lambda_alpha=2.0, lambda_beta=2.0, f_hat=f_hat, **KW)  # fmt: skip
     return res
 
@@ -137,7 +137,7 @@ def test_f_hat_is_projected_and_published():
 
 
 def test_paper_preset_still_diverges_at_100_hz():
-    # EQUATIONS.md: at 100 Hz the printed law leaves even exact initial estimates; with
+    # docs/theory.md, Eq. 33: at 100 Hz the printed law leaves even exact initial estimates; with
     # k2 = 3 and f = 0.3 alpha_hat drifts through zero. Measured: alpha_hat min -7.7 in 20 s;
     # the robust law (Eq. 20) on the same run: 5 um.
     sc = SCENARIOS["payload"].with_changes(plant=MotorParams(0.4, 0.4), duration_s=20.0,

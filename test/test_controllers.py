@@ -20,6 +20,7 @@ from omni_polar_control.core.controllers import (
 )
 from omni_polar_control.core.errors import ParameterError
 from omni_polar_control.core.limits import quintic_weight, soft_start
+from omni_polar_control.core.platform_config import PlatformLawConfig
 from omni_polar_control.core.types import LimitFlags, Measurement, ReferenceKind, ReferenceSample
 
 PAPER = ControllerConfig.preset(Preset.PAPER)
@@ -168,7 +169,7 @@ def test_paper_controllers_equal_the_law():
 
 
 def test_paper_adaptive_blows_up_on_rose_start_but_projection_holds():
-    # EQUATIONS.md: from [1, 0, 0] against [11, 0, pi/2] the printed adaptation runs away.
+    # docs/theory.md, Eq. 33: from [1,0,0] against [11, 0, pi/2] the printed adaptation runs away.
     m, r = meas([1.0, 0.0, 0.0]), ref([11.0, 0.0, math.pi / 2], [0.0, 0.05, 0.0])
     out = make_controller(ControllerKind.ADAPTIVE, PAPER).step(m, r, 0.001)
     assert abs(out.estimates["alpha_hat"] - 0.4) > 10
@@ -263,7 +264,9 @@ def test_soft_start_blend_is_consistent():
 
 
 def test_soft_start_begins_at_measured_pose():
-    cfg = ControllerConfig.preset(Preset.PRACTICAL, soft_start_time_s=2.0)
+    # The platform law's soft start lasts at least platform.soft_start_min_s: 0 here.
+    cfg = ControllerConfig.preset(Preset.PRACTICAL, soft_start_time_s=2.0,
+                                  platform=PlatformLawConfig(soft_start_min_s=0.0))
     for kind in ALL_KINDS:
         ctl = make_controller(kind, cfg)
         m0 = meas([1.0, 0.0, 0.0], t=5.0)

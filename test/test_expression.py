@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from omni_polar_control.core.errors import ExpressionError
-from omni_polar_control.core.expression import MAX_DEPTH, MAX_LENGTH, parse_curve
+from omni_polar_control.core.expression import parse_curve
+from omni_polar_control.core.expression_parser import MAX_DEPTH, MAX_LENGTH
 
 CURVES = [
     "r = 5*cos(phi/3) + 6",
@@ -125,7 +126,7 @@ def test_nothing_is_executed():
         c = parse_curve("r = 5*cos(phi/3) + 6 + abs(phi)^1.5 + log(2+sin(phi))")
         values = (c.f(0.5), c.ddf(0.5), c.d3f(0.5))
         with pytest.raises(ExpressionError):
-            parse_curve("__import__('os').system('touch /tmp/pwned')")
+            parse_curve("__import__('os').system('touch pwned')")
     finally:
         for name, fn in saved.items():
             setattr(builtins, name, fn)

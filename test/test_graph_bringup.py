@@ -16,11 +16,12 @@ from rosproc import Listener, alive, children_of, executable, start, stop, wait_
 
 pytestmark = pytest.mark.graph
 
-# Measured here: 0.07 mm RMS position error (3 runs: 0.067-0.072; max 0.15-0.31 mm)
-# over 10-20 s of the robot ellipse (adaptive, practical, 100 Hz, sim plant with
-# Coulomb f = 0.3 and 24 V limit, odometry from the quantized encoders). It was 0.2 mm
+# Measured here: 0.12 mm RMS position error on the true pose (max 0.22 mm) over 10-20 s
+# of the robot ellipse (adaptive, practical, 100 Hz, the rigid_body plant of
+# config/sim.yaml, 24 V limit, odometry from the quantized encoders); 0.07 mm (3 runs:
+# 0.067-0.072) on the Eq. 11 plant with Coulomb f = 0.3. On Eq. 11 it was 0.2 mm
 # while the controller carried the reference to its cycle time instead of the pose's
-# stamp, 1.2 mm with the earlier plain-gradient preset. Bound: 14x, for graph timing.
+# stamp, 1.2 mm with the earlier plain-gradient preset. Bound: 8x, for graph timing.
 ELLIPSE_RMS_BOUND_M = 0.001
 
 

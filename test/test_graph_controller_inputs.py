@@ -124,11 +124,14 @@ def test_the_law_compares_the_pose_with_the_reference_at_the_pose_stamp(tmp_path
     # error the law sees is phi - phi_d = 0 + 0.015 = +0.015 rad (+-0.005 when the latest
     # pose and reference come from neighbouring 10 ms rounds). Carried to the cycle's own
     # time instead (the old rule) it was -0.5 * (now - t_ref), between about -0.01 and 0.
+    # Free-running: the law steps on a timer, after all three of a round arrived. (Sample-
+    # triggered it steps when a pose arrives, before that round's reference, which this
+    # feeder restarts at phi_d = 0 each round; the carry is the same code in both modes.)
     from omni_polar_msgs.msg import ControllerState
 
     proc = start([executable("controller_node"), "--ros-args", "-p", "controller:=robust",
                   "-p", "preset:=practical", "-p", "input_timeout_s:=0.1",
-                  "-p", "soft_start_time_s:=0.0"], DOMAIN + 1,
+                  "-p", "soft_start_time_s:=0.0", "-p", "sync:=free_running"], DOMAIN + 1,
                  log_path=tmp_path / "controller.log")
     listener = Listener(DOMAIN + 1, {"controller_state": ControllerState})
     pubs = {"pose": listener.node.create_publisher(PolarPose, "polar_pose", 10),

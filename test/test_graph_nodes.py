@@ -93,7 +93,7 @@ def test_controller_gains_validated_at_run_time(node_proc):
     assert k1_default != 4.0  # else the accepted change below would prove nothing
     refused = {"k1": [math.nan, math.inf, -1.0], "k2": [-math.inf],
                "kp": [[1.0, 2.0], [1.0, 2.0, 3.0, 4.0], [1.0, math.nan, 1.0]],
-               "wheel_radius_r": [0.06], "rate_hz": [200.0]}
+               "robot.wheel_radius_r": [0.06], "rate_hz": [200.0]}
     for name, values in refused.items():
         for value in values:
             (res,) = set_params(lis, "controller_node", **{name: value})
@@ -101,7 +101,7 @@ def test_controller_gains_validated_at_run_time(node_proc):
             assert name in res.reason, (name, value, res.reason)
     # Nothing refused was applied.
     assert get_param(lis, "controller_node", "k1") == k1_default
-    assert get_param(lis, "controller_node", "wheel_radius_r") == 0.0508
+    assert get_param(lis, "controller_node", "robot.wheel_radius_r") == 0.0508
     assert list(get_param(lis, "controller_node", "kp")) != [1.0, 2.0]
     (res,) = set_params(lis, "controller_node", k1=4.0)
     assert res.successful, res.reason

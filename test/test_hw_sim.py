@@ -116,3 +116,35 @@ def test_slip_moves_less():
     s0, _ = run(SimConfig(f=(0, 0, 0), coulomb_friction=False), omega, 1.0)
     s1, _ = run(SimConfig(f=(0, 0, 0), coulomb_friction=False, slip=(0.5, 0.5, 0.5)), omega, 1.0)
     assert s1.true_pose()[0] == pytest.approx(0.5 * s0.true_pose()[0], rel=1e-6)
+
+
+def test_sim_plant_parameter_chooses_the_plant(monkeypatch):
+    import sys
+
+    from omni_polar_control.core.errors import ParameterError
+    from omni_polar_control.plants.base import PlantKind
+    from omni_polar_control.plants.eq11 import Eq11Plant
+    from omni_polar_hw.backends.base import BackendError
+    from omni_polar_hw.node_config import PARAMETERS, build, make_backend
+
+    row = next(p for p in PARAMETERS if p.name == "sim.plant")
+    assert row.default == "eq11" and row.choices == ("eq11", "rigid_body", "mujoco")
+    cfg = build({})
+    assert cfg.sim.plant_kind is PlantKind.EQ11 and cfg.sim.platform is None
+    sim = make_backend(cfg)
+    sim.open()
+    assert type(sim.plant) is Eq11Plant
+    # The physical plants get the robot description's platform, with the plant-truth geometry.
+    cfg = build({"sim.plant": "rigid_body", "sim.wheel_base": 0.25,
+                 "robot.body_mass_kg": 9.0})
+    assert cfg.sim.plant_kind is PlantKind.RIGID_BODY
+    assert cfg.sim.platform.geometry.L == 0.25 and cfg.sim.platform.body_mass == 9.0
+    with pytest.raises(ParameterError, match="sim.plant"):
+        build({"sim.plant": "ode"})
+    with pytest.raises(ParameterError, match="sim.f"):  # Coulomb friction is >= 0
+        build({"sim.f": [-0.1, 0.3, 0.3]})
+    # A plant that cannot be built fails the open (the node reports it), not the build.
+    monkeypatch.setitem(sys.modules, "omni_polar_control.plants.rigid_body", None)
+    sim = make_backend(cfg)
+    with pytest.raises(BackendError, match="rigid_body"):
+        sim.open()

@@ -15,7 +15,7 @@ RNG = np.random.default_rng(1234)
 
 
 def _printed_p(theta):
-    # EQUATIONS.md "Geometry", written out independently of sc_vectors.
+    # docs/theory.md, Geometry, written out independently of sc_vectors.
     return np.array(
         [
             [-math.sin(theta), math.cos(theta), L],

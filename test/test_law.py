@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from omni_polar_control.core import kinematics as km
-from omni_polar_control.core import law
+from omni_polar_control.core import law, law_engine
 
 L, R = 0.23, 0.0508
 KP = np.array([7.5, 6.0, 5.0])
@@ -34,7 +34,7 @@ def reference_law(z, w, zd, zdd, zddd, a, b, k1, k2, la, lb, eps, kp=KP):
     u = b / a * ws + wsd / a - t @ (R * ze + ti_d @ wt) / a - t @ (k1 * eta + k2 * sg)
     ad = -(la / a) * (
         R * eta @ ze + eta @ ti_d @ wt - b * eta @ ti @ ws - eta @ ti @ wsd
-    )  # Eq. 33 as read in EQUATIONS.md
+    )  # Eq. 33 as read in docs/theory.md
     bd = -lb * eta @ ti @ ws  # Eq. 34
     return dict(voltage=u, omega_star=ws, omega_star_dot=wsd, eta=eta, pose_error=ze,
                 omega_tilde=wt, alpha_hat_dot=ad, beta_hat_dot=bd)  # fmt: skip
@@ -274,25 +274,26 @@ def test_singular_state_gives_non_finite_not_exception():
 @pytest.mark.parametrize("r", [0.0, 1e-9, 0.01])
 def test_small_r_guard_gives_finite_output(r):
     args = ([r, 0.1, 0.2], [1.0, -2.0, 3.0], [0.2, 0.0, 1.5], [0.0, 0.1, 0.0], [0.0] * 3)
-    res = law.evaluate(*args, 0.4, 0.4, **KW, r_min=0.05)
+    res = law_engine.evaluate(*args, 0.4, 0.4, **KW, r_min=0.05)
     for f in dataclasses.fields(res):
         assert np.all(np.isfinite(getattr(res, f.name))), f.name
     # Inside the guard r enters only through Z_e[0]: move r_d with r and nothing changes.
     zd2 = [0.2 + 0.03 - r, 0.0, 1.5]
-    res2 = law.evaluate([0.03, 0.1, 0.2], args[1], zd2, *args[3:], 0.4, 0.4, **KW, r_min=0.05)
+    res2 = law_engine.evaluate([0.03, 0.1, 0.2], args[1], zd2, *args[3:], 0.4, 0.4, **KW,
+                               r_min=0.05)
     np.testing.assert_allclose(res2.voltage, res.voltage, rtol=1e-12)
     np.testing.assert_allclose(res2.eta, res.eta, atol=1e-12)
     # Outside it the guard does nothing.
-    far = law.evaluate([0.3, 0.1, 0.2], *args[1:], 0.4, 0.4, **KW, r_min=0.05)
-    plain = law.evaluate([0.3, 0.1, 0.2], *args[1:], 0.4, 0.4, **KW)
+    far = law_engine.evaluate([0.3, 0.1, 0.2], *args[1:], 0.4, 0.4, **KW, r_min=0.05)
+    plain = law_engine.evaluate([0.3, 0.1, 0.2], *args[1:], 0.4, 0.4, **KW)
     np.testing.assert_array_equal(far.voltage, plain.voltage)
 
 
 def test_omega_star_limit_scales_uniformly():
     z, w, zd, zdd, zddd = random_state()
-    free = law.evaluate(z, w, zd, zdd, zddd, 0.4, 0.4, **KW)
+    free = law_engine.evaluate(z, w, zd, zdd, zddd, 0.4, 0.4, **KW)
     m = np.max(np.abs(free.omega_star))
-    lim = law.evaluate(z, w, zd, zdd, zddd, 0.4, 0.4, **KW, omega_star_limit=0.5 * m)
+    lim = law_engine.evaluate(z, w, zd, zdd, zddd, 0.4, 0.4, **KW, omega_star_limit=0.5 * m)
     assert lim.omega_star_scale == pytest.approx(0.5)
     np.testing.assert_allclose(lim.omega_star, 0.5 * free.omega_star, rtol=1e-12)
     assert np.max(np.abs(lim.omega_star)) == pytest.approx(0.5 * m)

@@ -5,20 +5,14 @@ import math
 import numpy as np
 import pytest
 
+from omni_polar_control.core.curves import circle, curve_from_text, ellipse, limacon, rose
 from omni_polar_control.core.errors import ParameterError
+from omni_polar_control.core.feasibility import exceeds_wheel_limit, peak_speed, peak_wheel_speed
 from omni_polar_control.core.references import (
     PathFollowingReference,
     RegulationReference,
     ThetaMode,
     TrackingReference,
-    circle,
-    curve_from_text,
-    ellipse,
-    exceeds_wheel_limit,
-    limacon,
-    peak_speed,
-    peak_wheel_speed,
-    rose,
 )
 from omni_polar_control.core.types import ReferenceKind
 
@@ -182,7 +176,7 @@ def test_regulation_and_errors():
 
 
 def test_feasibility():
-    # rose-1/3 at 0.05 rad/s: max 0.05 * 11 = 0.55 m/s at phi = 0 (EQUATIONS.md: <= 0.56).
+    # rose-1/3 at 0.05 rad/s: max 0.05 * 11 = 0.55 m/s at phi = 0 (docs/theory.md: <= 0.56).
     ref = TrackingReference(rose(5, 6, 1 / 3), omega=0.05)
     assert peak_speed(ref, 6 * math.pi / 0.05) == pytest.approx(0.55, abs=1e-3)
     # rose-4 at 0.05 rad/s would need 1.08 m/s.

@@ -1,4 +1,4 @@
-"""The scenario table matches EQUATIONS.md."""
+"""The scenario table matches docs/theory.md, Scenarios."""
 
 import math
 
@@ -6,12 +6,8 @@ import numpy as np
 import pytest
 
 from omni_polar_control.core.errors import ExpressionError, ParameterError
-from omni_polar_control.core.references import (
-    PathFollowingReference,
-    ThetaMode,
-    TrackingReference,
-    peak_speed,
-)
+from omni_polar_control.core.feasibility import peak_speed
+from omni_polar_control.core.references import PathFollowingReference, ThetaMode, TrackingReference
 from omni_polar_control.core.types import ReferenceKind
 from omni_polar_control.sim.scenarios import SCENARIOS, get_scenario, scenario_from_curve
 
@@ -28,7 +24,7 @@ def test_names():
 @pytest.mark.parametrize(
     ("name", "kind", "r_at", "rate", "start"),
     [
-        # (phi, r_d(phi)) pairs from the formulas of EQUATIONS.md.
+        # (phi, r_d(phi)) pairs from the formulas of docs/theory.md.
         ("rose-1/3", "T", (3 * math.pi / 2, 5 * math.cos(math.pi / 2) + 6), 0.05, [1, 0, 0]),
         ("rose-4", "T", (math.pi / 8, 5 * math.cos(math.pi / 2) + 8), 0.02, [1, 0, 0]),
         ("rose-1/3-jump", "T", (0.0, 11.0), 0.05, [1, 0, 0]),

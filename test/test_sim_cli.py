@@ -58,6 +58,8 @@ def test_curve_run_with_realism(tmp_path):
         (["--curve", "0.3", "--slip", "1.5"], "--slip"),
         (["--scenario", "payload", "--dac-bits", "0"], "--dac-bits"),
         ([], "--scenario"),
+        (["--scenario", "payload", "--plant", "ode"], "--plant"),
+        (["--scenario", "payload", "--plant", "rigid_body", "--slip", "0.1"], "slip_fraction"),
     ],
 )
 def test_bad_input_exits_2_naming_the_option(argv, needle, capsys):
@@ -82,3 +84,19 @@ def test_start_ramp_option_starts_the_reference_from_rest(tmp_path):
     assert 0.0 < float(rows[-1][rate_col]) < 0.05 * 0.5 + 1e-9
     with pytest.raises(SystemExit):
         main(["--scenario", "payload", "--start-ramp", "-1", "--quiet"])
+
+
+def test_plant_option_selects_the_plant(tmp_path, capsys):
+    # Coulomb friction on the Eq. 11 plant: f = 0.3 holds a wheel at rest for |0.4 U| <= 0.3,
+    # so the same short run differs from the constant-f one.
+    import json
+
+    runs = {}
+    for extra in ([], ["--coulomb-friction"]):
+        out = tmp_path / ("coulomb" if extra else "constant")
+        assert main(["--scenario", "limacon-x10", "--controller", "robust", "--duration", "1",
+                     "--plant", "eq11", "--out", str(out), "--no-figures", *extra]) == 0
+        assert "eq11 plant" in capsys.readouterr().out
+        runs[bool(extra)] = json.loads((out / "metrics.json").read_text())
+    assert runs[True]["rms_voltage_v"] != runs[False]["rms_voltage_v"]
+

@@ -6,19 +6,18 @@ import numpy as np
 import pytest
 
 from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
+from omni_polar_control.core.curves import circle, limacon
 from omni_polar_control.core.errors import ParameterError
-from omni_polar_control.core.kinematics import Geometry, body_from_wheel_speeds
+from omni_polar_control.core.kinematics import Geometry
 from omni_polar_control.core.odometry import DeadReckoning
-from omni_polar_control.core.references import circle, limacon
 from omni_polar_control.core.types import ControlOutput, LimitFlags, ReferenceKind
 from omni_polar_control.plants.motor import MotorParams
-from omni_polar_control.sim.analysis import SimResult, distance_to_curve, metrics
+from omni_polar_control.sim.analysis import SimResult, metrics
+from omni_polar_control.sim.curve_distance import distance_to_curve
 from omni_polar_control.sim.scenarios import SCENARIOS, scenario_from_curve
 from omni_polar_control.sim.simulate import (
     Disturbance,
     SimOptions,
-    _plant_period,
-    _pose_rate,
     dead_reckon_step,
     simulate,
 )
@@ -56,13 +55,6 @@ def _scenario(**changes):
     return base.with_changes(**changes)
 
 
-def test_pose_rate_is_p_inverse():
-    for th in (0.0, 0.7, -2.1):
-        w = (1.3, -0.4, 2.2)
-        got = _pose_rate(th, w, G.R, 1.0 / (3 * G.L))
-        np.testing.assert_allclose(got, body_from_wheel_speeds(th, w, G), rtol=1e-12)
-
-
 def test_dead_reckoning_matches_odometry_module():
     dr = DeadReckoning(G, initial_pose=(0.1, -0.2, 0.3))
     dr.update([0.0, 0.0, 0.0], 0.0)
@@ -75,20 +67,6 @@ def test_dead_reckoning_matches_odometry_module():
         dr.update(q, 0.01 * k)
         pose = dead_reckon_step(*pose, dq, G.R, G.L)
     np.testing.assert_allclose(pose, dr.pose, atol=1e-12)
-
-
-def test_rk4_plant_converges():
-    # Open loop, time-varying voltages: 1 substep per 10 ms is within 1e-9 m of 50 substeps.
-    def run(n_sub):
-        s = (0.3, 0.0, 0.0, 0, 0, 0, 0, 0, 0)
-        for k in range(500):
-            t = 0.01 * k
-            u = (10 * math.sin(t), 12 * math.cos(0.7 * t), -8.0)
-            s = _plant_period(*s, u, (0.3, 0.3, 0.3), 0.4, 0.4, G.R, 1 / (3 * G.L), 0.01 / n_sub,
-                              n_sub)
-        return np.array(s)
-
-    assert np.max(np.abs(run(1) - run(50))[:3]) < 1e-9
 
 
 def test_wheel_speed_matches_eq11_exactly():
@@ -254,7 +232,7 @@ def test_distance_to_curve_is_not_distance_to_the_point():
 
 
 def test_paper_mode_adaptive_diverges_on_rose_one_third():
-    # EQUATIONS.md: alpha_hat leaves 0.4 for ~1e6 within ~10 ms at 1 kHz, then crosses 0.
+    # docs/theory.md, Eq. 33: alpha_hat leaves 0.4 for ~1e6 within ~10 ms at 1 kHz, then crosses 0.
     sc = SCENARIOS["rose-1/3"].with_changes(duration_s=0.05, settle_time_s=0.0)
     res = simulate(sc, ControllerKind.ADAPTIVE, PAPER)
     a = res.estimates["alpha_hat"]

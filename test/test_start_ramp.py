@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
+from omni_polar_control.core.curves import rose
 from omni_polar_control.core.errors import ParameterError
-from omni_polar_control.core.references import PathFollowingReference, TrackingReference, rose
+from omni_polar_control.core.references import PathFollowingReference, TrackingReference
 from omni_polar_control.core.start_ramp import StartRamp, ramp_time
 from omni_polar_control.sim.scenarios import SCENARIOS
 from omni_polar_control.sim.simulate import SimOptions, simulate

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The main job: the full node graph on the simulated plant runs the paper's
+# The main job: the full node graph on the simulated plant (rigid_body: one
+# body on three motor-driven wheels, config/sim.yaml) runs the paper's
 # robot ellipse (Fig. 8), recorded into a rosbag2 (MCAP) bag, then the bag
 # becomes metrics and figures; the offline simulator runs the same scenario
 # beside it for comparison. About a minute. Output: out/demo/.
@@ -23,5 +24,5 @@ echo "demo: bag -> figures"
 bag_report "$OUT/bag" --out "$OUT/graph"
 echo "demo: the same scenario in the offline simulator"
 sim --scenario "$SCENARIO" --controller adaptive --preset practical --real-encoders \
-  --duration "$DURATION" --out "$OUT/offline"
+  --plant rigid_body --duration "$DURATION" --out "$OUT/offline"
 echo "demo: done. Figures: $OUT/graph/*.png (recorded graph), $OUT/offline/*.png (offline)"

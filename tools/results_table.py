@@ -1,7 +1,9 @@
-"""Write docs/results.md: every scenario x controller x preset with its metrics.
+"""Write the simulation section of docs/results.md: every scenario x controller x preset.
 
-Run from the repository root: ``python tools/results_table.py [--jobs 2] [--out docs/results.md]``.
-Deterministic (no random disturbance), so the table only changes when the code does.
+Run from the repository root: ``python tools/results_table.py [--jobs 2] [--out docs/results.md]``
+(``make results``). Deterministic (no random disturbance), so the table only changes when the
+code does. It writes only its own section, between ``<!-- BEGIN simulation-results -->`` and
+``<!-- END simulation-results -->`` (``tools/results_doc.py``); other sections stay.
 """
 
 import argparse
@@ -20,6 +22,9 @@ from omni_polar_control.core.controllers import (  # noqa: E402
 )
 from omni_polar_control.sim.scenarios import SCENARIOS  # noqa: E402
 from omni_polar_control.sim.simulate import SimOptions, simulate  # noqa: E402
+from tools.results_doc import write_section  # noqa: E402
+
+SECTION = "simulation-results"
 
 REALISM_SCENARIOS = ("ellipse-robot", "limacon-robot", "limacon-x10", "limacon-x10-payload",
                      "payload")
@@ -68,8 +73,59 @@ def _table(rows):
     return lines
 
 
+def section_lines(jobs, by_key):
+    """Return the section's Markdown lines.
+
+    Parameters
+    ----------
+    jobs : list of tuple
+        ``(scenario, controller, preset, realism)`` in table order.
+    by_key : dict
+        Job -> its metrics (`analysis.metrics`).
+
+    Returns
+    -------
+    list of str
+    """
+    out = [
+        "## Simulation results",
+        "",
+        "Written by `tools/results_table.py` (do not edit by hand; run it again: `make results`).",
+        "Every named scenario (docs/theory.md, Scenarios; definitions in",
+        "`omni_polar_control/sim/scenarios.py`) with each controller and both presets, on the",
+        "ideal plant of the scenario: Eq. 11 drives, `f = 0.3` on every wheel, ideal encoders,",
+        "no delay; the plant's voltage clamp is the scenario's (none for the paper's",
+        "simulations, 24 V for the robot ones). Errors are measured after each scenario's",
+        "settle time; `max |U|` is over the whole run.",
+        "`diverged`: a non-finite value, a plant that left all bounds (the run stops), a",
+        "controller fault (it fell back to 0 V), or α̂ outside (1e-6, 1e3).",
+        "`rms path` is the distance to the curve itself (local minimisation over φ).",
+        "Where the paper preset diverges the run stops early (see `steps`).",
+        "",
+    ]
+    for name, sc in SCENARIOS.items():
+        lim = "unlimited" if sc.voltage_limit is None else f"{sc.voltage_limit:g} V"
+        out += [f"### {name}", "",
+                f"{sc.description}. {sc.kind.name.lower().replace('_', ' ')}, "
+                f"{sc.rate_hz:g} Hz, {sc.duration_s:g} s, settle {sc.settle_time_s:g} s, "
+                f"plant {lim}, start {list(map(float, sc.initial_pose))}. {sc.notes}.", ""]
+        rows = [(j, by_key[j]) for j in jobs if j[0] == name and not j[3]]
+        out += _table(rows) + [""]
+    out += ["### Realism: quantized encoders, one-sample delay, 14-bit DAC (practical preset)",
+            "",
+            "300 pulses × 4 × r_g = 20 counts per wheel turn, pose by dead reckoning of the",
+            "counts, wheel speeds from count differences; commands one period late; the",
+            "DAC quantizes ±24 V in 14 bits.", ""]
+    for name in REALISM_SCENARIOS:
+        out += [f"#### {name}", ""]
+        rows = [(j, by_key[j]) for j in jobs if j[0] == name and j[3]]
+        out += _table(rows) + [""]
+    out += [f"{len(jobs)} runs."]
+    return out
+
+
 def main(argv=None):
-    """Run every case and write the Markdown table."""
+    """Run every case and write the section of the Markdown file."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default="docs/results.md")
@@ -87,42 +143,7 @@ def main(argv=None):
     wall = time.perf_counter() - t0
     by_key = dict(results)
 
-    out = [
-        "# Simulation results",
-        "",
-        "Written by `tools/results_table.py` (do not edit by hand; run it again).",
-        "Every named scenario (definitions in `omni_polar_control/sim/scenarios.py`)",
-        "with each controller and both presets, on the ideal plant of the scenario: Eq. 11",
-        "drives, `f = 0.3` on every wheel, ideal encoders, no delay; the plant's voltage clamp",
-        "is the scenario's (none for the paper's simulations, 24 V for the robot ones). Errors",
-        "are measured after each scenario's settle time; `max |U|` is over the whole run.",
-        "`diverged`: a non-finite value, a plant that left all bounds (the run stops), a",
-        "controller fault (it fell back to 0 V), or α̂ outside (1e-6, 1e3).",
-        "`rms path` is the distance to the curve itself (local minimisation over φ).",
-        "Where the paper preset diverges the run stops early (see `steps`).",
-        "",
-    ]
-    for name, sc in SCENARIOS.items():
-        lim = "unlimited" if sc.voltage_limit is None else f"{sc.voltage_limit:g} V"
-        out += [f"## {name}", "",
-                f"{sc.description}. {sc.kind.name.lower().replace('_', ' ')}, "
-                f"{sc.rate_hz:g} Hz, {sc.duration_s:g} s, settle {sc.settle_time_s:g} s, "
-                f"plant {lim}, start {list(map(float, sc.initial_pose))}. {sc.notes}.", ""]
-        rows = [(j, by_key[j]) for j in jobs if j[0] == name and not j[3]]
-        out += _table(rows) + [""]
-    out += ["## Realism: quantized encoders, one-sample delay, 14-bit DAC (practical preset)",
-            "",
-            "300 pulses × 4 × r_g = 20 counts per wheel turn, pose by dead reckoning of the",
-            "counts, wheel speeds from count differences; commands one period late; the",
-            "DAC quantizes ±24 V in 14 bits.", ""]
-    for name in REALISM_SCENARIOS:
-        out += [f"### {name}", ""]
-        rows = [(j, by_key[j]) for j in jobs if j[0] == name and j[3]]
-        out += _table(rows) + [""]
-    out += [f"{len(jobs)} runs.", ""]
-    path = pathlib.Path(args.out)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(out), encoding="utf-8")
+    path = write_section(args.out, SECTION, "\n".join(section_lines(jobs, by_key)))
     print(f"wrote {path} ({len(jobs)} runs, {wall:.0f} s)")
     return 0
 

@@ -41,8 +41,9 @@ if [ "$(cat "$STAMP" 2>/dev/null || true)" != "$WANT" ]; then
     [ "${PIPESTATUS[0]}" -eq 0 ] || { echo "setup: pip install -r $r failed"; exit 1; }
   done
   if [ "$MODE" = wheels ]; then
-    # The wheels' exported CMake targets name the build machine's paths
-    # (ENVIRONMENT.md): point them at this venv's Python and numpy headers.
+    # The wheels' exported CMake targets hard-code the wheel build machine's
+    # /opt/python/cp311-cp311 include paths, and CMake refuses targets whose include
+    # directories do not exist: point them at this venv's Python and numpy headers.
     PYINC=$("$VENV/bin/python" -c "import sysconfig;print(sysconfig.get_paths()['include'])")
     NPINC=$("$VENV/bin/python" -c "import numpy;print(numpy.get_include())")
     { grep -rlI '/opt/python/cp311-cp311' "$VENV/share" --include='*.cmake' || true; } | xargs -r sed -i \

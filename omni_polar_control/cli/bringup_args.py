@@ -31,9 +31,19 @@ def parse_args(argv):
     """Parse the command line; return ``(args, ros_args)``."""
     p = argparse.ArgumentParser(prog="bringup", description=DESCRIPTION)
     p.add_argument("--sim", action="store_true", help="use the simulated plant backend")
-    p.add_argument("--params", type=pathlib.Path,
-                   help="params file for all nodes (default: config/sim.yaml with --sim, "
-                        "else config/robot.yaml, from the installed share folder)")
+    p.add_argument("--params", type=pathlib.Path, nargs="+", action="extend", metavar="FILE",
+                   help="params files for all nodes, applied in order: in the same section "
+                        "('/**' or a node's name) a later file wins; a node's section wins over "
+                        "'/**' once a first file (platform.yaml) had '/**'. '--params A B' or "
+                        "'--params A --params B'. Default: "
+                        "config/platform.yaml config/sim.yaml with --sim, else "
+                        "config/platform.yaml config/robot.yaml, from the installed share "
+                        "folder. Given, it replaces that list: name platform.yaml too")
+    p.add_argument("--excite", action="store_true",
+                   help="commissioning: controller_node runs the identification signal on a weak "
+                        "position hold (controller:=excite; bounds: excite.* parameters, e.g. "
+                        "-p controller_node:excite.radius_m:=0.3) instead of the law; record it "
+                        "with --record and fit it with identify")
     p.add_argument("--record", type=pathlib.Path, metavar="DIR",
                    help="record the graph's topics into a rosbag2 (MCAP) bag DIR")
     p.add_argument("--duration", type=float, default=0.0,
@@ -52,10 +62,11 @@ def parse_args(argv):
                         ("--startup-timeout", args.startup_timeout)):
         if not value >= 0:
             p.error(f"{name} must be >= 0 s, got {value}")
-    if args.params is None:
-        args.params = share_dir() / "config" / ("sim.yaml" if args.sim else "robot.yaml")
-    if not args.params.is_file():
-        p.error(f"--params: no such file: {args.params}")
+    if not args.params:
+        args.params = default_params(share_dir() / "config", args.sim)
+    for path in args.params:
+        if not path.is_file():
+            p.error(f"--params: no such file: {path}")
     if args.record is not None and args.record.exists():
         p.error(f"--record: {args.record} exists already (a bag is never overwritten)")
     for item in args.param:
@@ -66,19 +77,42 @@ def parse_args(argv):
     return args, ros_args
 
 
+def default_params(config, sim):
+    """Return the default params files in ``config``: the robot description, then the nodes'."""
+    return [config / "platform.yaml", config / ("sim.yaml" if sim else "robot.yaml")]
+
+
+def params_file_args(paths):
+    """Return ``--params-file`` arguments for ``paths``, in order (rcl: later ones win)."""
+    return [arg for path in paths for arg in ("--params-file", str(path))]
+
+
 def node_overrides(args, node):
-    """Return the ``-p name:=value`` arguments bringup adds for ``node``."""
-    extra = []
+    """Return the ``name:=value`` overrides bringup gives ``node`` (its own and ``--param``)."""
+    items = []
     if node == "hardware_node":
-        extra += ["-p", "auto_activate:=false"]
+        items.append("auto_activate:=false")
         if args.sim:
-            extra += ["-p", "backend:=sim"]
+            items.append("backend:=sim")
     if node == "trajectory_node":
-        extra += ["-p", "autostart:=false"]
+        items.append("autostart:=false")
+    if node == "controller_node" and getattr(args, "excite", False):
+        items.append("controller:=excite")
     for item in args.param:
         name, _, rest = item.partition(":")
         if name == node:
-            extra += ["-p", rest]
-    return extra
+            items.append(rest)
+    return items
 
 
+def override_args(args, node):
+    """Return `node_overrides` as ``-p node:name:=value`` arguments, for after the files.
+
+    Qualified by node, not plain ``-p name:=value``: rcl files a plain one
+    under ``/**``, and a node takes its parameters from every matching entry
+    (``/**``, its own name) in the order those entries first appeared in the
+    arguments, a later entry winning. With ``config/platform.yaml`` (a
+    ``/**`` section) first, a plain ``-p`` would lose to the node file's own
+    section (``auto_activate: true`` in ``config/sim.yaml``).
+    """
+    return [arg for item in node_overrides(args, node) for arg in ("-p", f"{node}:{item}")]

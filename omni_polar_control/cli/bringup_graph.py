@@ -13,7 +13,12 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
-from omni_polar_control.cli.bringup_args import NODES, executable, node_overrides
+from omni_polar_control.cli.bringup_args import (
+    NODES,
+    executable,
+    override_args,
+    params_file_args,
+)
 from omni_polar_control.cli.processes import spawn, stop_process
 from omni_polar_control.cli.recorder import TOPICS
 from omni_polar_control.nodes.ros_shutdown import try_shutdown
@@ -77,8 +82,8 @@ class Graph:
     def _start_children(self):
         a = self.args
         for name in NODES:
-            cmd = executable(name) + ["--ros-args", "--params-file", str(a.params),
-                                      *node_overrides(a, name), *self.ros_args]
+            cmd = executable(name) + ["--ros-args", *params_file_args(a.params),
+                                      *override_args(a, name), *self.ros_args]
             self.procs[name] = spawn(cmd)
         if a.record is not None:
             self.procs["recorder"] = spawn(self._record_cmd())
@@ -147,11 +152,16 @@ class Graph:
             return 1
         self.t_running = time.monotonic()
         print(f"bringup: running ({'sim' if self.args.sim else 'hardware'}; "
-              f"params {self.args.params})", flush=True)
+              f"params {' '.join(str(p) for p in self.args.params)})", flush=True)
         return self._supervise(stop)
 
     def _supervise(self, stop):
         a = self.args
+        if not a.status_period:
+            # No status lines: stop listening, so the monitor takes no CPU from the nodes'
+            # sample path (on 2 cores every process that wakes per sample delays it).
+            for sub in list(self.monitor.subscriptions):
+                self.monitor.destroy_subscription(sub)
         next_status = time.monotonic() + a.status_period
         last_counts = dict(self.monitor.counts)
         last_t = time.monotonic()

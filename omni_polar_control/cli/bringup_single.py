@@ -1,35 +1,42 @@
 """Single-process bringup: the four nodes in one executor (lowest latency).
 
-The params file applies to every node by name, as in the multi-process
-graph. The hardware node's lifecycle is driven by calling its transitions
-directly. On Ctrl-C, SIGTERM or ``--duration``: deactivate (0 V) first, then
-destroy the nodes.
+The params files (in order, later ones win) apply to every node by name, as
+in the multi-process graph. The hardware node's lifecycle is driven by
+calling its transitions directly. On Ctrl-C, SIGTERM or ``--duration``:
+deactivate (0 V) first, then destroy the nodes.
+
+The critical path is direct calls between the node objects (`link_direct`):
+the hardware cycle hands its wheel state to the controller and the
+odometry, the odometry its pose to the controller, the controller its
+command to the hardware, all inside the hardware's timer callback; rclpy has
+no intra-process transport, and each executor hop costs about 0.5 ms. The
+topics are still published (monitoring, bags); the subscriptions those calls
+replace are removed, so nothing is handled twice. The hardware node's
+real-time options apply to the whole process.
 """
 
 import sys
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.lifecycle import TransitionCallbackReturn
 
-from omni_polar_control.nodes.ros_shutdown import init, try_shutdown
+from omni_polar_control.nodes.ros_shutdown import init, make_executor, try_shutdown
 
 
 def run_single(args, ros_args):
     """Run the graph in this process; return the exit code."""
-    from omni_polar_control.cli.bringup_args import NODES, node_overrides
+    from omni_polar_control.cli.bringup_args import NODES, node_overrides, params_file_args
     from omni_polar_control.nodes.controller_node import ControllerNode
     from omni_polar_control.nodes.odometry_node import OdometryNode
     from omni_polar_control.nodes.trajectory_node import TrajectoryNode
     from omni_polar_hw.hardware_node import HardwareNode
 
-    overrides = {}
-    for name in NODES:
-        extra = node_overrides(args, name)
-        overrides[name] = [_param(extra[i + 1]) for i in range(0, len(extra), 2)]
+    overrides = {name: [_param(item) for item in node_overrides(args, name)] for name in NODES}
     # Our own SIGINT and SIGTERM (ros_shutdown.init): the context must outlive
     # them so the hardware can be deactivated (0 V) before the nodes go.
-    stop = init(["bringup", "--ros-args", "--params-file", str(args.params), *ros_args])
+    stop = init(["bringup", "--ros-args", *params_file_args(args.params), *ros_args])
     nodes = []
     code = 0
     hw = None
@@ -39,11 +46,14 @@ def run_single(args, ros_args):
         for cls, name in ((OdometryNode, "odometry_node"), (TrajectoryNode, "trajectory_node"),
                           (ControllerNode, "controller_node")):
             nodes.append(cls(parameter_overrides=overrides[name]))
-        executor = SingleThreadedExecutor()
+        link_direct(hw, nodes[1], nodes[3])
+        executor = make_executor(hw.get_parameter("executor").value)
         for n in nodes:
             executor.add_node(n)
-        hw.trigger_configure()
-        hw.trigger_activate()
+        for name, transition in (("configure", hw.trigger_configure),
+                                 ("activate", hw.trigger_activate)):
+            if transition() != TransitionCallbackReturn.SUCCESS:
+                raise RuntimeError(f"hardware_node {name} failed (see its log above)")
         nodes[2].start()
         t0 = time.monotonic()
         print("bringup: running (single process)", flush=True)
@@ -66,6 +76,20 @@ def run_single(args, ros_args):
             n.destroy_node()
         try_shutdown()
     return code
+
+
+def link_direct(hw, odometry, controller):
+    """Wire hardware → odometry → controller → hardware as direct calls (module doc).
+
+    The controller gets each wheel state before the odometry does, so the
+    pose that follows finds its wheel speeds already there.
+    """
+    for node, sub in ((odometry, odometry.sub_wheels), (controller, controller.sub_pose),
+                      (controller, controller.sub_wheels), (hw, hw.sub_cmd)):
+        node.destroy_subscription(sub)
+    hw.state_sinks += [controller.on_wheels, odometry.on_wheels]
+    odometry.pose_sinks.append(controller.on_pose)
+    controller.command_sinks.append(hw.on_command)
 
 
 def _param(text):

@@ -23,6 +23,8 @@ PREFIX = "dds_check/"
 
 def sample_messages():
     """Return ``{topic: message}`` with one filled-in message of every type."""
+    from builtin_interfaces.msg import Time
+
     from omni_polar_msgs.msg import (
         ControllerState,
         PolarPose,
@@ -32,7 +34,7 @@ def sample_messages():
     )
 
     pose = PolarPose(r=1.25, phi=7.5, theta=-3.5, r_dot=0.1, phi_dot=0.2, theta_dot=0.3,
-                     x=0.5, y=-0.25)
+                     x=0.5, y=-0.25, cycle=2**33 + 5)
     pose.header.frame_id = "odom"
     ref = PolarReference(kind=PolarReference.KIND_PATH_FOLLOWING, z_d=[1.0, 2.0, 3.0],
                          z_d_dot=[0.1, 0.2, 0.3], z_d_ddot=[-0.1, -0.2, -0.3],
@@ -41,8 +43,11 @@ def sample_messages():
     ws = WheelState(cycle=2**40 + 7, raw_counts=[0, 2**32 - 1, 123456789],
                     counts=[-(2**40), 2**40, -5], angle=[0.1, -0.2, 0.3],
                     velocity=[1.5, -2.5, 3.5], applied_voltage=[-24.0, 0.0, 23.5],
-                    faults=WheelState.FAULT_COMMAND_TIMEOUT | WheelState.FAULT_ESTOP)
-    wv = WheelVoltages(voltage=[1.0, -2.0, 3.0])
+                    faults=WheelState.FAULT_COMMAND_TIMEOUT | WheelState.FAULT_ESTOP,
+                    answered_cycle=2**40 + 6, answer_latency=1.25e-3, missed_samples=17,
+                    stale_commands=2**35 + 3)
+    wv = WheelVoltages(voltage=[1.0, -2.0, 3.0], reading_cycle=2**40 + 6,
+                       reading_stamp=Time(sec=1_700_000_000, nanosec=123_456_789))
     cs = ControllerState(controller="adaptive", preset="practical",
                          status=ControllerState.STATUS_RUNNING, pose_error=[0.01, -0.02, 0.03],
                          eta=[0.1, 0.2, 0.3], omega_star=[4.0, 5.0, 6.0],

@@ -26,6 +26,7 @@ TOPICS = {
     "odom": "nav_msgs/msg/Odometry",
     "reference": "omni_polar_msgs/msg/PolarReference",
     "controller_state": "omni_polar_msgs/msg/ControllerState",
+    "excitation": "omni_polar_msgs/msg/WheelVoltages",  # injected part (bringup --excite)
     "sim/true_pose": "nav_msgs/msg/Odometry",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }

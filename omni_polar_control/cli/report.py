@@ -6,11 +6,19 @@ One row per ``controller_state`` message while the law ran; at each row the
 latest ``polar_pose`` (measured), ``wheel_states`` (applied voltage, wheel
 speeds) and ``reference`` before it, and, on the sim backend, the
 ``sim/true_pose`` of the pose's hardware cycle (same stamp). The "true" pose
-is ``sim/true_pose`` where recorded, else the odometry's. The reference is
+is ``sim/true_pose`` where recorded, else the odometry's; the metrics hold
+the error of both poses and the odometry's drift from the true one
+(``odometry_drift_*``: slip that the encoders cannot see). The reference is
 taken at the pose's stamp, extrapolated from its own with its derivatives
 (as the controller does), so the two nodes' phases add no error of their own.
 Then `omni_polar_control.sim.analysis` computes the same metrics and draws the
 same figures as for a simulation, so real runs and simulations compare.
+
+The hardware's sample clock comes with it (`sample_clock`): each wheel
+state's ``answer_latency`` (counter read → DAC write of the command that
+answered it) as ``latency.png``, a histogram, and in ``metrics.json`` its
+p50 / p99 / max with the missed samples, stale commands and overruns; the
+p50 is the delay to give the offline simulator (``sim --delay-s``).
 """
 
 import argparse
@@ -24,7 +32,15 @@ import numpy as np
 from omni_polar_control.core.kinematics import cartesian_to_polar
 from omni_polar_control.core.references import carry
 from omni_polar_control.core.types import ReferenceKind
-from omni_polar_control.sim.analysis import SimResult, write_csv, write_figures, write_metrics
+from omni_polar_control.sim.analysis import SimResult
+from omni_polar_control.sim.run_files import (
+    latency_figures,
+    write_csv,
+    write_figures,
+    write_latency_histogram,
+    write_metrics,
+)
+from omni_polar_hw.safety import Fault
 
 
 def read_bag(path, namespace=""):
@@ -63,7 +79,7 @@ def reference_at(msg, t_msg, t):
 
 def curve_of(name):
     """Return the curve a reference name stands for (a scenario or ``r = ...``), or None."""
-    from omni_polar_control.core.references import curve_from_text
+    from omni_polar_control.core.curves import curve_from_text
     from omni_polar_control.sim.scenarios import SCENARIOS
 
     if name in SCENARIOS:
@@ -76,9 +92,32 @@ def curve_of(name):
     return None
 
 
-def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace=""):
-    """Build a `SimResult` from a bag (see module doc)."""
-    data = read_bag(path, namespace)
+def sample_clock(data):
+    """Return the sample-clock figures of a bag's ``wheel_states`` (see module doc).
+
+    Returns
+    -------
+    dict
+        ``latency_s`` (numpy array of the finite ``answer_latency`` values [s]),
+        the keys of `latency_figures`, and ``missed_samples``,
+        ``stale_commands``, ``overrun_cycles`` and ``cycles`` over the bag.
+    """
+    msgs = [m for _, m in data["wheel_states"]]
+    lat = np.array([m.answer_latency for m in msgs], dtype=float)
+    lat = lat[np.isfinite(lat)]
+    first, last = (msgs[0], msgs[-1]) if msgs else (None, None)
+    out = {"latency_s": lat, **latency_figures(lat)}
+    out["missed_samples"] = int(last.missed_samples - first.missed_samples) if msgs else 0
+    out["stale_commands"] = int(last.stale_commands - first.stale_commands) if msgs else 0
+    out["overrun_cycles"] = sum(1 for m in msgs if m.faults & Fault.OVERRUN)
+    out["cycles"] = len(msgs)
+    return out
+
+
+def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace="", data=None):
+    """Build a `SimResult` from a bag (see module doc); ``data``: `read_bag` done already."""
+    if data is None:
+        data = read_bag(path, namespace)
     states = [(t, m) for t, m in data["controller_state"] if m.status == 1]
     if not states:
         raise ValueError(f"bag {path}: no controller_state with the law running")
@@ -152,20 +191,30 @@ def main(argv=None):
         p.error(f"bag: {args.bag} is not a rosbag2 folder (no metadata.yaml)")
     if not args.settle_time >= 0:
         p.error(f"--settle-time must be >= 0 s, got {args.settle_time}")
+    data = read_bag(args.bag, args.namespace)
     try:
         run = run_from_bag(args.bag, args.settle_time, tuple(args.polar_origin),
-                           args.namespace)
+                           args.namespace, data=data)
     except ValueError as exc:
         print(f"bag_report: {exc}", file=sys.stderr)
         return 1
+    clock = sample_clock(data)
+    run.metrics.update({k: v for k, v in clock.items() if k != "latency_s"})
     args.out.mkdir(parents=True, exist_ok=True)
     write_metrics(run, args.out / "metrics.json")
     write_csv(run, args.out / "timeseries.csv")
     write_figures(run, args.out)
+    write_latency_histogram(clock["latency_s"], args.out / "latency.png",
+                            f"{run.name}: counter read → DAC write, {clock['cycles']} cycles, "
+                            f"{clock['missed_samples']} missed")
     m = run.metrics
+    truth = (f" (true pose; measured {m['rms_position_error_measured_m'] * 1000:.2f} mm, "
+             f"odometry drift {m['odometry_drift_final_m'] * 1000:.2f} mm at the end)"
+             if data["sim/true_pose"] else " (odometry's pose: no sim/true_pose)")
     print(f"bag_report: {len(run.t)} rows, rms position error "
-          f"{m.get('rms_position_error_m', math.nan) * 1000:.2f} mm, max "
-          f"{m.get('max_position_error_m', math.nan) * 1000:.2f} mm -> {args.out}")
+          f"{m.get('rms_position_error_m', math.nan) * 1000:.2f} mm{truth}, max "
+          f"{m.get('max_position_error_m', math.nan) * 1000:.2f} mm, read->write latency "
+          f"p50 {m['latency_p50_ms']:.2f} / p99 {m['latency_p99_ms']:.2f} ms -> {args.out}")
     return 0
 
 

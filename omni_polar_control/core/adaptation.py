@@ -21,7 +21,7 @@ law (`Estimates`):
      d)``, gives ``d = (I + dt^2 Lambda G^T G)^-1 Lambda dt G^T eta``. It equals
      the gradient for small ``dt |G|`` and never overshoots for large ones
      (explicit Euler of the gradient does, which is the divergence at 100 Hz
-     that EQUATIONS.md reports).
+     described in docs/theory.md, Eq. 33).
 
 2. modifiers, each off by default: a dead zone on ``eta``, normalisation by
    ``1 + mu sum |g_i|^2``, leakage (sigma- or e-modification) towards the
@@ -48,7 +48,7 @@ written before ``f_hat`` existed.
 import math
 from dataclasses import dataclass
 
-from omni_polar_control.core.presets import AdaptationRule, EstimateWindup, Leakage
+from omni_polar_control.core.adaptation_options import AdaptationRule, EstimateWindup, Leakage
 from omni_polar_control.core.types import LimitFlags
 
 

@@ -1,4 +1,4 @@
-"""The Cartesian PI baseline (Watanabe et al., the paper's ref. [19]; EQUATIONS.md).
+"""The Cartesian PI baseline (Watanabe et al., the paper's ref. [19]; docs/theory.md).
 
 With ``p = [x, y, theta]`` and the polar reference converted to Cartesian
 (``p_d``, ``p_d'`` from ``z_d``, ``z_d'``)::
@@ -94,7 +94,7 @@ class CartesianPIController(ControllerBase):
             flags |= LimitFlags.VOLTAGE_SATURATED.value
         if not ref.feasible:
             flags |= LimitFlags.REFERENCE_INFEASIBLE.value
-        if s_w == 1.0 and s_u == 1.0:
+        if s_w == 1.0 and s_u == 1.0 and not self.frozen:  # frozen: the drives are off
             self._int_e = tuple(ie[i] + dt * e[i] for i in range(3))
             self._int_w = tuple(iw[i] + dt * w_err[i] for i in range(3))
         pose_error = (r - rd, phi - phid, theta - thd)

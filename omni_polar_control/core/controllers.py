@@ -9,7 +9,7 @@ update in `omni_polar_control.core.adaptation`.
 Per step of a polar controller:
 
 1. soft start of the reference (``SOFT_START`` while blending);
-2. the law (`omni_polar_control.core.law.evaluate`) with the small-r guard
+2. the law (`omni_polar_control.core.law_engine.evaluate`) with the small-r guard
    (``T``, ``T^-1`` and their rates at ``max(r, r_min)``, ``SMALL_R_GUARD``
    when ``r < r_min``; so ``phi'`` is estimated as if ``r = r_min`` and the
    ``1/r`` terms stay bounded by ``1/r_min``)
@@ -28,19 +28,17 @@ Per step of a polar controller:
 import math
 
 from omni_polar_control.core.adaptation import Estimates, adaptation_update
+from omni_polar_control.core.adaptation_options import AdaptationRule  # noqa: F401
 from omni_polar_control.core.baseline import CartesianPIController
 from omni_polar_control.core.errors import ParameterError
-from omni_polar_control.core.law import evaluate
+from omni_polar_control.core.law_engine import evaluate
 from omni_polar_control.core.limits import ControllerBase, uniform_factor
-from omni_polar_control.core.presets import (  # noqa: F401 - re-exported, the contract's home
-    AdaptationRule,
-    ControllerConfig,
-    Preset,
-    RobustnessReport,
-    robustness_check,
-)
+from omni_polar_control.core.platform_law import PlatformController
+from omni_polar_control.core.presets import ControllerConfig, Preset  # noqa: F401
+from omni_polar_control.core.robustness import RobustnessReport, robustness_check  # noqa: F401
 from omni_polar_control.core.types import ControllerKind, LimitFlags, ReferenceKind
 
+# Re-exported (F401 above): this module is the contract's home for these names.
 __all__ = [
     "AdaptationRule",
     "ControllerConfig",
@@ -128,7 +126,7 @@ class PolarController(ControllerBase):
             s_speed = margin_v / peak if peak > margin_v else 1.0
         speed_scale = min(1.0, res.omega_star_scale, s_speed)
         ok = res.finite
-        if adaptive and ok:
+        if adaptive and ok and not self.frozen:  # frozen: the drives are off
             est, pflags = adaptation_update(cfg, Estimates(a, b, fh), res, dt, s_u)
             if math.isfinite(est.alpha + est.beta + est.f):
                 self.alpha_hat, self.beta_hat, self.f_hat = est.alpha, est.beta, est.f
@@ -156,6 +154,8 @@ def make_controller(kind, config):
     """
     if kind is ControllerKind.CARTESIAN_PI:
         return CartesianPIController(config)
+    if kind is ControllerKind.PLATFORM:
+        return PlatformController(config)
     if not isinstance(kind, ControllerKind):
         raise ParameterError("kind", kind, "must be a ControllerKind")
     return PolarController(kind, config)

@@ -7,7 +7,7 @@ Rules (documented here once, used by `controllers` and `baseline`):
   its direction of motion and only slows down (clipping each wheel would
   turn it).
 - **omega* limit.** The same uniform scaling of the kinematic command, done
-  inside the law (`omni_polar_control.core.law.evaluate`) so ``omega*'`` and the
+  inside the law (`omni_polar_control.core.law_engine.evaluate`) so ``omega*'`` and the
   backstepping terms stay consistent with the scaled command.
 - **speed_scale.** ``min(1, s_omega, s_U)`` with ``s_omega = omega*_max /
   max |omega*_i|`` and ``s_U = U_max / max |U_i|`` (each 1 when its limit did
@@ -175,7 +175,28 @@ class ControllerBase:
         self._speed_scale = 1.0
         self.last_fault = None
         self.fault_count = 0
+        self.frozen = False
         self._reset_state()
+
+    def freeze(self):
+        """Hold the adaptation and the integrators: the drives are off (a fault, a stop).
+
+        `step` goes on computing outputs (nobody applies them); nothing that
+        learns from the response to them advances until `resume`.
+        """
+        self.frozen = True
+        self._on_freeze()
+
+    def resume(self):
+        """Let the adaptation and the integrators advance again (the drives are back)."""
+        self.frozen = False
+        self._on_resume()
+
+    def _on_freeze(self):
+        """React to `freeze` (subclasses with state; a no-op here)."""
+
+    def _on_resume(self):
+        """React to `resume` (subclasses with state; a no-op here)."""
 
     def _reset_state(self):
         """Reset integrators and estimates (subclasses)."""

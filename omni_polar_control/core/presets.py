@@ -8,21 +8,24 @@
 - ``Preset.PRACTICAL``: the same ``K_p``, ``k1``, ``k2``, ``lambda_alpha``
   with every practical feature on (24 V limit, ``omega*`` limit, boundary
   layer, projection of the estimates, anti-windup, soft start, small-r
-  guard) and the adaptation of issue 4 (``docs/adaptive.md``): normalised
+  guard) and the sampled-adaptation remedies (``docs/adaptive.md``): normalised
   gradient (``mu = 3``), ``lambda_beta = 6``, a third estimate ``f_hat``
   (``lambda_f = 10``), estimates held while the position error exceeds
   5 cm, a smoothed path slowdown (0.1 s) with 20 % voltage headroom.
 
-`robustness_check` evaluates Theorem 1's condition ``k2 >= k_max / alpha``.
+The options of the estimate update are in
+`omni_polar_control.core.adaptation_options`; Theorem 1's condition
+``k2 >= k_max / alpha`` is checked by `omni_polar_control.core.robustness`.
 """
 
 import enum
 import math
-import warnings
 from dataclasses import dataclass, field, fields, replace
 
+from omni_polar_control.core.adaptation_options import AdaptationRule, EstimateWindup, Leakage
 from omni_polar_control.core.errors import ParameterError, require_finite, require_range
 from omni_polar_control.core.kinematics import Geometry
+from omni_polar_control.core.platform_config import PlatformLawConfig
 
 
 class Preset(enum.Enum):
@@ -30,44 +33,6 @@ class Preset(enum.Enum):
 
     PAPER = "paper"
     PRACTICAL = "practical"
-
-
-class AdaptationRule(enum.Enum):
-    """How the adaptive controller turns the law's rates into new estimates.
-
-    ``GRADIENT`` is Eqs. 33, 34 integrated with explicit Euler. Modified laws
-    (leakage, dead zone, normalisation) are added as members and implemented
-    in `omni_polar_control.core.adaptation`.
-    """
-
-    GRADIENT = "gradient"
-    #: Backward (implicit) Euler of the coupling between the estimates and
-    #: ``eta``: ``delta = (I + dt^2 Lambda G^T G)^-1 Lambda dt G^T eta`` (see
-    #: `omni_polar_control.core.adaptation.discrete_rule`).
-    DISCRETE = "discrete"
-
-
-class Leakage(enum.Enum):
-    """Leakage of the estimates towards their nominal values (robust adaptive control).
-
-    ``SIGMA``: ``theta' -= sigma (theta - theta_nominal)``; ``E_MODIFICATION``:
-    ``theta' -= sigma |eta| (theta - theta_nominal)``.
-    """
-
-    NONE = "none"
-    SIGMA = "sigma"
-    E_MODIFICATION = "e_modification"
-
-
-class EstimateWindup(enum.Enum):
-    """What the estimates do while the voltage limit acts (with ``anti_windup``).
-
-    ``FREEZE``: rates zeroed while saturated. ``SCALE``: rates multiplied by
-    the fraction of ``U`` that was applied (``U_max / max |U_i|``).
-    """
-
-    FREEZE = "freeze"
-    SCALE = "scale"
 
 
 def _limit_or_inf(value):
@@ -148,6 +113,10 @@ class ControllerConfig:
     pi_kp, pi_ki, pi_kw, pi_kwi : float
         Cartesian PI baseline gains ``K_P`` [1/s], ``K_I`` [1/s^2],
         ``K_omega`` [V s/rad], ``K_omegaI`` [V/rad], each >= 0.
+    platform : PlatformLawConfig or None
+        The platform controller's own settings (``ControllerKind.PLATFORM``:
+        nominal physical platform, gains, observer, delay, adaptation); None =
+        the defaults of `PlatformLawConfig`.
     preset_name : Preset or None
         The preset this configuration came from (for reports only).
     """
@@ -190,6 +159,7 @@ class ControllerConfig:
     pi_ki: float = 2.0
     pi_kw: float = 25.0
     pi_kwi: float = 10.0
+    platform: PlatformLawConfig | None = None
     preset_name: Preset | None = None
 
     @classmethod
@@ -226,7 +196,7 @@ class ControllerConfig:
                 anti_windup=True,
                 soft_start_time_s=2.0,
                 r_min=0.05,
-                # Issue 4 (docs/adaptive.md has the measurements behind each value):
+                # Remedies for sampling (docs/adaptive.md has the measurements behind each value):
                 # normalised gradient, a third estimate f_hat, estimates held while the
                 # position error exceeds 5 cm, and a smoothed path slowdown that keeps
                 # 20 % voltage headroom.
@@ -330,92 +300,9 @@ class ControllerConfig:
         if self.projection:
             require_range("alpha_hat_initial", a0, self.alpha_min, self.alpha_max)
             require_range("beta_hat_initial", b0, self.beta_min, self.beta_max)
+        if self.platform is not None:
+            if not isinstance(self.platform, PlatformLawConfig):
+                raise ParameterError("platform", self.platform,
+                                     "must be a PlatformLawConfig or None")
+            self.platform.validate()
         return self
-
-
-@dataclass(frozen=True)
-class RobustnessReport:
-    """Theorem 1's condition ``k2 >= k_max / alpha`` over ``r >= r_min``.
-
-    Attributes
-    ----------
-    f_bound : float
-        ``|f_i| <= f_bound`` [rad/s^2], independent signs.
-    r_min : float
-        Smallest radius considered [m].
-    alpha : float
-        The ``alpha`` used [rad/(s^2 V)].
-    k_max : float
-        ``max ||T^-1 f||_inf`` over ``r >= r_min``, every ``delta`` and sign.
-    k_required : float
-        ``k_max / alpha``: the smallest ``k2`` that meets the condition.
-    k2 : float
-        The configured ``k2``.
-    satisfied : bool
-        ``k2 >= k_required``.
-    worst_row : int
-        Row of ``T^-1`` giving ``k_max`` (0 = r, 1 = phi, 2 = theta).
-    r_holds_from : float
-        Smallest ``r`` [m] from which the condition holds (inf if never).
-    """
-
-    f_bound: float
-    r_min: float
-    alpha: float
-    k_max: float
-    k_required: float
-    k2: float
-    satisfied: bool
-    worst_row: int
-    r_holds_from: float
-
-
-def robustness_check(config, f_bound, r_min, *, alpha=None, warn=False):
-    """Evaluate ``k2 >= k_max / alpha`` for ``|f_i| <= f_bound`` and ``r >= r_min``.
-
-    ``||T^-1 f||_inf`` is largest with each ``f_i = +-f_bound`` matching the signs
-    of a row: ``f_bound`` times the row's 1-norm. Over ``delta`` the sums of
-    ``|s_i|`` and ``|c_i|`` (three sines / cosines 120 deg apart in modulus)
-    reach 2 at most, so the rows give ``(4/3) f``, ``4 f / (3 r)`` and ``f / L``;
-    the ``phi`` row is worst at ``r = r_min``.
-
-    Parameters
-    ----------
-    config : ControllerConfig
-    f_bound : float
-        [rad/s^2] >= 0.
-    r_min : float
-        [m] > 0.
-    alpha : float or None
-        The true (or worst-case) ``alpha``; None = ``config.alpha_nominal``.
-    warn : bool
-        If True and the condition fails, issue a `RuntimeWarning`.
-
-    Returns
-    -------
-    RobustnessReport
-    """
-    f = require_range("f_bound", f_bound, 0.0)
-    r_min = require_range("r_min", r_min, 0.0, low_open=True)
-    a = config.alpha_nominal if alpha is None else alpha
-    a = require_range("alpha", a, 0.0, low_open=True)
-    rows = (4.0 / 3.0 * f, 4.0 * f / (3.0 * r_min), f / config.geometry.L)
-    worst = max(range(3), key=lambda i: rows[i])
-    k_max = rows[worst]
-    k_req = k_max / a
-    k2 = float(config.k2)
-    if max(rows[0], rows[2]) / a > k2:
-        r_from = math.inf
-    elif f == 0.0:
-        r_from = 0.0
-    else:
-        r_from = 4.0 * f / (3.0 * a * k2) if k2 > 0 else math.inf
-    report = RobustnessReport(f, r_min, a, k_max, k_req, k2, k2 >= k_req, worst, r_from)
-    if warn and not report.satisfied:
-        warnings.warn(
-            f"k2 = {k2} < k_max/alpha = {k_req:.3g} for |f_i| <= {f} at r >= {r_min} m "
-            f"(condition holds from r = {r_from:.3g} m)",
-            RuntimeWarning,
-            stacklevel=2,
-        )
-    return report

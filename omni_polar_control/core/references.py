@@ -1,22 +1,24 @@
-"""Polar references: curves ``r = f(phi)``, tracking, path following, regulation.
+"""Polar references along curves ``r = f(phi)``: tracking, path following, regulation.
 
 Every reference returns a `ReferenceSample` with ``z_d``, ``ż_d`` and ``z̈_d``
-computed exactly from the curve's derivatives (EQUATIONS.md, "Path
+computed exactly from the curve's derivatives (docs/theory.md, "Path
 following"): ``r_d = f(φ_d)``, ``ṙ_d = f′ φ̇_d``, ``r̈_d = f″ φ̇_d² + f′ φ̈_d``.
 The heading is either held (``θ_d``, the paper's π/2) or the tangent of Eq. 42,
 ``θ_d = π/2 + φ_d − atan2(f′, f)``, with
 ``θ̇_d = φ̇_d (f² + 2f′² − f f″) / (f² + f′²)`` (Eq. 43) and ``θ̈_d`` from
-differentiating that once more (which needs ``f‴``).
+differentiating that once more (which needs ``f‴``). The curves are in
+`omni_polar_control.core.curves`, the wheel-speed checks in
+`omni_polar_control.core.feasibility`.
 """
 
-import copy
 import enum
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from omni_polar_control.core.curves import third_derivative
 from omni_polar_control.core.errors import ParameterError, require_finite, require_range
+from omni_polar_control.core.feasibility import rim_speed_tuple
 from omni_polar_control.core.types import ReferenceKind, ReferenceSample
 
 
@@ -25,133 +27,6 @@ class ThetaMode(enum.Enum):
 
     FIXED = 0
     TANGENT = 1
-
-
-# --- curves -----------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Rose:
-    """``r = a cos(k φ) + b`` [m] (the paper's rose curves)."""
-
-    a: float
-    b: float
-    k: float
-
-    def f(self, phi):
-        """Return f(φ) [m]."""
-        return self.a * math.cos(self.k * phi) + self.b
-
-    def df(self, phi):
-        """Return f′(φ) [m/rad]."""
-        return -self.a * self.k * math.sin(self.k * phi)
-
-    def ddf(self, phi):
-        """Return f″(φ) [m/rad²]."""
-        return -self.a * self.k**2 * math.cos(self.k * phi)
-
-    def d3f(self, phi):
-        """Return f‴(φ) [m/rad³]."""
-        return self.a * self.k**3 * math.sin(self.k * phi)
-
-    def evaluate(self, phi):
-        """Return ``(f, f', f'')`` as arrays for an array of angles [rad]."""
-        kp = self.k * np.asarray(phi, dtype=float)
-        c, s = np.cos(kp), np.sin(kp)
-        return self.a * c + self.b, -self.a * self.k * s, -self.a * self.k**2 * c
-
-    @property
-    def text(self):
-        """The curve as an expression of ``phi``."""
-        return f"{self.a:g}*cos({self.k:g}*phi) + {self.b:g}"
-
-
-def rose(a, b, k):
-    """Return the rose ``r = a cos(k φ) + b`` [m]."""
-    return Rose(require_finite("a", a), require_finite("b", b), require_finite("k", k))
-
-
-def limacon(a, b):
-    """Return the limaçon of Pascal ``r = a + b cos φ`` [m]."""
-    return Rose(require_finite("b", b), require_finite("a", a), 1.0)
-
-
-def circle(radius):
-    """Return the circle ``r = radius`` [m] about the pole."""
-    return Rose(0.0, require_range("radius", radius, 0.0, low_open=True), 0.0)
-
-
-@dataclass(frozen=True)
-class Ellipse:
-    """Centred ellipse ``1/r² = cos²φ / r1² + sin²φ / r2²`` (semi-axes r1 on x, r2 on y).
-
-    Written as ``r = g^(-1/2)`` with ``g = A + B cos 2φ``,
-    ``A = (1/r1² + 1/r2²)/2``, ``B = (1/r1² − 1/r2²)/2`` (the paper's form).
-    """
-
-    r1: float
-    r2: float
-
-    def _g(self, phi):
-        a = 0.5 * (1.0 / self.r1**2 + 1.0 / self.r2**2)
-        b = 0.5 * (1.0 / self.r1**2 - 1.0 / self.r2**2)
-        c, s = math.cos(2.0 * phi), math.sin(2.0 * phi)
-        return a + b * c, -2.0 * b * s, -4.0 * b * c, 8.0 * b * s
-
-    def f(self, phi):
-        """Return f(φ) [m]."""
-        return self._g(phi)[0] ** -0.5
-
-    def df(self, phi):
-        """Return f′(φ) [m/rad]."""
-        g, g1, _, _ = self._g(phi)
-        return -0.5 * g**-1.5 * g1
-
-    def ddf(self, phi):
-        """Return f″(φ) [m/rad²]."""
-        g, g1, g2, _ = self._g(phi)
-        return 0.75 * g**-2.5 * g1**2 - 0.5 * g**-1.5 * g2
-
-    def d3f(self, phi):
-        """Return f‴(φ) [m/rad³]."""
-        g, g1, g2, g3 = self._g(phi)
-        return -1.875 * g**-3.5 * g1**3 + 2.25 * g**-2.5 * g1 * g2 - 0.5 * g**-1.5 * g3
-
-    def evaluate(self, phi):
-        """Return ``(f, f', f'')`` as arrays for an array of angles [rad]."""
-        phi = np.asarray(phi, dtype=float)
-        a = 0.5 * (1.0 / self.r1**2 + 1.0 / self.r2**2)
-        b = 0.5 * (1.0 / self.r1**2 - 1.0 / self.r2**2)
-        c, s = np.cos(2.0 * phi), np.sin(2.0 * phi)
-        g, g1, g2 = a + b * c, -2.0 * b * s, -4.0 * b * c
-        return g**-0.5, -0.5 * g**-1.5 * g1, 0.75 * g**-2.5 * g1**2 - 0.5 * g**-1.5 * g2
-
-    @property
-    def text(self):
-        """The curve as an expression of ``phi``."""
-        return f"1/sqrt(cos(phi)^2/{self.r1:g}^2 + sin(phi)^2/{self.r2:g}^2)"
-
-
-def ellipse(r1, r2):
-    """Return the centred ellipse with semi-axes ``r1`` (along x) and ``r2`` (along y) [m]."""
-    return Ellipse(
-        require_range("r1", r1, 0.0, low_open=True), require_range("r2", r2, 0.0, low_open=True)
-    )
-
-
-def curve_from_text(text):
-    """Return a curve parsed safely from ``text`` (see `expression.parse_curve`)."""
-    from omni_polar_control.core.expression import parse_curve
-
-    return parse_curve(text)
-
-
-def _third(curve, phi, h=1e-4):
-    """``f'''``: the curve's own when it has one, else a central difference of ``f''``."""
-    d3 = getattr(curve, "d3f", None)
-    if d3 is not None:
-        return d3(phi)
-    return (curve.ddf(phi + h) - curve.ddf(phi - h)) / (2.0 * h)
 
 
 # --- the polar state from (phi, phi_dot, phi_ddot) ---------------------------
@@ -195,7 +70,7 @@ def _polar_sample(curve, heading, t, phi, phi_dot, phi_ddot, kind, path_paramete
                   derivatives=None):
     # ``derivatives``: (f, f', f'') at phi when the caller already has them.
     f, f1, f2 = derivatives or (curve.f(phi), curve.df(phi), curve.ddf(phi))
-    f3 = _third(curve, phi) if heading.mode is ThetaMode.TANGENT else 0.0
+    f3 = third_derivative(curve, phi) if heading.mode is ThetaMode.TANGENT else 0.0
     feasible = f > 0.0 and (f * f + f1 * f1) > 0.0
     if heading.mode is ThetaMode.TANGENT and not feasible:
         th = (math.nan, math.nan, math.nan)
@@ -203,39 +78,11 @@ def _polar_sample(curve, heading, t, phi, phi_dot, phi_ddot, kind, path_paramete
         th = heading.state(f, f1, f2, f3, phi, phi_dot, phi_ddot)
     zd = (f1 * phi_dot, phi_dot, th[1])
     if feasible and limit is not None:
-        rim = _rim_speeds(f, phi, th[0], zd[0], zd[1], zd[2], limit[1])
+        rim = rim_speed_tuple(f, phi, th[0], zd[0], zd[1], zd[2], limit[1])
         feasible = max(abs(rim[0]), abs(rim[1]), abs(rim[2])) <= limit[0] * limit[2]
     return ReferenceSample(float(t), np.array((f, phi, th[0])), np.array(zd),
                            np.array((f2 * phi_dot * phi_dot + f1 * phi_ddot, phi_ddot, th[2])),
                            kind, path_parameter, bool(feasible))  # fmt: skip
-
-
-def _rim_speeds(r, phi, theta, dr, dphi, dth, wheel_base):
-    """`rim_speeds` on floats, as a tuple (the reference's per-sample check)."""
-    d = theta - phi
-    s3 = math.pi / 3.0
-    return (-math.sin(d) * dr + r * math.cos(d) * dphi + wheel_base * dth,
-            -math.sin(s3 - d) * dr - r * math.cos(s3 - d) * dphi + wheel_base * dth,
-            math.sin(s3 + d) * dr - r * math.cos(s3 + d) * dphi + wheel_base * dth)
-
-
-def rim_speeds(z, z_dot, wheel_base=0.23):
-    """Return the wheel rim speeds ``R ω = T(r, δ) ż`` [m/s] (Eq. 8).
-
-    Parameters
-    ----------
-    z, z_dot : array_like, shape (3,)
-        Polar pose [m, rad, rad] and its rate.
-    wheel_base : float
-        ``L`` [m], wheel distance from the centre.
-
-    Returns
-    -------
-    numpy.ndarray, shape (3,)
-    """
-    r, phi, theta = (float(v) for v in z)
-    dr, dphi, dth = (float(v) for v in z_dot)
-    return np.array(_rim_speeds(r, phi, theta, dr, dphi, dth, wheel_base))
 
 
 def _limit_tuple(wheel_speed_limit, wheel_base, wheel_radius):
@@ -436,52 +283,3 @@ def carry(z_d, z_d_dot, z_d_ddot, d):
     zd1 = np.asarray(z_d_dot, dtype=float)
     zd2 = np.asarray(z_d_ddot, dtype=float)
     return np.asarray(z_d, dtype=float) + zd1 * d + 0.5 * zd2 * d * d, zd1 + zd2 * d
-
-
-# --- feasibility ---------------------------------------------------------------
-
-
-def _samples(reference, duration, n):
-    ref = copy.deepcopy(reference)  # path following is stateful: never touch the caller's
-    dt = require_range("duration", duration, 0.0, low_open=True) / n
-    out = []
-    for i in range(n + 1):
-        out.append(ref.sample(i * dt))
-        ref.advance(dt, 1.0)
-    return out
-
-
-def peak_speed(reference, duration, n=2000):
-    """Return the largest translational speed |ṗ_d| [m/s] the reference asks for.
-
-    Parameters
-    ----------
-    reference : TrackingReference or PathFollowingReference or RegulationReference
-    duration : float
-        Time span from t = 0 [s] (at speed scale 1).
-    n : int
-        Number of intervals sampled.
-    """
-    best = 0.0
-    for s in _samples(reference, duration, n):
-        r, dr, dphi = s.z_d[0], s.z_d_dot[0], s.z_d_dot[1]
-        best = max(best, math.hypot(dr, r * dphi))
-    return best
-
-
-def peak_wheel_speed(reference, duration, wheel_base=0.23, wheel_radius=0.0508, n=2000):
-    """Return the largest wheel speed |ω_i| [rad/s] the reference asks for (``T ż_d / R``)."""
-    best = 0.0
-    for s in _samples(reference, duration, n):
-        best = max(best, float(np.max(np.abs(rim_speeds(s.z_d, s.z_d_dot, wheel_base)))))
-    return best / wheel_radius
-
-
-def exceeds_wheel_limit(reference, duration, omega_max, wheel_base=0.23, wheel_radius=0.0508,
-                        n=2000):
-    """Return True when the reference needs a wheel faster than ``omega_max`` [rad/s].
-
-    ``omega_max`` is typically ``(α/β) U_max`` (24 rad/s for α = β = 0.4 at 24 V).
-    """
-    omega_max = require_range("omega_max", omega_max, 0.0, low_open=True)
-    return peak_wheel_speed(reference, duration, wheel_base, wheel_radius, n) > omega_max

@@ -1,7 +1,22 @@
-"""controller_node: runs one of the core's controllers at a fixed rate.
+"""controller_node: runs one of the core's controllers, once per hardware sample.
 
 Inputs: ``polar_pose`` (z), ``wheel_states`` (ω, sensor-data QoS) and
 ``reference``. Outputs: ``wheel_voltage_cmd`` and ``controller_state``.
+
+Timing (``sync``, `omni_polar_control.core.sampling`): ``sample_triggered``
+(default) steps the law on each pose, paired with the wheel state of the same
+hardware cycle (`SamplePairer`), each reading once (`SampleClock`: a
+duplicate or older one is ignored), with ``dt`` from the stamps; the command
+names the reading it answers (``reading_stamp``, ``reading_cycle``), so the
+hardware writes it at once. The law thus runs at the hardware's rate;
+``rate_hz`` is then a check (a warning when the stamps show another rate), and
+an overrun is a skipped reading or a compute longer than the period. A
+watchdog timer (every ``input_timeout_s`` / 4) publishes 0 V (HOLD_ZERO,
+answering no reading) while no sample came for ``input_timeout_s``; a
+refused pose or wheel state gives 0 V at once. ``free_running`` is the older
+scheme kept for comparison: a timer at ``rate_hz`` steps on the latest inputs.
+``bringup --single-process`` feeds the node by direct calls (``on_wheels``,
+``on_pose``) and takes its commands the same way (``command_sinks``).
 
 Safety rule: if any input is missing, older than ``input_timeout_s``
 (judged by its header stamp against this node's clock), or was refused
@@ -22,8 +37,9 @@ led the reference by ż_d (now - t_pose): 2 mrad of φ on the demo ellipse.)
 
 Gains may be changed while running (``ros2 param set``); each change is
 validated twice (range table, then ``ControllerConfig.validate``) and
-refused with the reason. Geometry, controller kind, preset and rate are
-read-only.
+refused with the reason. The robot description (`robot.*`, shared by every
+node: geometry, drives), controller kind, preset and rate are read-only;
+``alpha_nominal`` and ``beta_nominal`` start at ``robot.drive.*``.
 """
 
 import dataclasses
@@ -35,6 +51,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 
+from omni_polar_control.core import excitation, robot_description
 from omni_polar_control.core.controllers import (
     ControllerConfig,
     ControllerKind,
@@ -42,10 +59,11 @@ from omni_polar_control.core.controllers import (
     make_controller,
 )
 from omni_polar_control.core.errors import OmniPolarError
-from omni_polar_control.core.kinematics import Geometry
 from omni_polar_control.core.references import carry
+from omni_polar_control.core.sampling import SYNC_CHOICES, SampleClock, SamplePairer, SyncMode
 from omni_polar_control.core.types import LimitFlags, Measurement, ReferenceSample
 from omni_polar_control.nodes import conversions as conv
+from omni_polar_control.nodes import realtime
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_msgs.msg import (
@@ -56,17 +74,20 @@ from omni_polar_msgs.msg import (
     WheelVoltages,
 )
 
+EXCITE = excitation.ExcitationController.kind_name
 FIXED = (
-    Param("controller", "adaptive", "control law", "-", read_only=True,
-          choices=tuple(k.value for k in ControllerKind)),
+    Param("controller", "adaptive", "control law; excite: the identification signal on a "
+          "weak hold (excite.*, core.excitation)", "-", read_only=True,
+          choices=tuple(k.value for k in ControllerKind) + (EXCITE,)),
     Param("preset", "practical", "paper (as printed) or practical (limits, guards)", "-",
           read_only=True, choices=tuple(p.name.lower() for p in Preset)),
-    Param("rate_hz", 100.0, "control rate", "Hz", 1.0, 1000.0, True),
+    Param("rate_hz", 100.0, "control rate; sample_triggered: the rate the hardware's stamps "
+          "must show (a check)", "Hz", 1.0, 1000.0, True),
+    Param("sync", "sample_triggered", "sample_triggered: step on each hardware sample; "
+          "free_running: on a timer at rate_hz", "-", read_only=True, choices=SYNC_CHOICES),
     Param("input_timeout_s", 0.1, "inputs older than this give 0 V", "s", 0.001, 10.0),
-    Param("wheel_distance_l", 0.23, "centre-to-wheel distance L", "m", 0.01, 5.0, True),
-    Param("wheel_radius_r", 0.0508, "wheel radius R", "m", 0.001, 1.0, True),
     Param("frame_id", "odom", "frame the pose and reference must be in", "-", read_only=True),
-)
+) + robot_description.ROBOT + realtime.REALTIME
 
 
 def gain_table(cfg):
@@ -120,16 +141,30 @@ class ControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("controller_node", **kwargs)
         fixed = declare_all(self, FIXED)
-        self.kind = ControllerKind(fixed["controller"])
+        # excite: not a law of the paper, so not a ControllerKind (sim, tables iterate those).
+        self.kind_name = fixed["controller"]
+        self.excite = self.kind_name == EXCITE
+        self.kind = None if self.excite else ControllerKind(self.kind_name)
         self.preset = Preset[fixed["preset"].upper()]
-        geometry = Geometry(L=fixed["wheel_distance_l"], R=fixed["wheel_radius_r"])
-        base = ControllerConfig.preset(self.preset, geometry=geometry)
+        # The description's drive parameters are where alpha_nominal / beta_nominal start.
+        base = ControllerConfig.preset(
+            self.preset, geometry=robot_description.geometry(fixed),
+            alpha_nominal=fixed["robot.drive.alpha_nominal"],
+            beta_nominal=fixed["robot.drive.beta_nominal"])
         self.gains = gain_table(base)
         self.table = FIXED + self.gains
         values = declare_all(self, self.gains)
         self.config = config_with(base, values)
         self.values = {**fixed, **values}
-        self.controller = make_controller(self.kind, self.config)
+        if self.excite:
+            ex = declare_all(self, excitation.PARAMS)
+            self.values.update(ex)
+            self.controller = excitation.ExcitationController(
+                excitation.config_from_values(ex), robot_description.geometry(fixed))
+            # The injected part alone, answering the same reading: the fit's instrument.
+            self.excite_pub = self.create_publisher(WheelVoltages, "excitation", 10)
+        else:
+            self.controller = make_controller(self.kind, self.config)
         self.add_on_set_parameters_callback(self.on_params)
 
         self.period = 1.0 / fixed["rate_hz"]
@@ -141,13 +176,21 @@ class ControllerNode(Node):
         self.running = False
         self._ref_key = None
         self._last_start = None
+        self._pose_reading = None  # free-running: (stamp, cycle) of the latest pose
+        self.sync = SyncMode.parse(fixed["sync"])
+        self.clock = SampleClock(self.period)
+        self.pairer = SamplePairer()
+        self.command_sinks = []  # bringup --single-process: called with each command
         self.cmd_pub = self.create_publisher(WheelVoltages, "wheel_voltage_cmd", 10)
         self.state_pub = self.create_publisher(ControllerState, "controller_state", 10)
-        self.create_subscription(PolarPose, "polar_pose", self.on_pose, 10)
-        self.create_subscription(WheelState, "wheel_states", self.on_wheels,
-                                 qos_profile_sensor_data)
+        self.sub_pose = self.create_subscription(PolarPose, "polar_pose", self.on_pose, 10)
+        self.sub_wheels = self.create_subscription(WheelState, "wheel_states", self.on_wheels,
+                                                   qos_profile_sensor_data)
         self.create_subscription(PolarReference, "reference", self.on_reference, 10)
-        self.create_timer(self.period, self.tick)
+        if self.sync is SyncMode.SAMPLE_TRIGGERED:
+            self.create_timer(fixed["input_timeout_s"] / 4.0, self.watchdog)
+        else:
+            self.create_timer(self.period, self.tick)
 
     # ------------------------------------------------------------ parameters
     def on_params(self, params):
@@ -165,19 +208,32 @@ class ControllerNode(Node):
             result.successful, result.reason = False, str(exc)
             return result
         self.values, self.config = new, cfg
-        self.controller.config = cfg
+        if not self.excite:
+            self.controller.config = cfg
         return result
 
     # --------------------------------------------------------------- inputs
     def on_pose(self, msg):
-        """Keep the latest valid pose; count refused ones."""
+        """Keep a valid pose (sample-triggered: step on it); 0 V at once for a refused one."""
         got = conv.polar_pose_from_msg(msg, self.frame)
-        self._keep("pose", got)
+        if self.sync is SyncMode.FREE_RUNNING or got is None:
+            self._pose_reading = (msg.header.stamp, msg.cycle)
+            self._keep("pose", got)
+            return
+        pair = self.pairer.add_pose(msg.cycle, (got, msg))
+        if pair is not None:
+            self._on_sample(*pair)
 
     def on_wheels(self, msg):
-        """Keep the latest valid wheel speeds."""
+        """Keep valid wheel speeds (sample-triggered: pair them with their pose)."""
         got = conv.wheel_state_from_msg(msg)
-        self._keep("wheels", None if got is None else (got[0], got[2]))
+        item = None if got is None else (got[0], got[2])
+        if self.sync is SyncMode.FREE_RUNNING or item is None:
+            self._keep("wheels", item)
+            return
+        pair = self.pairer.add_wheels(msg.cycle, item)
+        if pair is not None:
+            self._on_sample(*pair)
 
     def on_reference(self, msg):
         """Keep the latest valid reference."""
@@ -191,23 +247,48 @@ class ControllerNode(Node):
             setattr(self, slot, None)
             self.get_logger().warn(f"refused an invalid {slot} message",
                                    throttle_duration_sec=1.0)
+            if self.sync is SyncMode.SAMPLE_TRIGGERED and slot != "ref":
+                self.pairer.reset()  # nothing paired with an older input
+                self._control(self._now(), self.period)  # 0 V now, not at the watchdog
             return
         setattr(self, slot, got)
+
+    def _now(self):
+        return self.get_clock().now().nanoseconds * 1e-9
 
     # ----------------------------------------------------------------- loop
     def _stale(self, now):
         timeout = self.values["input_timeout_s"]
         names = []
-        for slot in ("pose", "wheels", "ref"):
+        for slot in ("pose", "wheels") if self.excite else ("pose", "wheels", "ref"):
             item = getattr(self, slot)
             if item is None or not (-timeout < now - item[0] <= timeout):
                 names.append(slot)
         return names
 
+    def _on_sample(self, pose, wheels):
+        """Sample-triggered: one law step on a reading (each reading once)."""
+        got, msg = pose
+        step = self.clock.accept(msg.cycle, got[0])
+        if step is None:
+            return  # seen already, or older than one seen
+        self.pose, self.wheels = got, wheels
+        self._control(self._now(), step.dt, (msg.header.stamp, msg.cycle), step.skipped)
+        if step.cycle % 500 == 1 and abs(self.clock.rate_error()) > 0.2:  # rate_hz: a check
+            self.get_logger().warn(
+                f"rate_hz is {1.0 / self.period:.1f} Hz but the hardware's readings come at "
+                f"{1.0 / self.clock.period:.1f} Hz: the law runs at theirs",
+                throttle_duration_sec=10.0)
+
+    def watchdog(self):
+        """Sample-triggered: 0 V, HOLD_ZERO while no sample came for ``input_timeout_s``."""
+        now = self._now()
+        if self.clock.age(now) > self.values["input_timeout_s"]:
+            self._control(now, self.period)
+
     def tick(self):
-        """One control cycle: check inputs, step the law, publish."""
-        t_start = time.perf_counter()
-        now = self.get_clock().now().nanoseconds * 1e-9
+        """Free-running: one control cycle on the latest inputs."""
+        now = self._now()
         dt = self.period
         if self._last_start is not None:
             interval = now - self._last_start
@@ -215,6 +296,15 @@ class ControllerNode(Node):
                 self.overruns += 1
             dt = min(max(interval, 0.0), 3 * self.period)
         self._last_start = now
+        self._control(now, dt, self._pose_reading if self.pose is not None else None)
+
+    def _control(self, now, dt, reading=None, skipped=0):
+        """Check the inputs, step the law (or 0 V), publish command and state.
+
+        ``reading`` is ``(stamp, cycle)`` of the wheel state the command answers
+        (None: none); ``skipped`` readings before this one count as an overrun.
+        """
+        t_start = time.perf_counter()
         self.cycle += 1
         stale = self._stale(now)
         out = None
@@ -229,11 +319,18 @@ class ControllerNode(Node):
         else:
             out, status = self._step(now, dt)
             voltage = out.voltage
-        self.cmd_pub.publish(conv.wheel_voltages_msg(now, voltage))
+        stamp, cycle = reading if reading is not None else (None, 0)
+        cmd = conv.wheel_voltages_msg(now, voltage, reading_stamp=stamp, reading_cycle=cycle)
+        for sink in self.command_sinks:  # one process: the hardware writes it now
+            sink(cmd)
+        self.cmd_pub.publish(cmd)
+        if self.excite and out is not None:
+            self.excite_pub.publish(conv.wheel_voltages_msg(
+                now, self.controller.injected, reading_stamp=stamp, reading_cycle=cycle))
         compute = time.perf_counter() - t_start
-        if compute > self.period:
+        if skipped > 0 or compute > self.clock.period:
             self.overruns += 1
-        state = conv.controller_state_msg(now, self.kind.value, self.preset.name.lower(),
+        state = conv.controller_state_msg(now, self.kind_name, self.preset.name.lower(),
                                           status, out, compute, self.overruns, self.cycle,
                                           self.frame)
         if stale:
@@ -241,6 +338,8 @@ class ControllerNode(Node):
         self.state_pub.publish(state)
 
     def _step(self, now, dt):
+        if self.excite:
+            return self._step_excite(now, dt)
         ref_stamp, (raw, name) = self.ref
         # Restart detection on the published time base, not the extrapolated one.
         key = (name, raw.t)
@@ -263,16 +362,34 @@ class ControllerNode(Node):
                                     throttle_duration_sec=1.0)
         return out, status
 
+    def _step_excite(self, now, dt):
+        """Step the excitation: no reference; after a hold it goes on from the same start."""
+        meas = Measurement(now, self.pose[1], self.wheels[1])
+        if not self.running:
+            self.controller.reset(meas, keep_estimates=True)
+            self.running = True
+        out = self.controller.step(meas, None, dt)
+        if self.controller.last_fault:
+            self.get_logger().error(f"excitation fault: {self.controller.last_fault}: 0 V",
+                                    throttle_duration_sec=1.0)
+            return out, ControllerState.STATUS_ERROR
+        return out, ControllerState.STATUS_RUNNING
+
 
 def main(args=None):
     """Run the node until SIGINT, SIGTERM or shutdown."""
     stop = init(args)
     node = None
+    code = 0
     try:
         node = ControllerNode()
-        spin(node, stop)
+        realtime.apply({n: node.get_parameter(n).value for n in realtime.NAMES})
+        spin(node, stop, executor=node.get_parameter("executor").value)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except realtime.RealtimeError as exc:
+        print(f"controller_node: {exc}", file=sys.stderr)
+        code = 1
     finally:
         if node is not None:
             # Last word is 0 V (the hardware node would time out anyway).
@@ -281,7 +398,7 @@ def main(args=None):
                 node.cmd_pub.publish(conv.wheel_voltages_msg(now, (0.0, 0.0, 0.0)))
             node.destroy_node()
         try_shutdown()
-    return 0
+    return code
 
 
 if __name__ == "__main__":

@@ -52,25 +52,36 @@ def wheel_state_from_msg(msg):
     return stamp_to_seconds(msg.header.stamp), angle, vel, int(msg.faults)
 
 
-def wheel_voltages_msg(t, voltage, frame_id="base_link"):
-    """Return ``omni_polar_msgs/WheelVoltages`` for ``voltage`` (3,) [V] at ``t`` [s]."""
+def wheel_voltages_msg(t, voltage, frame_id="base_link", reading_stamp=None, reading_cycle=0):
+    """Return ``omni_polar_msgs/WheelVoltages`` for ``voltage`` (3,) [V] at ``t`` [s].
+
+    ``reading_stamp`` (a ``builtin_interfaces/Time``, copied) and ``reading_cycle``
+    name the ``wheel_states`` reading the command answers; cycle 0: none.
+    """
     from omni_polar_msgs.msg import WheelVoltages
 
-    msg = WheelVoltages(voltage=[float(v) for v in voltage])
+    msg = WheelVoltages(voltage=[float(v) for v in voltage], reading_cycle=int(reading_cycle))
     msg.header.stamp = seconds_to_stamp(t)
     msg.header.frame_id = frame_id
+    if reading_stamp is not None:
+        msg.reading_stamp = reading_stamp
     return msg
 
 
 # ------------------------------------------------------------------- polar pose
-def polar_pose_msg(t, z, z_dot, xy, frame_id="odom"):
-    """Return ``omni_polar_msgs/PolarPose`` of ``z``, ``z_dot`` (3,), ``xy`` (2,)."""
+def polar_pose_msg(t, z, z_dot, xy, frame_id="odom", cycle=0, stamp=None):
+    """Return ``omni_polar_msgs/PolarPose`` of ``z``, ``z_dot`` (3,), ``xy`` (2,).
+
+    ``cycle`` and ``stamp`` (a ``builtin_interfaces/Time``, copied as it is
+    instead of ``t``) are those of the wheel state the pose was computed from.
+    """
     from omni_polar_msgs.msg import PolarPose
 
     msg = PolarPose(r=float(z[0]), phi=float(z[1]), theta=float(z[2]),
                     r_dot=float(z_dot[0]), phi_dot=float(z_dot[1]),
-                    theta_dot=float(z_dot[2]), x=float(xy[0]), y=float(xy[1]))
-    msg.header.stamp = seconds_to_stamp(t)
+                    theta_dot=float(z_dot[2]), x=float(xy[0]), y=float(xy[1]),
+                    cycle=int(cycle))
+    msg.header.stamp = seconds_to_stamp(t) if stamp is None else stamp
     msg.header.frame_id = frame_id
     return msg
 

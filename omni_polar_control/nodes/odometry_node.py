@@ -2,7 +2,12 @@
 
 Subscribes ``wheel_states`` (sensor-data QoS) and the optional
 ``pose_correction`` (geometry_msgs/PoseWithCovarianceStamped); publishes
-``polar_pose`` and ``odom`` once per wheel state; serves ``~/set_pose``.
+``polar_pose`` and ``odom`` once per wheel state, at once (the sample-triggered
+controller steps on each pose: ``polar_pose`` goes first and carries the wheel
+state's stamp and ``cycle``); serves ``~/set_pose``. ``bringup
+--single-process`` hands each pose to the controller by a direct call too
+(``pose_sinks``). The real-time options (`omni_polar_control.nodes.realtime`)
+are applied at start.
 A wheel state with non-finite values, or stamped earlier than the previous
 one, is dropped and counted (no pose is published for it, so the controller
 sees its input go stale and commands 0 V).
@@ -13,7 +18,6 @@ tf2_ros ships with a system ROS 2 (the robot PC) but not with the PyPI
 wheels: there the node says so once and ``odom`` alone carries the pose.
 """
 
-import math
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -23,25 +27,21 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 
+from omni_polar_control.core import robot_description
 from omni_polar_control.core.errors import require_finite
-from omni_polar_control.core.kinematics import Geometry
 from omni_polar_control.core.odometry import DeadReckoning
 from omni_polar_control.nodes import conversions as conv
+from omni_polar_control.nodes import realtime
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_msgs.msg import PolarPose, WheelState
 from omni_polar_msgs.srv import SetPose
 
 PARAMS = (
-    Param("wheel_distance_l", 0.23, "centre-to-wheel distance L", "m", 0.01, 5.0, True),
-    Param("wheel_radius_r", 0.0508, "wheel radius R", "m", 0.001, 1.0, True),
     Param("initial_pose", [0.01, 0.0, 0.0], "start pose (x, y, theta) of base_link in odom",
           "m, m, rad", -1e4, 1e4, True, length=3),
     Param("polar_origin", [0.0, 0.0], "pole (x, y) of the polar coordinates in odom", "m",
           -1e4, 1e4, True, length=2),
-    Param("counts_per_wheel_rev", 24000.0,
-          "encoder counts per wheel turn (300 x 4 x gear ratio); sets the covariance",
-          "1/rev", 1.0, 1e9, True),
     Param("slip_fraction", 0.01, "1-sigma wheel slip as a fraction of each increment", "-",
           0.0, 1.0),
     Param("correction_timeout_s", 0.5, "pose corrections older than this are ignored", "s",
@@ -50,7 +50,7 @@ PARAMS = (
     Param("base_frame", "base_link", "child frame of odom (REP-105)", "-", read_only=True),
     Param("publish_tf", True, "broadcast odom -> base_link on /tf (needs tf2_ros)", "-",
           read_only=True),
-)
+) + robot_description.ROBOT + realtime.REALTIME  # ROBOT: geometry, encoder covariance
 
 
 def make_broadcaster(node):
@@ -70,9 +70,9 @@ class OdometryNode(Node):
         p = declare_all(self, PARAMS)
         self.add_on_set_parameters_callback(lambda ps: check_update(PARAMS, ps))
         self.odo = DeadReckoning(
-            Geometry(L=p["wheel_distance_l"], R=p["wheel_radius_r"]),
+            robot_description.geometry(p),
             initial_pose=p["initial_pose"], polar_origin=p["polar_origin"],
-            count_resolution=2 * math.pi / p["counts_per_wheel_rev"],
+            count_resolution=robot_description.count_resolution(p),
             slip_fraction=p["slip_fraction"])
         self.odom_frame = p["odom_frame"]
         self.base_frame = p["base_frame"]
@@ -83,11 +83,12 @@ class OdometryNode(Node):
         self.dropped = 0
         self.corrections = 0
         self._last_stamp = None
+        self.pose_sinks = []  # bringup --single-process: called with each pose published
         self.pose_pub = self.create_publisher(PolarPose, "polar_pose", 10)
         self.odom_pub = self.create_publisher(Odometry, "odom", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(WheelState, "wheel_states", self.on_wheels,
-                                 qos_profile_sensor_data)
+        self.sub_wheels = self.create_subscription(WheelState, "wheel_states", self.on_wheels,
+                                                   qos_profile_sensor_data)
         self.create_subscription(PoseWithCovarianceStamped, "pose_correction",
                                  self.on_correction, 10)
         self.create_service(SetPose, "~/set_pose", self.on_set_pose)
@@ -107,8 +108,11 @@ class OdometryNode(Node):
         r, phi = self.odo.polar
         rates = self.odo.polar_rates()
         pose = self.odo.pose
-        self.pose_pub.publish(conv.polar_pose_msg(t, (r, phi, pose[2]), rates, pose[:2],
-                                                  self.odom_frame))
+        polar = conv.polar_pose_msg(t, (r, phi, pose[2]), rates, pose[:2], self.odom_frame,
+                                    msg.cycle, msg.header.stamp)
+        for sink in self.pose_sinks:  # the sample goes on first; monitoring follows
+            sink(polar)
+        self.pose_pub.publish(polar)
         self.odom_pub.publish(conv.odometry_msg(t, pose, self.odo.world_twist(),
                                                 self.odo.twist_body, self.odo.covariance,
                                                 self.odom_frame, self.base_frame))
@@ -161,16 +165,21 @@ def main(args=None):
     """Run the node until SIGINT, SIGTERM or shutdown."""
     stop = init(args)
     node = None
+    code = 0
     try:
         node = OdometryNode()
-        spin(node, stop)
+        realtime.apply({n: node.get_parameter(n).value for n in realtime.NAMES})
+        spin(node, stop, executor=node.get_parameter("executor").value)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except realtime.RealtimeError as exc:
+        print(f"odometry_node: {exc}", file=sys.stderr)
+        code = 1
     finally:
         if node is not None:
             node.destroy_node()
         try_shutdown()
-    return 0
+    return code
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """trajectory_node: publishes the polar reference (z_d, ż_d, z̈_d) at a fixed rate.
 
-The reference is a named scenario (EQUATIONS.md), a user curve ``r = f(phi)``
+The reference is a named scenario (docs/theory.md), a user curve ``r = f(phi)``
 in tracking or path-following mode, or regulation to a fixed pose.
 
 Time base: ``reference_time`` starts at 0 on ``~/start`` (or at launch with
@@ -30,13 +30,14 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
+from omni_polar_control.core import robot_description
+from omni_polar_control.core.curves import curve_from_text
 from omni_polar_control.core.errors import OmniPolarError
 from omni_polar_control.core.references import (
     PathFollowingReference,
     RegulationReference,
     ThetaMode,
     TrackingReference,
-    curve_from_text,
 )
 from omni_polar_control.core.start_ramp import StartRamp
 from omni_polar_control.core.types import ReferenceKind, ReferenceSample
@@ -51,7 +52,7 @@ MODES = ("tracking", "path_following", "regulation")
 PARAMS = (
     Param("rate_hz", 100.0, "publishing rate", "Hz", 1.0, 1000.0, True),
     Param("scenario", "ellipse-robot",
-          "named reference from EQUATIONS.md; empty: use curve/mode below", "-",
+          "named reference (docs/theory.md); empty: use curve/mode below", "-",
           choices=("", *SCENARIOS)),
     Param("curve", "0.2 + 0.1*cos(phi)", "user curve r = f(phi), in metres", "m"),
     Param("mode", "tracking", "kind of reference for a user curve", "-", choices=MODES),
@@ -73,7 +74,7 @@ PARAMS = (
           "0 = off", "s",
           0.0, 60.0),
     Param("frame_id", "odom", "frame of the reference", "-", read_only=True),
-)
+) + robot_description.ROBOT  # declared as in every node (config/platform.yaml is for all)
 
 
 class RunState(enum.Enum):

@@ -9,6 +9,7 @@ already limited them to what the drives can take.
 
 import abc
 import enum
+from typing import NamedTuple
 
 
 class PlantKind(enum.Enum):
@@ -17,6 +18,33 @@ class PlantKind(enum.Enum):
     EQ11 = "eq11"              # the paper's: three independent drives (Eq. 11)
     RIGID_BODY = "rigid_body"  # one rigid body on three motor-driven wheels, with slip
     MUJOCO = "mujoco"          # a multibody model: wheels with passive rollers, contact
+
+
+class PlantState(NamedTuple):
+    """One snapshot of a plant as plain floats (what a fast loop unpacks at once).
+
+    Attributes
+    ----------
+    t : float
+        Plant time [s].
+    x, y, theta : float
+        True body pose in ``odom`` [m, m, rad] (theta unwrapped).
+    q1, q2, q3 : float
+        Wheel angles [rad] (what the encoders count).
+    w1, w2, w3 : float
+        Wheel speeds [rad/s].
+    """
+
+    t: float
+    x: float
+    y: float
+    theta: float
+    q1: float
+    q2: float
+    q3: float
+    w1: float
+    w2: float
+    w3: float
 
 
 class Plant(abc.ABC):
@@ -50,3 +78,14 @@ class Plant(abc.ABC):
     @abc.abstractmethod
     def body_velocity(self):
         """Return the true body velocity ``(x', y', theta')`` [m/s, m/s, rad/s] in ``odom``."""
+
+    def state(self):
+        """Return a `PlantState` (time, pose, wheel angles, wheel speeds) as floats.
+
+        This default reads the abstract methods; a plant whose state already is
+        floats returns them directly (the offline simulator calls this each period).
+        """
+        x, y, th = (float(v) for v in self.pose())
+        q1, q2, q3 = (float(v) for v in self.wheel_angles())
+        w1, w2, w3 = (float(v) for v in self.wheel_speeds())
+        return PlantState(float(self.t), x, y, th, q1, q2, q3, w1, w2, w3)

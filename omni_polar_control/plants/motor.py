@@ -1,8 +1,11 @@
 """The wheel drive model of Eq. 11: ``omega_dot = alpha U - beta omega - f``.
 
 ``alpha = k_t / (J R_a r_g)`` [rad/(s² V)], ``beta = k_e k_t / (J R_a) + B / J``
-[1/s], ``f = Td / (J r_g)`` [rad/s²] (EQUATIONS.md, "Motors"). The same
-functions drive the offline simulator and the ``sim`` hardware backend.
+[1/s], ``f = Td / (J r_g)`` [rad/s²] (docs/theory.md, Motors). The plant
+that integrates it (exactly, per wheel) is `omni_polar_control.plants.eq11.Eq11Plant`,
+driven by both the offline simulator and the ``sim`` hardware backend;
+`wheel_acceleration` states the model (tests check the plant against it) and
+`ParamSchedule` gives the plant its alpha, beta over time.
 """
 
 import bisect

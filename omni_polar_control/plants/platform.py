@@ -15,6 +15,7 @@ Taking ``k_t = k_e = k`` (SI) and the viscous part ``b = s beta J``
 `PlatformParams.from_free_wheel` does that; `free_wheel_alpha_beta` inverts it.
 """
 
+import math
 from dataclasses import dataclass, field, replace
 
 from omni_polar_control.core.errors import ParameterError, require_range
@@ -56,7 +57,8 @@ class PlatformParams:
     friction_coefficient : float
         mu between wheel and floor, > 0; ``inf`` = never slips.
     roller_length : float
-        Length of one passive roller [m] (the multibody model's bumps).
+        Length of one passive roller [m] (the multibody model's bumps);
+        default 17 mm: 20 of them cover the rim (pitch ``2 pi R / 20`` = 16 mm).
     rollers_per_wheel : int
     supply_voltage : float
         The drives' limit [V] (stall torque is quoted at it).
@@ -76,15 +78,16 @@ class PlatformParams:
     coulomb_friction: float = 0.0192
     wheel_spread: tuple = (1.0, 1.0, 1.0)
     friction_coefficient: float = 0.6
-    roller_length: float = 0.012
+    roller_length: float = 0.017
     rollers_per_wheel: int = 20
     supply_voltage: float = 24.0
 
     def __post_init__(self):
         for name in ("body_mass", "yaw_inertia", "gear_ratio", "wheel_inertia",
                      "torque_constant", "emf_constant", "armature_resistance",
-                     "friction_coefficient", "roller_length", "supply_voltage"):
+                     "roller_length", "supply_voltage"):
             require_range(name, getattr(self, name), 0.0, low_open=True)
+        _require_mu(self.friction_coefficient)
         for name in ("armature_inductance", "viscous_friction", "coulomb_friction"):
             require_range(name, getattr(self, name), 0.0)
         if len(self.wheel_spread) != 3 or not all(s > 0 for s in self.wheel_spread):
@@ -136,11 +139,49 @@ class PlatformParams:
         beta = (n * n * self.torque_constant * self.emf_constant / r_a + self.viscous_friction) / j
         return alpha, beta
 
+    def normal_loads(self):
+        """Return the static normal loads of wheels 1..3 [N], shape (3,) tuple.
+
+        Wheel i touches the floor at ``L (cos a_i, sin a_i)``, ``a_i = 2 pi i / 3``
+        (the convention of ``kinematics.P``). The loads carry the weight
+        ``m g`` and its moment about the centre, ``m g com_offset``; with the
+        wheels 120° apart ``sum_i e_i e_i^T = (3/2) I`` gives
+        ``N_i = (m g / 3) (1 + 2 e_i . com_offset / L)``.
+
+        Raises
+        ------
+        ParameterError
+            Naming ``com_offset`` if a load is not positive (the centre of mass
+            is not inside the wheels' triangle: the robot would tip over).
+        """
+        weight = self.body_mass * GRAVITY
+        big_l = self.geometry.L
+        loads = []
+        for i in range(3):
+            a = 2.0 * math.pi * i / 3.0
+            lever = math.cos(a) * self.com_offset[0] + math.sin(a) * self.com_offset[1]
+            loads.append(weight / 3.0 * (1.0 + 2.0 * lever / big_l))
+        if min(loads) <= 0.0:
+            raise ParameterError("com_offset", self.com_offset,
+                                 "must lie inside the triangle of the wheels' contacts")
+        return tuple(loads)
+
     def stall_torque(self):
         """Return the wheel-side stall torque [N·m] at ``supply_voltage``."""
-        return self.gear_ratio * self.torque_constant * self.supply_voltage / self.armature_resistance
+        return (self.gear_ratio * self.torque_constant * self.supply_voltage
+                / self.armature_resistance)
 
     def with_mass(self, body_mass):
         """Return a copy with another body mass; the yaw inertia scales with it (same shape)."""
         return replace(self, body_mass=body_mass,
                        yaw_inertia=self.yaw_inertia * body_mass / self.body_mass)
+
+
+def _require_mu(mu):
+    """Check the floor's friction coefficient: > 0, ``inf`` allowed (never slips)."""
+    try:
+        x = float(mu)
+    except (TypeError, ValueError):
+        raise ParameterError("friction_coefficient", mu, "must be a number") from None
+    if not x > 0.0:  # NaN fails this too
+        raise ParameterError("friction_coefficient", mu, "must be > 0 (inf = never slips)")

@@ -1,11 +1,11 @@
-"""The named scenarios of EQUATIONS.md, so every part of the project means the same by them.
+"""The named scenarios of docs/theory.md, so every part of the project means the same by them.
 
 Paper simulations ("The paper's scenarios", Section 5): 1 kHz, no voltage
 limit on the plant, ``f = 0.3`` on every wheel, ``α = β = 0.4``, start
 ``[1 m, 0, 0]``. Robot experiments (Section 6): start ``[0.01 m, 0, 0]``,
 24 V, 100 Hz. "Added here" rows (payload, limaçon ×10): as tabled there.
 
-Durations and settle times that EQUATIONS.md does not fix are chosen here
+Durations and settle times that the paper does not fix are chosen here
 (one lap or the paper's 80 s, settle a quarter of that or so) and listed in
 ``Scenario.notes``.
 """
@@ -15,17 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from omni_polar_control.core.curves import curve_from_text, ellipse, limacon, rose
 from omni_polar_control.core.errors import ParameterError, require_range
-from omni_polar_control.core.references import (
-    PathFollowingReference,
-    ThetaMode,
-    TrackingReference,
-    curve_from_text,
-    ellipse,
-    limacon,
-    rose,
-)
+from omni_polar_control.core.references import PathFollowingReference, ThetaMode, TrackingReference
 from omni_polar_control.core.types import ReferenceKind
+from omni_polar_control.plants.base import PlantKind
 from omni_polar_control.plants.motor import MotorParams, ParamSchedule
 
 #: Disturbance of every paper run [rad/s²] per wheel.
@@ -69,6 +63,10 @@ class Scenario:
     voltage_limit : float or None
         Plant-side clamp of ``|U_i|`` [V]; None = unlimited (the paper's sims).
     description, notes : str
+    plant_kind : PlantKind or None
+        The plant model this scenario runs on; None (every named scenario) =
+        the simulator's ``SimOptions.plant_kind``. (``plant`` above is the
+        drives' true alpha, beta, whatever the model.)
     """
 
     name: str
@@ -85,6 +83,7 @@ class Scenario:
     voltage_limit: float | None = None
     description: str = ""
     notes: str = ""
+    plant_kind: PlantKind | None = None
 
     def params_at(self, t):
         """Return the true ``(alpha, beta)`` at time ``t`` [s]."""
@@ -100,6 +99,8 @@ class Scenario:
         require_range("duration_s", out.duration_s, 0.0, low_open=True)
         require_range("rate_hz", out.rate_hz, 0.0, low_open=True)
         require_range("settle_time_s", out.settle_time_s, 0.0)
+        if out.plant_kind is not None and not isinstance(out.plant_kind, PlantKind):
+            raise ParameterError("plant_kind", out.plant_kind, "must be a PlantKind or None")
         return out
 
 
@@ -161,17 +162,17 @@ def _build():
                  rate_hz=100.0, duration_s=100.0, settle_time_s=20.0,
                  voltage_limit=ROBOT_VOLTAGE,
                  description="rose-1/3 from on the reference; true alpha = 0.25, beta = 0.3",
-                 notes="EQUATIONS.md 'Added here'"),
+                 notes="added by this project (docs/theory.md)"),
         Scenario("limacon-x10", P, _path(lim_robot, 1.0), lim_robot,
                  np.array([0.35, 0.0, math.pi / 2]), rate_hz=100.0, duration_s=30.0,
                  settle_time_s=10.0, voltage_limit=ROBOT_VOLTAGE,
                  description="robot limacon at phi_d' = 1 rad/s (up to 0.35 m/s), on the path",
-                 notes="EQUATIONS.md 'Added here'; path error over 10-30 s"),
+                 notes="added by this project (docs/theory.md); path error over 10-30 s"),
         Scenario("limacon-x10-payload", P, _path(lim_robot, 1.0), lim_robot,
                  np.array([0.35, 0.0, math.pi / 2]), plant=PAYLOAD_PLANT, rate_hz=100.0,
                  duration_s=30.0, settle_time_s=10.0, voltage_limit=ROBOT_VOLTAGE,
                  description="limacon-x10 with true alpha = 0.25, beta = 0.3",
-                 notes="EQUATIONS.md 'Added here'"),
+                 notes="added by this project (docs/theory.md)"),
     ]
     return {s.name: s for s in out}
 

@@ -19,6 +19,7 @@ from omni_polar_control.core.errors import OmniPolarError
 
 CONTROLLERS = ("adaptive", "robust", "kinematic", "cartesian_pi")
 PRESETS = ("paper", "practical")
+PLANTS = ("eq11", "rigid_body", "mujoco")  # omni_polar_control.plants.base.PlantKind values
 
 
 def _positive(name):
@@ -72,12 +73,22 @@ def build_parser():
                    help="where the wheels start within a count, fraction in [0, 1): "
                         "0.5 mid-count (unbiased), 0 on an edge (worst case)")
     p.add_argument("--delay", action="store_true", help="one-sample command delay")
+    p.add_argument("--delay-s", type=float, default=0.0, metavar="SECONDS",
+                   help="command delay [s] (added to --delay), a fraction of a period too: "
+                        "the graph's measured read-to-write latency, e.g. 0.0015")
     p.add_argument("--dac-bits", type=int, default=None, help="DAC resolution [bits]")
     p.add_argument("--voltage-limit", type=_positive("--voltage-limit"), default=None,
                    help="plant voltage clamp [V] (default: the scenario's)")
     p.add_argument("--random-disturbance", action="store_true",
                    help="f uniform in [-f, f] per wheel and period instead of constant")
-    p.add_argument("--slip", type=_fraction, default=0.0, help="wheel slip fraction")
+    p.add_argument("--slip", type=_fraction, default=0.0,
+                   help="wheel slip fraction (eq11 plant)")
+    p.add_argument("--plant", choices=PLANTS, default=None,
+                   help="plant model: eq11 (the paper's drives), rigid_body (one body on three "
+                        "motor-driven wheels, with slip), mujoco (multibody, rollers); "
+                        "default: the scenario's, else eq11")
+    p.add_argument("--coulomb-friction", action="store_true",
+                   help="eq11 plant: f against the motion with stiction instead of constant")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--start-ramp", type=_positive("--start-ramp"), default=None,
                    help="start the reference from rest over this time [s] (default: off)")
@@ -130,6 +141,10 @@ def _scenario(args, parser):
         if not (math.isfinite(args.settle) and args.settle >= 0):
             parser.error(f"--settle must be >= 0, got {args.settle!r}")
         changes["settle_time_s"] = args.settle
+    if args.plant is not None:  # the command line wins over the scenario
+        from omni_polar_control.plants.base import PlantKind
+
+        changes["plant_kind"] = PlantKind(args.plant)
     try:
         return sc.with_changes(**changes) if changes else sc
     except OmniPolarError as exc:
@@ -151,7 +166,8 @@ def main(argv=None):
     sc = _scenario(args, parser)
 
     from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
-    from omni_polar_control.sim.analysis import write_csv, write_figures, write_metrics
+    from omni_polar_control.plants.eq11 import Friction
+    from omni_polar_control.sim.run_files import write_csv, write_figures, write_metrics
     from omni_polar_control.sim.simulate import FROM_SCENARIO, Disturbance, SimOptions, simulate
 
     kind = ControllerKind(args.controller)
@@ -159,10 +175,11 @@ def main(argv=None):
     opts = SimOptions(
         real_encoders=args.real_encoders, gear_ratio=args.gear_ratio,
         encoder_phase=args.encoder_phase,
-        dac_bits=args.dac_bits, delay_steps=1 if args.delay else 0,
+        dac_bits=args.dac_bits, delay_steps=1 if args.delay else 0, delay_s=args.delay_s,
         plant_voltage_limit=FROM_SCENARIO if args.voltage_limit is None else args.voltage_limit,
         disturbance=Disturbance.RANDOM if args.random_disturbance else Disturbance.CONSTANT,
         slip_fraction=args.slip, seed=args.seed, start_ramp_s=args.start_ramp or 0.0,
+        friction=Friction.COULOMB if args.coulomb_friction else Friction.CONSTANT,
     )
     try:
         opts.validate()
@@ -170,7 +187,10 @@ def main(argv=None):
         parser.error(str(exc))
     # A bar only where it helps: runs of more than ~20k steps take a few seconds.
     steps = sc.duration_s * sc.rate_hz
-    res = simulate(sc, kind, config, opts, progress=not args.quiet and steps > 20000)
+    try:
+        res = simulate(sc, kind, config, opts, progress=not args.quiet and steps > 20000)
+    except OmniPolarError as exc:  # e.g. a plant that is not installed, or slip on rigid_body
+        parser.error(str(exc))
 
     safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in sc.name)[:60]
     out = pathlib.Path(args.out or f"out/sim/{safe}_{args.controller}_{args.preset}")
@@ -181,11 +201,13 @@ def main(argv=None):
         write_figures(res, out)
     if not args.quiet:
         m = res.metrics
-        print(f"{sc.name}: {args.controller} ({args.preset}), {m['n_steps']} steps, "
-              f"{m['real_time_factor']:.0f}x real time")
-        for key in ("rms_position_error_m", "rms_path_error_m", "max_abs_voltage_v",
+        plant = (sc.plant_kind or opts.plant_kind).value
+        print(f"{sc.name}: {args.controller} ({args.preset}), {plant} plant, "
+              f"{m['n_steps']} steps, {m['real_time_factor']:.0f}x real time")
+        for key in ("rms_position_error_m", "rms_position_error_measured_m",
+                    "odometry_drift_final_m", "rms_path_error_m", "max_abs_voltage_v",
                     "alpha_hat_final", "beta_hat_final", "mean_speed_scale", "diverged"):
-            print(f"  {key:24s} {m[key]}")
+            print(f"  {key:30s} {m[key]}")
         print(f"  written to {out}")
     return 0
 

@@ -1,29 +1,34 @@
-"""The ``sim`` backend: the Eq. 11 plant in real time behind the hardware interface.
+"""The ``sim`` backend: a plant in real time behind the hardware interface.
 
 Each `read_counts` advances the plant by the wall-clock time elapsed since
 the previous one (capped at ``max_step_s``, so a stalled process does not
 make the robot leap), with the voltages last written held constant (zero-
-order hold, as the DAC does). Wheel speeds follow Eq. 11,
-``omega_dot = alpha U - beta omega - f`` (`omni_polar_control.plants.motor`), with
-α, β from a `ParamSchedule`; the pose integrates ``[x', y', theta'] =
-P(theta)^-1 R omega_ground`` (Eq. 2, `omni_polar_control.core.kinematics`).
-The counters are quantised like the real ones (counts/rev of the encoder
-configuration, 32-bit wrap, per-wheel sign) and the voltages are those the
-DAC codes represent, so the DAC resolution is in the loop too.
+order hold, as the DAC does). The physics is the plant's: by default
+`omni_polar_control.plants.eq11.Eq11Plant`, the same class the offline
+simulator drives (Eq. 11 drives, α, β from a schedule, Eq. 2 pose, slip,
+acceleration noise), or any `PlantKind` through
+`omni_polar_control.plants.factory.make_plant`. What is hardware stays
+here: the counters are quantised like the real ones (counts/rev of the
+encoder configuration, 32-bit wrap, per-wheel sign) and the voltages are
+those the DAC codes represent, so the DAC resolution is in the loop too.
 
-Friction: with ``coulomb_friction`` (the default) f acts against the
-motion, ``f sign(omega)``, and a wheel at rest stays at rest while
-``|alpha U| <= f``; without it f is the constant term of Eq. 11 exactly.
+Friction (Eq. 11 plant): with ``coulomb_friction`` (the default) f acts
+against the motion, ``f sign(omega)``, and a wheel at rest stays at rest
+while ``|alpha U| <= f``; without it f is the constant term of Eq. 11 exactly.
 """
 
-import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from omni_polar_control.core.kinematics import Geometry, body_from_wheel_speeds
+from omni_polar_control.core.errors import OmniPolarError
+from omni_polar_control.core.kinematics import Geometry
+from omni_polar_control.plants.base import PlantKind
+from omni_polar_control.plants.eq11 import Eq11Config, Friction
+from omni_polar_control.plants.factory import make_plant
 from omni_polar_control.plants.motor import MotorParams, ParamSchedule
+from omni_polar_control.plants.platform import PlatformParams
 from omni_polar_hw.backends.base import Backend, BackendError, BackendHealth, BackendStatus
 from omni_polar_hw.encoders import EncoderConfig
 
@@ -64,6 +69,10 @@ class SimConfig:
     max_step_s, substep_s : float
         Cap on one advance and the integration substep [s].
     seed : int
+    plant_kind : PlantKind
+        The plant model (default EQ11: the fields above; the others take ``platform``).
+    platform : PlatformParams or None
+        The rigid-body or multibody plant's platform (None = its defaults).
     """
 
     motor: MotorParams = field(default_factory=MotorParams)
@@ -80,6 +89,18 @@ class SimConfig:
     max_step_s: float = 0.05
     substep_s: float = 0.001
     seed: int = 0
+    plant_kind: PlantKind = PlantKind.EQ11
+    platform: PlatformParams | None = None
+
+    def eq11_config(self):
+        """Return the `Eq11Config` these fields describe."""
+        schedule = ParamSchedule(
+            self.motor, [(t0, t1, MotorParams(a, b)) for t0, t1, a, b in self.schedule])
+        return Eq11Config(geometry=self.geometry, motor=schedule, f=tuple(self.f),
+                          friction=Friction.COULOMB if self.coulomb_friction
+                          else Friction.CONSTANT,
+                          slip=tuple(self.slip), accel_noise=self.accel_noise,
+                          substep_s=self.substep_s)
 
 
 class SimBackend(Backend):
@@ -101,25 +122,57 @@ class SimBackend(Backend):
         self.stage = stage
         self.clock = clock
         c = config
-        self.schedule = ParamSchedule(
-            c.motor, [(t0, t1, MotorParams(a, b)) for t0, t1, a, b in c.schedule])
-        self._f = np.asarray(c.f, dtype=float).reshape(3)
-        self._slip = np.asarray(c.slip, dtype=float).reshape(3)
         self._signs = np.asarray(c.encoder.signs, dtype=np.int64)
-        self._rng = np.random.default_rng(c.seed)
+        # Counter jitter has its own stream: the plant's noise is seeded with `seed`.
+        self._rng = np.random.default_rng([c.seed, 1])
         self._open = False
         self.lagged_s = 0.0
-        self.reset_state()
-
-    def reset_state(self):
-        """Put the robot back at the initial pose, at rest."""
-        self.t = 0.0
-        self.omega = np.zeros(3)
-        self.angle = np.zeros(3)
-        self.pose = np.asarray(self.config.initial_pose, dtype=float).copy()
-        self.body_velocity = np.zeros(3)
+        self.plant = None  # built at the first open: a plant that cannot be built fails there
         self.u = np.zeros(3)
         self._last = None
+
+    def _make_plant(self):
+        c = self.config
+        try:
+            return make_plant(c.plant_kind, c.initial_pose, c.seed,
+                              eq11=c.eq11_config() if c.plant_kind is PlantKind.EQ11 else None,
+                              platform=c.platform)
+        except OmniPolarError as e:
+            raise BackendError(f"sim plant {c.plant_kind.value}: {e}") from e
+
+    def reset_state(self):
+        """Put the robot back at the initial pose, at rest, clock at 0."""
+        if self.plant is None:
+            self.plant = self._make_plant()
+        self.plant.reset(self.config.initial_pose, 0.0)
+        self.u = np.zeros(3)
+        self._last = None
+
+    # The plant's state, as the node and tests read it.
+    @property
+    def t(self):
+        """Simulated time since open [s] (0 before the first open)."""
+        return 0.0 if self.plant is None else self.plant.t
+
+    @property
+    def omega(self):
+        """Wheel speeds [rad/s], shape (3,)."""
+        return self.plant.wheel_speeds()
+
+    @property
+    def angle(self):
+        """Wheel angles [rad] since open, shape (3,) (what the counters count)."""
+        return self.plant.wheel_angles()
+
+    @property
+    def pose(self):
+        """True ``(x, y, theta)`` [m, m, rad], shape (3,)."""
+        return self.plant.pose()
+
+    @property
+    def body_velocity(self):
+        """True ``(x', y', theta')`` [m/s, m/s, rad/s] in ``odom``, shape (3,)."""
+        return self.plant.body_velocity()
 
     def open(self):
         """Start the simulated clock."""
@@ -128,47 +181,8 @@ class SimBackend(Backend):
         self._open = True
 
     def advance(self, dt):
-        """Integrate the plant over ``dt`` [s] with the held voltages."""
-        c = self.config
-        h_max = c.substep_s
-        n = max(1, math.ceil(dt / h_max - 1e-9))
-        h = dt / n
-        for _ in range(n):
-            alpha, beta = self.schedule.at(self.t)
-            drive = alpha * self.u
-            if c.accel_noise > 0:
-                drive = drive + self._rng.normal(0.0, c.accel_noise, 3)
-            if c.coulomb_friction:
-                moving = self.omega != 0
-                f = np.where(moving, self._f * np.sign(self.omega),
-                             np.where(np.abs(drive) > self._f, self._f * np.sign(drive), drive))
-            else:
-                f = self._f
-            a = drive - f
-            w0 = self.omega
-            if beta > 0:
-                e = math.exp(-beta * h)
-                ws = a / beta
-                w1 = ws + (w0 - ws) * e
-                dang = ws * h + (w0 - ws) * (1 - e) / beta
-            else:
-                w1 = w0 + a * h
-                dang = w0 * h + 0.5 * a * h * h
-            if c.coulomb_friction:
-                # Friction cannot reverse a wheel: it stops at zero within the step.
-                crossed = (w0 != 0) & (np.sign(w1) != np.sign(w0))
-                w1 = np.where(crossed, 0.0, w1)
-                dang = np.where(crossed, 0.5 * w0 * h, dang)
-            self.omega = w1
-            self.angle = self.angle + dang
-            ground = (1.0 - self._slip) * dang / h
-            # theta' does not depend on theta (third row of P^-1), so one evaluation
-            # gives the mid-step heading and the second is a midpoint step.
-            th_dot = body_from_wheel_speeds(self.pose[2], ground, c.geometry)[2]
-            v = body_from_wheel_speeds(self.pose[2] + 0.5 * h * th_dot, ground, c.geometry)
-            self.pose = self.pose + h * v
-            self.body_velocity = v
-            self.t += h
+        """Advance the plant by ``dt`` [s] with the held voltages."""
+        self.plant.step(self.u, dt)
 
     def _sync(self):
         if not self._open:

@@ -2,6 +2,7 @@
 # expressed in the `odom` frame (REP-105), and its rates.
 # phi and theta are unwrapped: continuous, not folded into (-pi, pi].
 std_msgs/Header header     # stamp: time of the wheel state it was computed from; frame_id: odom
+uint64 cycle               # that wheel state's cycle (0: not from a wheel state)
 float64 r                  # [m] distance from the polar origin, >= 0
 float64 phi                # [rad] polar angle of the robot's centre, unwrapped
 float64 theta              # [rad] heading of base_link in odom, unwrapped

@@ -14,5 +14,13 @@ uint32[3] raw_counts       # counter values exactly as read from the chips (32 b
 int64[3] counts            # unwrapped accumulated counts since activation (sign-corrected)
 float64[3] angle           # [rad] wheel angles, from counts
 float64[3] velocity        # [rad/s] wheel speeds, from count differences (filtered if configured)
-float64[3] applied_voltage # [V] model voltages actually written this cycle
+float64[3] applied_voltage # [V] model voltages on the DAC when this cycle ended
 uint32 faults              # bit set of FAULT_*
+# Sample clock (see the hardware node): the last command written since the previous
+# wheel_states, the reading it answered and how long after that reading it was written.
+uint64 answered_cycle      # cycle of the reading it answered; 0 = no command written
+float64 answer_latency     # [s] that reading's counter read -> the DAC write; NaN if none
+uint64 missed_samples      # since activation: readings with no answer written within 1.5
+                           # periods (the DAC held the last voltage; sample-triggered only)
+uint64 stale_commands      # since activation: commands not written because they answered
+                           # an older reading than the newest or the one before it

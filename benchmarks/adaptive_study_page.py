@@ -1,142 +1,24 @@
-"""Regenerate docs/adaptive.md: the adaptive law's remedies, measured one by one (issue 4).
+"""The adaptive study's page: docs/adaptive.md written from the runs' metrics.
 
-Run from the repository root:
-``python tools/adaptive_study.py [--jobs 2] [--out docs/adaptive.md]``.
-Deterministic (constant disturbance, fixed seeds). Takes a few minutes on 2 cores.
+`page` turns the metrics of every job (`benchmarks/adaptive_study_cases.py`)
+into the Markdown page; the numbers in its prose are computed from the same
+results, so the page and its tables cannot disagree.
 """
 
-import argparse
 import math
-import multiprocessing
-import pathlib
-import sys
-import time
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
-
-from omni_polar_control.core.controllers import (  # noqa: E402
-    ControllerConfig,
-    ControllerKind,
-    Preset,
+from adaptive_study_cases import (
+    CASES,
+    EPSILONS,
+    REAL,
+    REMEDIES,
+    A,
+    R,
+    job_key,
 )
-from omni_polar_control.core.presets import (  # noqa: E402
-    AdaptationRule,
-    EstimateWindup,
-    Leakage,
-)
-from omni_polar_control.sim.scenarios import SCENARIOS  # noqa: E402
-from omni_polar_control.sim.simulate import SimOptions, simulate  # noqa: E402
 
-A, R, PI = ControllerKind.ADAPTIVE, ControllerKind.ROBUST, ControllerKind.CARTESIAN_PI
-REAL = "real"  # real encoders (r_g = 20, starting mid-count) and a one-sample delay
-EDGE = "edge"  # the same with the wheels starting exactly on a count edge (worst case)
-
-#: The issue-4 additions to PRACTICAL, switched off: the practical preset before issue 4.
-OLD = dict(normalisation=0.0, lambda_beta=2.0, lambda_f=0.0, adaptation_error_limit=None,
-           speed_scale_time_constant=0.0, speed_voltage_margin=1.0)
-FINAL = {}  # the PRACTICAL preset as it is now
-SLOW = dict(speed_scale_time_constant=0.1, speed_voltage_margin=0.8)
-
-#: The measurement cases of the remedy table: (scenario, realism).
-CASES = [("payload", None), ("payload", REAL), ("limacon-x10", None),
-         ("limacon-x10-payload", None), ("limacon-x10-payload", REAL)]
-
-#: (label, controller, overrides of PRACTICAL). Each row changes one thing.
-REMEDIES = [
-    ("practical before issue 4 (gradient, λ = 2, projection, freeze)", A, OLD),
-    ("+ discrete-time (implicit) update", A, dict(OLD, adaptation_rule=AdaptationRule.DISCRETE)),
-    ("+ normalised gradient μ = 1", A, dict(OLD, normalisation=1.0)),
-    ("+ normalised gradient μ = 3", A, dict(OLD, normalisation=3.0)),
-    ("+ normalised gradient μ = 10", A, dict(OLD, normalisation=10.0)),
-    ("+ f̂ (λ_f = 2)", A, dict(OLD, lambda_f=2.0)),
-    ("+ f̂ + μ = 3", A, dict(OLD, lambda_f=2.0, normalisation=3.0)),
-    ("+ f̂ + μ = 3 + smoothed slowdown (0.1 s, 80 %)", A,
-     dict(OLD, lambda_f=2.0, normalisation=3.0, **SLOW)),
-    ("  … + σ-modification σ = 0.01", A, dict(OLD, lambda_f=2.0, normalisation=3.0,
-                                              leakage=Leakage.SIGMA, leakage_gain=0.01, **SLOW)),
-    ("  … + e-modification 0.3", A, dict(OLD, lambda_f=2.0, normalisation=3.0,
-                                         leakage=Leakage.E_MODIFICATION, leakage_gain=0.3,
-                                         **SLOW)),
-    ("  … + dead zone 0.05 on η", A, dict(OLD, lambda_f=2.0, normalisation=3.0, dead_zone=0.05,
-                                          **SLOW)),
-    ("  … + anti-windup SCALE (not FREEZE)", A,
-     dict(OLD, lambda_f=2.0, normalisation=3.0, estimate_windup=EstimateWindup.SCALE, **SLOW)),
-    ("  … + no anti-windup", A, dict(OLD, lambda_f=2.0, normalisation=3.0, anti_windup=False,
-                                     **SLOW)),
-    ("  … + hold while position error > 5 cm", A,
-     dict(OLD, lambda_f=2.0, normalisation=3.0, adaptation_error_limit=0.05, **SLOW)),
-    ("**final** (… + λ_β = 6, λ_f = 10)", A, FINAL),
-    ("final with discrete-time update", A, dict(adaptation_rule=AdaptationRule.DISCRETE)),
-    ("final without f̂", A, dict(lambda_f=0.0)),
-    ("final without normalisation", A, dict(normalisation=0.0)),
-    ("final without smoothed slowdown", A, dict(speed_scale_time_constant=0.0,
-                                                speed_voltage_margin=1.0)),
-    ("final with boundary layer ε = 0.02", A, dict(boundary_layer=0.02)),
-    ("final with boundary layer ε = 0.2", A, dict(boundary_layer=0.2)),
-    ("final with k1 = 6 (both laws would change)", A, dict(k1=6.0)),
-    ("robust, practical before issue 4", R, OLD),
-    ("robust, final practical", R, FINAL),
-    ("robust, final practical, k1 = 6", R, dict(k1=6.0)),
-    ("Cartesian PI, practical before issue 4 (the baseline)", PI, OLD),
-    ("Cartesian PI, final practical (smoothed slowdown)", PI, FINAL),
-]
-
-#: Scenarios of the results table (motors can run them at 24 V) and their rates.
-TABLE_SCENARIOS = ["payload", "limacon-x10", "limacon-x10-payload", "ellipse-robot",
-                   "limacon-robot", "rose-1/3-jump"]
-#: Scenarios the stability sweep runs (everything the motors can run at 24 V).
-SWEEP_SCENARIOS = ["payload", "limacon-x10", "limacon-x10-payload", "ellipse-robot",
-                   "limacon-robot", "rose-1/3", "rose-4", "rose-1/3-jump"]
-INIT_ERRORS = [(1.5, 1.5), (0.5, 0.5), (1.5, 0.5), (0.5, 1.5)]
-
-
-def _options(realism):
-    if realism is None:
-        return None
-    return SimOptions(real_encoders=True, delay_steps=1,
-                      encoder_phase=0.0 if realism == EDGE else 0.5)
-
-
-def _run(job):
-    scenario, kind, preset, overrides, realism, rate, duration = job
-    sc = SCENARIOS[scenario]
-    changes = {}
-    if rate is not None:
-        changes["rate_hz"] = rate
-    if duration is not None:
-        changes["duration_s"] = duration
-    if changes:
-        sc = sc.with_changes(**changes)
-    cfg = ControllerConfig.preset(preset, **overrides)
-    res = simulate(sc, kind, cfg, _options(realism))
-    m = dict(res.metrics)
-    f_hat = res.estimates.get("f_hat")
-    m["f_hat_final"] = float(f_hat[-1]) if f_hat is not None and len(f_hat) else math.nan
-    import numpy as np
-
-    # Voltage chatter: the step of U from one period to the next, after the settle time.
-    du = np.abs(np.diff(res.voltage[res.t >= res.settle_time_s], axis=0))
-    m["voltage_step_mean_v"] = float(du.mean()) if du.size else math.nan
-    m["voltage_step_p99_v"] = float(np.percentile(du, 99)) if du.size else math.nan
-    if scenario == "rose-1/3-jump":
-        sel = (res.t >= 30.0) & (res.t < 36.0)
-        zd = res.z_d[sel]
-        dx = res.xy[sel, 0] - zd[:, 0] * _cos(zd[:, 1])
-        dy = res.xy[sel, 1] - zd[:, 0] * _sin(zd[:, 1])
-        m["jump_window_rms_m"] = float(math.sqrt(sum(dx * dx + dy * dy) / max(1, len(dx))))
-    return job, m
-
-
-def _cos(x):
-    import numpy as np
-
-    return np.cos(x)
-
-
-def _sin(x):
-    import numpy as np
-
-    return np.sin(x)
+from omni_polar_control.core.controllers import Preset
+from omni_polar_control.sim.scenarios import SCENARIOS
 
 
 def _fmt(v, scale=1.0, digits=3):
@@ -193,23 +75,6 @@ TABLE_COLS = [("rms pos [mm]", "rms_position_error_m", 1e3),
               ("f̂ end", "f_hat_final", 1.0)]
 
 
-def table_jobs():
-    """Return the jobs of the results table."""
-    jobs = []
-    for sc in TABLE_SCENARIOS:
-        rates = [None] if sc == "rose-1/3-jump" else [100.0, 200.0]
-        for rate in rates:
-            for kind in (R, A, PI):
-                for preset in (Preset.PAPER, Preset.PRACTICAL):
-                    jobs.append((sc, kind, preset, {}, None, rate, None))
-        if sc in ("payload", "limacon-x10", "limacon-x10-payload"):
-            for kind in (R, A, PI):
-                jobs.append((sc, kind, Preset.PRACTICAL, {}, REAL, 100.0, None))
-    jobs.append(("rose-1/3-jump", R, Preset.PRACTICAL, {}, None, 100.0, None))
-    jobs.append(("rose-1/3-jump", A, Preset.PRACTICAL, {}, None, 100.0, None))
-    return jobs
-
-
 def results_section(results, jobs):
     """Return the Markdown lines of the results table."""
     head = ["scenario", "rate [Hz]", "sensing", "controller", "preset", "diverged"]
@@ -217,25 +82,13 @@ def results_section(results, jobs):
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for job in jobs:
         sc, kind, preset, _ov, realism, rate, _d = job
-        m = results[_key(job)]
+        m = results[job_key(job)]
         rate_txt = _fmt(rate if rate else SCENARIOS[sc].rate_hz)
         cells = [sc, rate_txt, "real enc. + delay" if realism else "ideal", kind.value,
                  preset.value, _fmt(bool(m["diverged"]))]
         cells += [_fmt(m[key], scale) for _, key, scale in TABLE_COLS]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
-
-
-def sweep_jobs():
-    """Return the jobs of the stability sweep."""
-    jobs = []
-    for sc in SWEEP_SCENARIOS:
-        true_a, true_b = SCENARIOS[sc].plant.alpha, SCENARIOS[sc].plant.beta
-        for rate in (100.0, 200.0):
-            for fa, fb in INIT_ERRORS:
-                ov = dict(alpha_hat_initial=fa * true_a, beta_hat_initial=fb * true_b)
-                jobs.append((sc, A, Preset.PRACTICAL, ov, None, rate, None))
-    return jobs
 
 
 def sweep_section(results, jobs):
@@ -245,7 +98,7 @@ def sweep_section(results, jobs):
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     groups = {}
     for job in jobs:
-        groups.setdefault((job[0], job[5]), []).append(results[_key(job)])
+        groups.setdefault((job[0], job[5]), []).append(results[job_key(job)])
     for (sc, rate), ms in groups.items():
         key = _err_key(sc)
         lo_a = min(m["alpha_hat_min"] for m in ms)
@@ -260,46 +113,10 @@ def sweep_section(results, jobs):
     return lines
 
 
-def main(argv=None):
-    """Run every case and write the Markdown page."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--out", default="docs/adaptive.md")
-    args = ap.parse_args(argv)
-    t0 = time.time()
-    remedy = [(sc, kind, Preset.PRACTICAL, ov, realism, None, None)
-              for _label, kind, ov in REMEDIES for sc, realism in CASES]
-    tjobs = table_jobs()
-    sjobs = sweep_jobs()
-    ejobs = epsilon_jobs()
-    all_jobs = remedy + tjobs + sjobs + ejobs
-    unique = list({_key(j): j for j in all_jobs}.values())
-    with multiprocessing.Pool(args.jobs) as pool:
-        done = dict((_key(j), m) for j, m in pool.imap_unordered(_run, unique, chunksize=1))
-    results = {}
-    for (label, _kind, _ov), block in zip(REMEDIES, _chunks(remedy, len(CASES))):
-        for job in block:
-            results[("remedy", label, job[0], job[4])] = done[_key(job)]
-    for job in tjobs + sjobs + ejobs:
-        results[_key(job)] = done[_key(job)]
-    text = _page(results, tjobs, sjobs, time.time() - t0, len(unique))
-    text += "\n" + "\n".join(_epsilon_lines(results)) + "\n"
-    pathlib.Path(args.out).write_text(text, encoding="utf-8")
-    print(f"wrote {args.out} ({len(unique)} runs, {time.time() - t0:.0f} s)")
-
-
-EPSILONS = ((0.05, {}), (0.02, {"boundary_layer": 0.02}))  # 0.05 is the preset's own
-
-
-def epsilon_jobs():
-    """Both polar laws at the same boundary layers on `payload`, ideal and real sensing."""
-    return [("payload", kind, Preset.PRACTICAL, ov, realism, None, None)
-            for _eps, ov in EPSILONS for kind in (R, A) for realism in (None, REAL)]
-
-
-def _epsilon_lines(results):
+def epsilon_lines(results):
+    """Return the Markdown lines of the boundary-layer comparison."""
     def m(kind, ov, realism):
-        return results[_key(("payload", kind, Preset.PRACTICAL, ov, realism, None, None))]
+        return results[job_key(("payload", kind, Preset.PRACTICAL, ov, realism, None, None))]
 
     lines = [
         "**Boundary layer ε, compared fairly** (both laws at the same ε; `payload`, "
@@ -332,26 +149,21 @@ def _epsilon_lines(results):
     return lines
 
 
-def _key(job):
-    sc, kind, preset, ov, realism, rate, duration = job
-    return (sc, kind.value, preset.value, tuple(sorted((k, repr(v)) for k, v in ov.items())),
-            realism, rate, duration)
+def page(results, tjobs, sjobs, wall, n_runs, edge):
+    """Return the page (without the boundary-layer part, `epsilon_lines`).
 
-
-def _chunks(seq, n):
-    return [seq[i:i + n] for i in range(0, len(seq), n)]
-
-
-def _page(results, tjobs, sjobs, wall, n_runs):
-    jump = {(k, rate): results[_key(("rose-1/3-jump", k, Preset.PRACTICAL, {}, None, rate,
+    ``wall`` [s] and ``n_runs`` are quoted in its first paragraph; ``edge``
+    maps `A` and `R` to the metrics of the `EDGE` payload runs.
+    """
+    jump = {(k, rate): results[job_key(("rose-1/3-jump", k, Preset.PRACTICAL, {}, None, rate,
                                      None))]
             for k in (R, A) for rate in (None, 100.0)}
     out = [
-        "# The adaptive law, made to survive sampling (issue 4)",
+        "# The adaptive law, made to survive sampling",
         "",
-        "Regenerate with `python tools/adaptive_study.py` (deterministic; "
+        "Regenerate with `python benchmarks/adaptive_study.py` (deterministic; "
         f"{n_runs} runs, {wall:.0f} s on this machine). Scenarios as in "
-        "`../shared/EQUATIONS.md`; every run with the disturbance f = 0.3 on. "
+        "docs/theory.md (Scenarios); every run with the disturbance f = 0.3 on. "
         "Path error = distance to the curve; position error = distance to the "
         "moving reference point. \"real\" = quantized encoders (r_g = 20, dead "
         "reckoning of the counts) **and** a one-sample command delay.",
@@ -396,24 +208,23 @@ def _page(results, tjobs, sjobs, wall, n_runs):
         "`limacon-robot`, `limacon-x10` and `limacon-x10-payload` rows above (the "
         "paper's own 15 + 10 cos φ limaçon is beyond 24 V).",
         "",
-        _closing_note(results),
+        _closing_note(results, edge),
     ]
     return "\n".join(out) + "\n"
 
 
-def _closing_note(results):
+def _closing_note(results, edge):
     def g(label, sc, realism, key=None):
         return results[("remedy", label, sc, realism)][key or _err_key(sc)]
 
     fin = "**final** (… + λ_β = 6, λ_f = 10)"
     rob = "robust, final practical"
-    pi = "Cartesian PI, practical before issue 4 (the baseline)"
+    pi = "Cartesian PI, practical before the remedies (the baseline)"
     pay_a = g(fin, "payload", REAL, "rms_position_error_measured_m")
     pay_r = g(rob, "payload", REAL, "rms_position_error_measured_m")
     pay_ai, pay_ri = g(fin, "payload", None), g(rob, "payload", None)
     pay_at, pay_rt = g(fin, "payload", REAL), g(rob, "payload", REAL)
-    edge_a = _run(("payload", A, Preset.PRACTICAL, FINAL, EDGE, None, None))[1]
-    edge_r = _run(("payload", R, Preset.PRACTICAL, FINAL, EDGE, None, None))[1]
+    edge_a, edge_r = edge[A], edge[R]
     edge_at, edge_rt = edge_a["rms_position_error_m"], edge_r["rms_position_error_m"]
     l10_a, l10_p = g(fin, "limacon-x10", None), g(pi, "limacon-x10", None)
     l10p_a, l10p_p = g(fin, "limacon-x10-payload", None), g(pi, "limacon-x10-payload", None)
@@ -472,7 +283,3 @@ def _closing_note(results):
         "barely excites ``1/α`` (ω̇* ≈ 0), so α̂, β̂ move towards the truth but stay "
         "along the ratio the tracking needs rather than reaching 0.25, 0.3.",
     ])
-
-
-if __name__ == "__main__":
-    main()

@@ -1,0 +1,218 @@
+"""The hardware node's cycle bookkeeping and the messages it fills.
+
+`CycleStats` counts cycles, overruns, counter jumps and backend errors and
+measures the achieved loop rate; the ``fill_*`` functions copy one cycle's
+data into ``WheelState`` / ``nav_msgs/Odometry`` messages, and
+`diagnostic_status` condenses the node's state into one
+``diagnostic_msgs/DiagnosticStatus``. Kept apart from the rclpy node so the
+node reads as its lifecycle and wiring only.
+"""
+
+import math
+import time
+
+from omni_polar_hw.safety import Fault
+
+
+class CycleStats:
+    """Counters of the fixed-rate loop and its achieved rate.
+
+    Attributes
+    ----------
+    counts : dict of str to int
+        ``cycles``, ``overruns``, ``jumps`` and ``backend_errors`` so far
+        (``cycles`` restarts at each activation).
+    rate : float
+        Cycles per second [Hz] over the last `measure_rate` window.
+    """
+
+    def __init__(self):
+        self.counts = {"cycles": 0, "overruns": 0, "jumps": 0, "backend_errors": 0}
+        self.rate = 0.0
+        self._last_t = None
+        self._window = (time.monotonic(), 0)
+
+    def restart(self):
+        """Start a new run: cycle count 0, the next cycle gets the nominal period."""
+        self.counts["cycles"] = 0
+        self._last_t = None
+
+    def tick(self, now, period):
+        """Time one cycle.
+
+        Parameters
+        ----------
+        now : float
+            Monotonic time [s] at the start of the cycle.
+        period : float
+            Nominal period [s], ``1 / rate_hz``.
+
+        Returns
+        -------
+        dt : float
+            Time [s] since the previous cycle (``period`` for the first one).
+        fault : Fault
+            ``Fault.OVERRUN`` when the cycle started more than one whole
+            period late (``dt > 2 period``), else ``Fault.NONE``.
+        """
+        dt = period if self._last_t is None else now - self._last_t
+        self._last_t = now
+        if dt > 2.0 * period:
+            self.counts["overruns"] += 1
+            return dt, Fault.OVERRUN
+        return dt, Fault.NONE
+
+    def measure_rate(self, now):
+        """Update and return `rate` [Hz] over the cycles since the last call at ``now`` [s]."""
+        t0, c0 = self._window
+        c = self.counts["cycles"]
+        if now > t0 and c >= c0:
+            self.rate = (c - c0) / (now - t0)
+        self._window = (now, c)
+        return self.rate
+
+
+def fill_wheel_state(msg, stamp, frame_id, cycle, reading, command, faults, tracker=None):
+    """Fill a ``WheelState`` with one cycle's data and return it.
+
+    Parameters
+    ----------
+    msg : omni_polar_msgs.msg.WheelState
+        Message to fill (modified in place).
+    stamp : rclpy.time.Time
+        Time the counters were read.
+    frame_id : str
+        Header frame.
+    cycle : int
+        Cycle number since activation.
+    reading : omni_polar_hw.encoders.EncoderReading
+        Decoded counters: raw and unwrapped counts, angles [rad], rates [rad/s], shape (3,).
+    command : omni_polar_hw.outputs.DacCommand
+        What the DAC holds (the last write); ``command.volts`` [V], shape (3,).
+    faults : Fault
+        Fault bits of this cycle.
+    tracker : omni_polar_hw.sample_sync.AnswerTracker or None
+        Source of the last answer written since the previous wheel state (taken:
+        the next message reports the next one) and of the missed / stale counts.
+
+    Returns
+    -------
+    omni_polar_msgs.msg.WheelState
+        ``msg``.
+    """
+    msg.header.stamp = stamp.to_msg()
+    msg.header.frame_id = frame_id
+    msg.cycle = cycle
+    msg.raw_counts = [int(x) for x in reading.raw]
+    msg.counts = [int(x) for x in reading.counts]
+    msg.angle = [float(x) for x in reading.angle]
+    msg.velocity = [float(x) for x in reading.velocity]
+    msg.applied_voltage = [float(x) for x in command.volts]
+    msg.faults = int(faults)
+    if tracker is not None:
+        msg.answered_cycle, msg.answer_latency = tracker.take_answer()
+        msg.missed_samples = tracker.counts["missed"]
+        msg.stale_commands = tracker.counts["stale"]
+    else:
+        msg.answer_latency = math.nan
+    return msg
+
+
+def fill_true_pose(msg, stamp, pose, velocity=None):
+    """Fill an ``Odometry`` (odom -> base_link) with the simulated true pose.
+
+    Parameters
+    ----------
+    msg : nav_msgs.msg.Odometry
+        Message to fill (modified in place).
+    stamp : rclpy.time.Time
+        Time of the pose.
+    pose : tuple of float
+        ``(x [m], y [m], theta [rad])`` in odom.
+    velocity : array_like, shape (3,), optional
+        World-frame rates ``(xdot [m/s], ydot [m/s], thetadot [rad/s])``;
+        written as the base_link twist (REP-105) when given.
+
+    Returns
+    -------
+    nav_msgs.msg.Odometry
+        ``msg``.
+    """
+    x, y, th = pose
+    msg.header.stamp = stamp.to_msg()
+    msg.header.frame_id = "odom"
+    msg.child_frame_id = "base_link"
+    msg.pose.pose.position.x = x
+    msg.pose.pose.position.y = y
+    msg.pose.pose.orientation.z = math.sin(th / 2.0)
+    msg.pose.pose.orientation.w = math.cos(th / 2.0)
+    if velocity is not None:  # world-frame rates -> base_link twist
+        c, s = math.cos(th), math.sin(th)
+        msg.twist.twist.linear.x = c * velocity[0] + s * velocity[1]
+        msg.twist.twist.linear.y = -s * velocity[0] + c * velocity[1]
+        msg.twist.twist.angular.z = float(velocity[2])
+    return msg
+
+
+def diagnostic_status(state, cfg, stats, estopped, gate, fault_text, backend, tracker=None):
+    """Condense the hardware node's state into one diagnostic status.
+
+    Parameters
+    ----------
+    state : str
+        Lifecycle state label (``"active"``, ...).
+    cfg : omni_polar_hw.node_config.NodeConfig or None
+        The configuration, None before configure.
+    stats : CycleStats
+        Loop counters; ``stats.rate`` is reported as the achieved rate [Hz].
+    estopped : bool
+        Whether the e-stop is latched.
+    gate : omni_polar_hw.safety.CommandGate or None
+        The command gate (its counters and latched faults), None before configure.
+    fault_text : str
+        Text of the last fault, "" if none.
+    backend : omni_polar_hw.backends.base.Backend or None
+        The open backend (its health), None when closed.
+    tracker : omni_polar_hw.sample_sync.AnswerTracker or None
+        The sample clock's counts (missed samples, stale commands) and the
+        read→write latency p50 / p99 / max [ms] of its recent answers.
+
+    Returns
+    -------
+    diagnostic_msgs.msg.DiagnosticStatus
+        ERROR on a fault, WARN on a latched e-stop, else OK.
+    """
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+    st = DiagnosticStatus()
+    st.name = "hardware_node: hardware"
+    st.hardware_id = cfg.backend.value if cfg else "none"
+    level, text = DiagnosticStatus.OK, "ok"
+    vals = {"state": state,
+            "rate_hz_target": f"{cfg.rate_hz if cfg else 0.0:.1f}",
+            "rate_hz_achieved": f"{stats.rate:.1f}", "estop": str(estopped)}
+    vals.update({k: str(v) for k, v in stats.counts.items()})
+    if tracker is not None:
+        vals["sync"] = tracker.mode.value
+        c = tracker.counts
+        vals.update(missed_samples=str(c["missed"]), stale_commands=str(c["stale"]),
+                    answered_samples=str(c["answered"]))
+        vals.update(tracker.latency_summary())
+    if gate is not None:
+        vals.update({k: str(v) for k, v in gate.counts.items()})
+        vals["latched_faults"] = str(gate.latched)
+        if gate.latched:
+            level, text = DiagnosticStatus.ERROR, fault_text or "fault latched"
+    if fault_text and level == DiagnosticStatus.OK:
+        level, text = DiagnosticStatus.ERROR, fault_text
+    if backend is not None:
+        h = backend.health()
+        vals["backend_status"] = h.status.value
+        vals["backend_message"] = h.message
+        vals["backend_errors"] = str(h.errors)
+        vals.update({f"backend_{k}": v for k, v in (h.details or {}).items()})
+    if level == DiagnosticStatus.OK and estopped:
+        level, text = DiagnosticStatus.WARN, "e-stop latched"
+    st.level, st.message = level, text
+    st.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
+    return st

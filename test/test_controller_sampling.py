@@ -1,0 +1,117 @@
+"""controller_node in this process, sample-triggered, fed by direct calls (no DDS needed).
+
+The law is replaced by a recorder, so what it sees is known exactly: each
+hardware reading once, with ``dt`` the difference of the readings' stamps,
+and each command names the reading it answers. With no sample for
+``input_timeout_s`` the watchdog commands 0 V (HOLD_ZERO), answering no reading.
+"""
+
+import time
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+T = 0.01
+
+
+class RecordingLaw:
+    """Stands in for the controller: records (pose r, dt) of every step, answers 1 V."""
+
+    def __init__(self):
+        self.steps = []
+        self.last_fault = None
+        self.config = None
+
+    def reset(self, meas, keep_estimates=True):
+        pass
+
+    def step(self, meas, ref, dt):
+        from omni_polar_control.core.types import ControlOutput
+
+        self.steps.append((float(meas.z[0]), dt))
+        z = np.zeros(3)
+        return ControlOutput(np.ones(3), z, z, z, {}, 0, 1.0)
+
+
+@pytest.fixture
+def node():
+    import rclpy
+
+    from omni_polar_control.nodes.controller_node import ControllerNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=58)
+    n = ControllerNode(context=ctx)
+    n.controller = RecordingLaw()
+    n.commands = []
+    n.command_sinks.append(n.commands.append)
+    yield n
+    n.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+
+
+def stamp(t):
+    from omni_polar_control.nodes.conversions import seconds_to_stamp
+
+    return seconds_to_stamp(t)
+
+
+def feed(node, cycle, t, r):
+    """One hardware reading ``cycle`` read at ``t``: its wheel state, then its pose."""
+    from omni_polar_msgs.msg import PolarPose, WheelState
+
+    ws = WheelState(cycle=cycle, angle=[0.0] * 3, velocity=[0.0] * 3)
+    ws.header.stamp = stamp(t)
+    pose = PolarPose(r=r, cycle=cycle, x=r)
+    pose.header.stamp, pose.header.frame_id = stamp(t), "odom"
+    node.on_wheels(ws)
+    node.on_pose(pose)
+    return pose
+
+
+def reference(node, t):
+    from omni_polar_msgs.msg import PolarReference
+
+    ref = PolarReference(kind=PolarReference.KIND_REGULATION, z_d=[0.3, 0.0, 0.0],
+                         z_d_dot=[0.0] * 3, z_d_ddot=[0.0] * 3, feasible=True, name="goal")
+    ref.header.stamp, ref.header.frame_id = stamp(t), "odom"
+    node.on_reference(ref)
+
+
+def test_the_law_sees_each_sample_once_with_dt_from_the_stamps(node):
+    now = time.time()
+    reference(node, now)
+    t0 = now - 0.05  # fresh: well inside input_timeout_s (0.1 s)
+    # Readings 1, 2, 3 at 0, 12, 20 ms, reading 2's pose twice (a duplicate); reading 4
+    # is lost, 5 comes at 41 ms: dt = 21 ms, one skipped reading (an overrun).
+    poses = [feed(node, 1, t0, 0.21), feed(node, 2, t0 + 0.012, 0.22)]
+    node.on_pose(poses[1])
+    poses += [feed(node, 3, t0 + 0.020, 0.23), feed(node, 5, t0 + 0.041, 0.25)]
+    law = node.controller.steps
+    assert [r for r, _ in law] == [0.21, 0.22, 0.23, 0.25]           # each reading once
+    assert [dt for _, dt in law] == pytest.approx([T, 0.012, 0.008, 0.021], abs=1e-6)
+    # Each command answers its reading: the pose's stamp as it is, and the cycle.
+    assert [c.reading_cycle for c in node.commands] == [1, 2, 3, 5]
+    assert [c.reading_stamp for c in node.commands] == [p.header.stamp for p in poses]
+    assert all(list(c.voltage) == [1.0, 1.0, 1.0] for c in node.commands)
+    assert node.overruns == 1  # the skipped reading 4
+
+
+def test_no_sample_for_the_input_timeout_gives_zero_volts(node):
+    from omni_polar_msgs.msg import ControllerState
+
+    states = []
+    node.state_pub.publish = states.append  # what it would publish, seen here
+    now = time.time()
+    reference(node, now)
+    feed(node, 1, now, 0.2)
+    node.watchdog()  # a sample just came: the watchdog stays quiet
+    assert len(node.commands) == 1 and node.commands[0].reading_cycle == 1
+    time.sleep(0.12)  # input_timeout_s (0.1 s) without a sample
+    node.watchdog()
+    zero = node.commands[-1]
+    assert len(node.commands) == 2
+    assert list(zero.voltage) == [0.0, 0.0, 0.0] and zero.reading_cycle == 0
+    assert states[-1].status == ControllerState.STATUS_HOLD_ZERO
+    assert len(node.controller.steps) == 1  # the law did not run for it

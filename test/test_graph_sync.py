@@ -1,0 +1,76 @@
+"""The sample-triggered graph on the sim backend, recorded: one clock, and the simulator agrees.
+
+One ``bringup --sim --record`` run (four processes, defaults: sample-triggered,
+100 Hz) of the robot ellipse; the bag is read back as ``bag_report`` does.
+
+- The law runs once per hardware reading: each command answers a reading
+  (``reading_cycle``), no reading twice, and nearly every reading of the
+  window got its own command.
+- The offline simulator, given the latency the hardware node measured as its
+  sub-sample delay (``SimOptions.delay_s``), matches the graph's
+  ``rms_position_error_measured_m`` within 1.5x. Both run the same scenario,
+  law and preset, the plant the sim backend builds from config/platform.yaml
+  and config/sim.yaml (`omni_polar_hw.node_config.build`), 24000-count
+  encoders, a 14-bit DAC over +-24 V and the 2 s start ramp; the error after
+  4 s (soft start and ramp done) over what the graph ran. (Measured here:
+  0.90 mm offline, 0.89-1.25 mm for the graph, the larger on a machine at
+  load 5 with a hundred missed samples.)
+"""
+
+import subprocess
+
+import pytest
+import yaml
+
+from rosproc import REPO, executable, ros_env
+
+pytestmark = pytest.mark.graph
+DOMAIN = 51
+DURATION_S, SETTLE_S = 8.0, 4.0
+
+
+def test_one_law_step_per_reading_and_the_offline_run_agrees(tmp_path):
+    from omni_polar_control.cli.report import read_bag, run_from_bag, sample_clock
+    from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
+    from omni_polar_control.plants.base import PlantKind
+    from omni_polar_control.plants.eq11 import Friction
+    from omni_polar_control.sim.scenarios import SCENARIOS
+    from omni_polar_control.sim.simulate import SimOptions, simulate
+    from omni_polar_hw.node_config import build
+
+    bag = tmp_path / "bag"
+    out = subprocess.run([str(executable("bringup")), "--sim", "--duration", str(DURATION_S),
+                          "--status-period", "0", "--record", str(bag)],
+                         env=ros_env(DOMAIN), capture_output=True, text=True, timeout=90)
+    assert out.returncode == 0, out.stdout + out.stderr
+    data = read_bag(bag)
+
+    cmds = [m for _, m in data["wheel_voltage_cmd"] if m.reading_cycle]
+    cycles = [m.reading_cycle for m in cmds]
+    assert cycles == sorted(set(cycles)), "a reading answered twice, or out of order"
+    wheels = [m.cycle for _, m in data["wheel_states"]]
+    span = set(range(cycles[0], min(cycles[-1], wheels[-1]) + 1))
+    # Readings lost on the way (sensor-data QoS is best effort) are the only gaps.
+    assert len(span & set(cycles)) >= 0.95 * len(span), (len(span), len(cycles))
+
+    run = run_from_bag(bag, SETTLE_S, data=data)
+    clock = sample_clock(data)
+    assert clock["latency_samples"] > 100, clock  # the hardware measured its answers
+    delay = clock["latency_p50_ms"] * 1e-3
+    sc = SCENARIOS["ellipse-robot"].with_changes(duration_s=float(run.t[-1]),
+                                                 settle_time_s=SETTLE_S)
+    cfg = REPO / "config"
+    values = {**yaml.safe_load((cfg / "platform.yaml").read_text())["/**"]["ros__parameters"],
+              **yaml.safe_load((cfg / "sim.yaml").read_text())["hardware_node"]["ros__parameters"]}
+    plant = build(values).sim  # what the graph's sim backend ran
+    opts = SimOptions(real_encoders=True, dac_bits=14, dac_range_v=24.0, start_ramp_s=2.0,
+                      plant_kind=plant.plant_kind, platform=plant.platform, delay_s=delay,
+                      friction=Friction.COULOMB if plant.plant_kind is PlantKind.EQ11
+                      and plant.coulomb_friction else Friction.CONSTANT)
+    offline = simulate(sc, ControllerKind.ADAPTIVE, ControllerConfig.preset(Preset.PRACTICAL),
+                       opts)
+    graph_m = run.metrics["rms_position_error_measured_m"]
+    offline_m = offline.metrics["rms_position_error_measured_m"]
+    assert graph_m > 0 and offline_m > 0
+    ratio = graph_m / offline_m
+    assert 1 / 1.5 <= ratio <= 1.5, (graph_m, offline_m, clock)

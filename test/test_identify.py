@@ -1,0 +1,310 @@
+"""identify on offline excitation runs: the plants stepped directly, real encoders.
+
+Each run is the excitation controller on a plant whose parameters are drawn
+from a seed 25-50 % away from the nominal ones (`excite_run.away`,
+`excite_run.hidden_platform`), read by 24000-count encoders at 100 Hz, the
+pose dead-reckoned from the counts (`excite_run.run_excitation`). The fit
+then sees only what a bag holds. Tolerances are the commissioning targets:
+alpha and beta within 5 %, friction within 10 %, mass and yaw inertia within
+10 % given the true motor constants. The bag tests write MCAP bags with
+rosbags (in requirements/base.txt, not core.txt: marker ``ros``).
+"""
+
+import json
+import math
+import pathlib
+
+import numpy as np
+import pytest
+import yaml
+
+from omni_polar_control.core.excitation import ExcitationConfig, ExcitationController
+from omni_polar_control.core.identification import Recording, RecordingError, check_recording
+from omni_polar_control.core.identification_models import FrictionModel
+from omni_polar_control.core.identification_output import yaml_text
+from omni_polar_control.core.identification_result import identify
+from omni_polar_control.core.kinematics import Geometry, p_matrix
+from omni_polar_control.core.types import Measurement
+from omni_polar_control.plants.eq11 import Eq11Config, Eq11Plant, Friction
+from omni_polar_control.plants.motor import MotorParams
+from omni_polar_control.plants.rigid_body import RigidBodyPlant
+from omni_polar_control.sim.excite_run import (
+    away,
+    hidden_platform,
+    run_excitation,
+    stated_constants,
+)
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+GEOMETRY = Geometry()
+
+
+def _hidden_eq11(seed, friction):
+    """alpha, beta, f per wheel, each 25-50 % off (0.4, 0.4, 0.3)."""
+    rng = np.random.default_rng(seed)
+    alpha, beta = away(rng, 0.4), away(rng, 0.4)
+    f = tuple(away(rng, 0.3) for _ in range(3))
+    return Eq11Config(motor=MotorParams(alpha, beta), f=f, friction=friction)
+
+
+def _eq11_run(seed, friction, duration=40.0, trace=None):
+    cfg = _hidden_eq11(seed, friction)
+    rec = run_excitation(Eq11Plant(cfg), ExcitationConfig(duration_s=duration, seed=seed),
+                         GEOMETRY, trace=trace)
+    return cfg, rec
+
+
+def _within(estimate, truth, share):
+    return abs(estimate / truth - 1.0) <= share
+
+
+@pytest.mark.parametrize("seed,friction,model", [(11, Friction.COULOMB, FrictionModel.COULOMB),
+                                                 (12, Friction.CONSTANT, FrictionModel.CONSTANT)])
+def test_eq11_alpha_beta_within_5_and_friction_within_10_percent(seed, friction, model):
+    cfg, rec = _eq11_run(seed, friction)
+    alpha, beta = cfg.motor.alpha, cfg.motor.beta
+    # The draw really is 25-50 % away from the nominal 0.4, 0.4, 0.3.
+    assert all(0.25 <= abs(v / n - 1.0) <= 0.5 for v, n in ((alpha, 0.4), (beta, 0.4)))
+    res = identify(rec, GEOMETRY)
+    for i, w in enumerate(res.wheels):
+        assert _within(w.alpha.value, alpha, 0.05), (i, w.alpha, alpha)
+        assert _within(w.beta.value, beta, 0.05), (i, w.beta, beta)
+        # The friction model is chosen by the criterion: the plant's own kind.
+        assert w.friction is model, (i, w.friction, w.bic)
+        term = w.fc if model is FrictionModel.COULOMB else w.f0
+        assert _within(term.value, cfg.f[i], 0.10), (i, term, cfg.f[i])
+        # Each 95 % interval is an interval around the estimate, not a point.
+        assert 0.0 < w.alpha.half_width < 0.05 * alpha
+        assert w.check is not None and w.check["method"] == "iv"
+        assert _within(w.check["alpha"].value, alpha, 0.05)
+    # The overlay's scalars (means) are the robot's alpha and beta too.
+    assert _within(float(np.mean(res.alpha)), alpha, 0.05)
+    assert _within(float(np.mean(res.beta)), beta, 0.05)
+    assert max(res.quality["wheels"]["free_run_pct"]) < 15.0
+    overlay = yaml.safe_load(yaml_text(res, "test"))
+    robot = overlay["/**"]["ros__parameters"]
+    assert _within(robot["robot.drive.alpha_nominal"], alpha, 0.05)
+    sim = overlay["hardware_node"]["ros__parameters"]
+    assert sim["sim.coulomb_friction"] is (friction is Friction.COULOMB)
+    assert all(_within(f, t, 0.10) for f, t in zip(sim["sim.f"], cfg.f))
+
+
+def test_rigid_body_mass_and_yaw_inertia_within_10_percent_given_the_motor_constants():
+    params = hidden_platform(3)
+    assert 0.25 <= abs(params.body_mass / 12.0 - 1.0) <= 0.5
+    assert 0.25 <= abs(params.yaw_inertia / 0.47 - 1.0) <= 0.5
+    rec = run_excitation(RigidBodyPlant(params), ExcitationConfig(duration_s=40.0, seed=3),
+                         params.geometry)
+    res = identify(rec, params.geometry, stated_constants(params))
+    body = res.body
+    assert _within(body.body_mass.value, params.body_mass, 0.10), body.body_mass
+    assert _within(body.yaw_inertia.value, params.yaw_inertia, 0.10), body.yaw_inertia
+    # One body couples the wheels: the lumped model runs free better than Eq. 11 per wheel
+    # and gives the overlay's drive parameters.
+    assert res.coupled
+    lumped, per_wheel = (np.mean(res.quality[k]["free_run_pct"]) for k in ("lumped", "wheels"))
+    assert lumped < per_wheel
+    # Its input matrix is the body's: B = M_w^-1 g diag(s) with M_w = J I + R^2 P^-T M P^-1
+    # (M = diag(m, m, I_z)); a push from one wheel accelerates the others.
+    p_inv = np.linalg.inv(p_matrix(0.0, params.geometry.L))
+    m_w = params.wheel_inertia * np.eye(3) + params.geometry.R ** 2 * p_inv.T @ np.diag(
+        [params.body_mass, params.body_mass, params.yaw_inertia]) @ p_inv
+    gain = params.gear_ratio * params.torque_constant / params.armature_resistance
+    b_true = np.linalg.solve(m_w, gain * np.diag(params.wheel_spread))
+    np.testing.assert_allclose(res.lumped.b, b_true, atol=0.03 * np.max(b_true))
+    off = ~np.eye(3, dtype=bool)
+    assert np.mean(res.lumped.b[off]) == pytest.approx(np.mean(b_true[off]), rel=0.1)
+    text = yaml_text(res, "test")
+    robot = yaml.safe_load(text)["/**"]["ros__parameters"]
+    assert _within(robot["robot.body_mass_kg"], params.body_mass, 0.10)
+    # The assumed constants are written out, and said to be assumed.
+    assert robot["robot.motor.armature_resistance_ohm"] == pytest.approx(
+        params.armature_resistance, rel=1e-5)
+    assert "assumed" in text
+
+
+def test_excitation_stays_inside_its_bounds_on_a_fast_drive():
+    # alpha / beta = 3: 12 V would hold a wheel at 36 rad/s; the governor keeps it under 10.
+    cfg = Eq11Config(motor=MotorParams(0.9, 0.3), f=(0.1, 0.1, 0.1), friction=Friction.COULOMB)
+    ex = ExcitationConfig(duration_s=20.0, rotation_amplitude_v=11.0, translation_amplitude_v=8.0)
+    trace = []
+    rec = run_excitation(Eq11Plant(cfg), ex, GEOMETRY, trace=trace)
+    trace = np.array(trace)
+    assert np.max(np.abs(rec.volts)) <= ex.voltage_limit_v + 1e-12
+    assert np.max(np.abs(trace[:, 3:])) <= ex.wheel_speed_limit
+    assert np.max(np.abs(trace[:, 3:])) > 0.6 * ex.wheel_speed_limit  # it did drive hard
+    moved = np.hypot(trace[:, 0] - trace[0, 0], trace[:, 1] - trace[0, 1])
+    assert np.max(moved) <= ex.radius_m
+
+
+def test_the_hold_brings_the_robot_back_and_the_edge_gate_stops_translation():
+    ctl = ExcitationController(ExcitationConfig(), GEOMETRY)
+    ctl.reset(Measurement(0.0, np.array([0.0, 0.0, 0.0]), np.zeros(3)))
+    # 0.45 m out along +x (r = 0.45, phi = 0) at rest, 5 s in: 30 % edge band -> gate 1/3.
+    out = ctl.step(Measurement(5.0, np.array([0.45, 0.0, 0.0]), np.zeros(3)), None, 0.01)
+    assert ctl.estimates()["excite_gate"] == pytest.approx(0.05 / 0.15)
+    # omega_d = P(0) v / R with v along -x: wheel 1 (at angle 0) does not drive x.
+    v_body = np.linalg.pinv(np.array([[0.0, 1.0], [-math.sqrt(3) / 2, -0.5],
+                                      [math.sqrt(3) / 2, -0.5]])) @ out.omega_star * GEOMETRY.R
+    assert v_body[0] < 0.0 and abs(v_body[1]) < 1e-9
+    # Non-finite input: 0 V and the fault named.
+    bad = ctl.step(Measurement(5.0, np.array([np.nan, 0.0, 0.0]), np.zeros(3)), None, 0.01)
+    assert np.all(bad.voltage == 0.0) and ctl.last_fault
+
+
+def _recording(n=3000, dt=0.01, volts=None, angle=None):
+    t = np.arange(n) * dt
+    if volts is None:
+        volts = np.column_stack([6.0 * np.sin(0.7 * t + p) for p in (0.0, 2.0, 4.0)])
+    if angle is None:
+        angle = np.cumsum(volts * dt * 0.3, axis=0)
+    return Recording(t, angle, volts)
+
+
+def test_bad_recordings_are_refused_with_the_problem_named():
+    with pytest.raises(RecordingError, match="too short"):
+        check_recording(_recording(n=500))
+    square = 12.0 * np.sign(np.sin(np.arange(3000)[:, None] * 0.01 * np.array([1.0, 1.3, 1.7])))
+    with pytest.raises(RecordingError, match="saturated throughout"):
+        check_recording(_recording(volts=square))
+    with pytest.raises(RecordingError, match="no motion"):
+        check_recording(_recording(angle=np.zeros((3000, 3))))
+    with pytest.raises(RecordingError, match="no voltage"):
+        check_recording(_recording(volts=np.zeros((3000, 3))))
+    with pytest.raises(RecordingError, match="malformed"):
+        Recording(np.arange(10.0), np.zeros((10, 2)), np.zeros((10, 3)))
+
+
+# --- bags ------------------------------------------------------------------------------------
+def _store(wheel_state=None):
+    """Jazzy's types and the project's; ``wheel_state``: another WheelState definition."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for path in sorted((REPO / "omni_polar_msgs" / "msg").glob("*.msg")):
+        if wheel_state is not None and path.stem == "WheelState":
+            store.register(get_types_from_msg(wheel_state, "omni_polar_msgs/msg/WheelState"))
+            continue
+        store.register(get_types_from_msg(path.read_text(), f"omni_polar_msgs/msg/{path.stem}"))
+    return store
+
+
+def _write_bag(path, rec, wheel_type="omni_polar_msgs/msg/WheelState", store=None,
+               with_wheels=True):
+    """Write ``rec`` as wheel_states (and excitation) messages of an MCAP bag."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    store = store or _store()
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        other = w.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=store)
+        w.write(other, 1, store.serialize_cdr(store.types["nav_msgs/msg/Odometry"](
+            **_defaults(store, "nav_msgs/msg/Odometry")), "nav_msgs/msg/Odometry"))
+        if not with_wheels:
+            return
+        ws = w.add_connection("/wheel_states", wheel_type, typestore=store)
+        ex = w.add_connection("/excitation", "omni_polar_msgs/msg/WheelVoltages",
+                              typestore=store)
+        fields = {f for f, _ in store.fielddefs[wheel_type][1]}
+        for k in range(len(rec.t)):
+            t_ns = int(round((rec.t[k] + 100.0) * 1e9))
+            stamp = store.types["builtin_interfaces/msg/Time"](
+                sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+            values = _defaults(store, wheel_type)
+            if "header" in fields:
+                values["header"] = store.types["std_msgs/msg/Header"](stamp=stamp, frame_id="b")
+            for name, value in (("cycle", k + 1), ("angle", rec.angle[k]),
+                                ("applied_voltage", rec.volts[k])):
+                if name in fields:
+                    values[name] = np.asarray(value, dtype=float) if name != "cycle" else value
+            w.write(ws, t_ns, store.serialize_cdr(store.types[wheel_type](**values), wheel_type))
+            if k + 1 < len(rec.t):
+                vv = _defaults(store, "omni_polar_msgs/msg/WheelVoltages")
+                vv.update(voltage=np.asarray(rec.injected[k + 1], dtype=float),
+                          reading_cycle=k + 1)
+                w.write(ex, t_ns + 1000, store.serialize_cdr(
+                    store.types["omni_polar_msgs/msg/WheelVoltages"](**vv),
+                    "omni_polar_msgs/msg/WheelVoltages"))
+
+
+def _defaults(store, type_name):
+    """Zero values for every field of ``type_name`` (rosbags types need them all)."""
+    out = {}
+    for name, (kind, arg) in store.fielddefs[type_name][1]:
+        out[name] = _zero(store, kind, arg)
+    return out
+
+
+def _zero(store, kind, arg):
+    from rosbags.typesys.base import Nodetype
+
+    if kind == Nodetype.BASE:
+        return "" if arg[0] == "string" else (0.0 if arg[0].startswith("float") else 0)
+    if kind == Nodetype.NAME:
+        return store.types[arg](**_defaults(store, arg))
+    inner, size = arg
+    if inner[0] == Nodetype.BASE and inner[1][0] != "string":
+        dtype = float if inner[1][0].startswith("float") else np.int64 \
+            if inner[1][0] == "int64" else np.uint32 if inner[1][0] == "uint32" else np.uint64
+        return np.zeros(size or 0, dtype=dtype)
+    return [_zero(store, *inner) for _ in range(size or 0)]
+
+
+@pytest.fixture(scope="module")
+def excite_bag(tmp_path_factory):
+    cfg, rec = _eq11_run(21, Friction.COULOMB, duration=24.0)
+    path = tmp_path_factory.mktemp("bags") / "excite"
+    _write_bag(path, rec)
+    return cfg, rec, path
+
+
+@pytest.mark.ros
+def test_identify_reads_the_bag_and_writes_yaml_json_and_figure(excite_bag, tmp_path):
+    from omni_polar_control.cli.identify import main, read_recording
+
+    cfg, rec, path = excite_bag
+    got = read_recording(path)
+    # The run's first command (at t = 0, envelope 0) is 0 V: reading 0 is idle and cut; the
+    # reading before the first non-zero voltage is kept.
+    assert rec.volts[1].tolist() == [0.0, 0.0, 0.0] and np.any(rec.volts[2] != 0.0)
+    np.testing.assert_allclose(got.angle, rec.angle[1:], atol=1e-12)
+    np.testing.assert_allclose(got.t - got.t[0], rec.t[1:] - rec.t[1], atol=1e-8)
+    # volts[k] answers reading k - 1, and so does the excitation message matched to it.
+    np.testing.assert_allclose(got.injected, rec.injected[1:], atol=1e-12)
+    out = tmp_path / "params.yaml"
+    assert main([str(path), "--out", str(out)]) == 0
+    robot = yaml.safe_load(out.read_text())["/**"]["ros__parameters"]
+    assert _within(robot["robot.drive.alpha_nominal"], cfg.motor.alpha, 0.05)
+    assert _within(robot["robot.drive.beta_nominal"], cfg.motor.beta, 0.05)
+    record = json.loads(out.with_suffix(".json").read_text())
+    assert record["wheels"][0]["friction"] == "coulomb"
+    assert (tmp_path / "params_validation.png").stat().st_size > 10_000
+
+
+@pytest.mark.ros
+def test_bad_bags_name_the_problem(excite_bag, tmp_path):
+    from omni_polar_control.cli.identify import main, read_recording
+
+    _, rec, _ = excite_bag
+    _write_bag(tmp_path / "none", rec, with_wheels=False)
+    with pytest.raises(RecordingError, match="no wheel_states"):
+        read_recording(tmp_path / "none")
+    _write_bag(tmp_path / "other", rec.part(0, 50), wheel_type="std_msgs/msg/Header")
+    with pytest.raises(RecordingError, match="message definition.*std_msgs/msg/Header"):
+        read_recording(tmp_path / "other")
+    # An older WheelState without applied_voltage: refused by name.
+    store = _store("std_msgs/Header header\nuint64 cycle\nfloat64[3] angle\n")
+    _write_bag(tmp_path / "old", rec.part(0, 50), store=store)
+    with pytest.raises(RecordingError, match="no field applied_voltage"):
+        read_recording(tmp_path / "old")
+    # A newer one with a field more: read by name, the new field ignored.
+    new = (REPO / "omni_polar_msgs" / "msg" / "WheelState.msg").read_text() + "float64 extra\n"
+    store = _store(new)
+    _write_bag(tmp_path / "new", rec, store=store)
+    np.testing.assert_allclose(read_recording(tmp_path / "new").angle, rec.angle[1:])
+    # Too short and no motion come through the command as exit code 1 with the reason.
+    _write_bag(tmp_path / "short", rec.part(0, 400))
+    assert main([str(tmp_path / "short"), "--out", str(tmp_path / "p.yaml")]) == 1
+    still = Recording(rec.t, np.zeros_like(rec.angle), rec.volts, rec.injected)
+    _write_bag(tmp_path / "still", still)
+    with pytest.raises(RecordingError, match="no motion"):
+        identify(read_recording(tmp_path / "still"), GEOMETRY)
