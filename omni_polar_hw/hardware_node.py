@@ -105,6 +105,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             if done:
                 self.get_logger().info(f"real-time: {', '.join(done)}")
         self._frame = self.get_parameter("frame_id").value
+        self._odom_frame = self.get_parameter("odom_frame").value  # of sim/true_pose
         self._check_stamp = bool(self.get_parameter("check_command_stamp").value)
         self._period = 1.0 / self.cfg.rate_hz
         self.backend = make_backend(self.cfg)
@@ -268,7 +269,8 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             pose = self.backend.true_pose()
             if pose is not None:
                 self.pub_pose.publish(hw_messages.fill_true_pose(
-                    self._Odometry(), stamp, pose, getattr(self.backend, "body_velocity", None)))
+                    self._Odometry(), stamp, pose, getattr(self.backend, "body_velocity", None),
+                    self._odom_frame, self._frame))
 
     # -- inputs ------------------------------------------------------------------
     def on_command(self, msg):

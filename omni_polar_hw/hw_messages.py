@@ -118,7 +118,7 @@ def fill_wheel_state(msg, stamp, frame_id, cycle, reading, command, faults, trac
     return msg
 
 
-def fill_true_pose(msg, stamp, pose, velocity=None):
+def fill_true_pose(msg, stamp, pose, velocity=None, frame_id="odom", child_frame_id="base_link"):
     """Fill an ``Odometry`` (odom -> base_link) with the simulated true pose.
 
     Parameters
@@ -132,6 +132,9 @@ def fill_true_pose(msg, stamp, pose, velocity=None):
     velocity : array_like, shape (3,), optional
         World-frame rates ``(xdot [m/s], ydot [m/s], thetadot [rad/s])``;
         written as the base_link twist (REP-105) when given.
+    frame_id, child_frame_id : str
+        Header frame (odom) and child frame (base_link): the hardware node's
+        ``odom_frame`` and ``frame_id`` (a robot's namespace prefixes them).
 
     Returns
     -------
@@ -140,8 +143,8 @@ def fill_true_pose(msg, stamp, pose, velocity=None):
     """
     x, y, th = pose
     msg.header.stamp = stamp.to_msg()
-    msg.header.frame_id = "odom"
-    msg.child_frame_id = "base_link"
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
     msg.pose.pose.position.x = x
     msg.pose.pose.position.y = y
     msg.pose.pose.orientation.z = math.sin(th / 2.0)

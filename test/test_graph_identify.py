@@ -2,8 +2,8 @@
 
 The sim backend hides its plant (``sim.alpha``, ``sim.beta``, ``sim.f`` set on
 the command line, unlike the robot description's 0.4, 0.4); identify sees
-only the bag. Measured here (16 s run, e-stop at 12 s): alpha, beta of every
-wheel within 0.5 %, friction within 1.5 %.
+only the bag. Measured here (16 s run, e-stop at 12 s, three runs): alpha of
+every wheel within 0.2 %, beta within 0.6 %, Coulomb friction within 4.3 %.
 """
 
 import json

@@ -12,9 +12,9 @@ One ``bringup --sim --record`` run (four processes, defaults: sample-triggered,
   law and preset, the plant the sim backend builds from config/platform.yaml
   and config/sim.yaml (`omni_polar_hw.node_config.build`), 24000-count
   encoders, a 14-bit DAC over +-24 V and the 2 s start ramp; the error after
-  4 s (soft start and ramp done) over what the graph ran. (Measured here:
-  0.90 mm offline, 0.89-1.25 mm for the graph, the larger on a machine at
-  load 5 with a hundred missed samples.)
+  3 s (the ramp done) over what the graph ran. (Measured here: 1.08 mm
+  offline; the graph 1.08 mm, and 1.34 mm on a machine at load 5 that made it
+  miss a hundred samples.)
 """
 
 import subprocess
@@ -26,7 +26,7 @@ from rosproc import REPO, executable, ros_env
 
 pytestmark = pytest.mark.graph
 DOMAIN = 51
-DURATION_S, SETTLE_S = 8.0, 4.0
+DURATION_S, SETTLE_S = 8.0, 3.0
 
 
 def test_one_law_step_per_reading_and_the_offline_run_agrees(tmp_path):

@@ -5,8 +5,19 @@ Shared by the multi-process graph and the single-process run.
 
 import argparse
 import pathlib
+import re
 
 NODES = ("hardware_node", "odometry_node", "trajectory_node", "controller_node")
+#: Each node's frame-id parameters and their frames (REP-105); ``--namespace NAME``
+#: prefixes them (``NAME/odom``), so two robots' frames do not collide.
+FRAME_PARAMS = {
+    "hardware_node": {"frame_id": "base_link", "odom_frame": "odom"},
+    "odometry_node": {"odom_frame": "odom", "base_frame": "base_link"},
+    "trajectory_node": {"frame_id": "odom"},
+    "controller_node": {"frame_id": "odom", "base_frame": "base_link"},
+}
+# A ROS namespace without its leading slash: tokens of letters, digits, '_', joined by '/'.
+_NAMESPACE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*\Z")
 
 
 def share_dir():
@@ -54,6 +65,11 @@ def parse_args(argv):
                    help="all nodes in one executor in this process")
     p.add_argument("--startup-timeout", type=float, default=30.0,
                    help="give up if the graph is not up within this time [s]")
+    p.add_argument("--namespace", default="", metavar="NAME",
+                   help="run the graph under NAME (several robots in one domain): every node, "
+                        "topic and service as /NAME/... (/diagnostics, /tf stay global), frame "
+                        "ids NAME/odom and NAME/base_link; the recorder records /NAME/...; "
+                        "'-r __ns:=/NAME' after --ros-args does the same")
     p.add_argument("-p", "--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
                    help="override one parameter of one node, e.g. "
                         "trajectory_node:scenario:=limacon-robot (repeatable)")
@@ -69,12 +85,43 @@ def parse_args(argv):
             p.error(f"--params: no such file: {path}")
     if args.record is not None and args.record.exists():
         p.error(f"--record: {args.record} exists already (a bag is never overwritten)")
+    try:
+        args.namespace = resolve_namespace(args.namespace, ros_args)
+    except ValueError as exc:
+        p.error(str(exc))
+    if args.namespace and not any(a.startswith("__ns:=") for a in ros_args):
+        ros_args = [*ros_args, "--ros-args", "-r", f"__ns:=/{args.namespace}"]
     for item in args.param:
         node, sep, rest = item.partition(":")
         if node not in NODES or not sep or ":=" not in rest:
             p.error(f"--param must be NODE:NAME:=VALUE with NODE one of {', '.join(NODES)}, "
                     f"got {item!r}")
     return args, ros_args
+
+
+def resolve_namespace(namespace, ros_args):
+    """Return the graph's namespace without slashes ("" for none).
+
+    From ``--namespace`` or a ``-r __ns:=/NAME`` among the ROS arguments; the
+    two, when both given, must agree. Raises ``ValueError`` naming
+    ``--namespace`` for a name ROS would refuse.
+    """
+    given = [a.partition(":=")[2] for a in ros_args if a.startswith("__ns:=")]
+    ns = namespace.strip("/")
+    if given and ns and given[-1].strip("/") != ns:
+        raise ValueError(f"--namespace {namespace} and -r __ns:={given[-1]} disagree")
+    ns = ns or (given[-1].strip("/") if given else "")
+    if ns and not _NAMESPACE.match(ns):
+        raise ValueError(f"--namespace: {namespace or given[-1]!r} is not a ROS namespace "
+                         "(letters, digits and '_' between '/', not starting with a digit)")
+    return ns
+
+
+def frame_overrides(namespace, node):
+    """Return ``node``'s frame ids as ``name:=NAMESPACE/frame`` items ([] without a namespace)."""
+    if not namespace:
+        return []
+    return [f"{name}:={namespace}/{frame}" for name, frame in FRAME_PARAMS.get(node, {}).items()]
 
 
 def default_params(config, sim):
@@ -98,6 +145,8 @@ def node_overrides(args, node):
         items.append("autostart:=false")
     if node == "controller_node" and getattr(args, "excite", False):
         items.append("controller:=excite")
+    # Before the user's own -p items: a frame given there still wins.
+    items += frame_overrides(getattr(args, "namespace", ""), node)
     for item in args.param:
         name, _, rest = item.partition(":")
         if name == node:
@@ -116,3 +165,64 @@ def override_args(args, node):
     section (``auto_activate: true`` in ``config/sim.yaml``).
     """
     return [arg for item in node_overrides(args, node) for arg in ("-p", f"{node}:{item}")]
+
+
+# ------------------------------------------------------------------ namespace
+# rcl matches a params-file section and a "-p node:name:=value" against the node's
+# full name: "hardware_node" is "/hardware_node" and does not reach "/r1/hardware_node"
+# (measured: its values were silently not applied). A namespaced graph therefore gets
+# copies of the params files with their node sections moved under the namespace, and
+# its overrides as one more file, last, in the node's own (namespaced) section.
+
+
+def namespaced_params(paths, namespace, out_dir):
+    """Copy params files into ``out_dir`` with relative node sections under ``namespace``.
+
+    Parameters
+    ----------
+    paths : list of pathlib.Path
+        The params files, in order.
+    namespace : str
+        The graph's namespace without slashes, e.g. ``"r1"``.
+    out_dir : pathlib.Path
+        Folder for the copies (exists).
+
+    Returns
+    -------
+    list of pathlib.Path
+        One copy per file, same order: a top-level key like ``hardware_node``
+        becomes ``/r1/hardware_node``; absolute and wildcard keys (``/**``)
+        stay as they are.
+    """
+    import yaml
+
+    out = []
+    for i, path in enumerate(paths):
+        data = yaml.safe_load(pathlib.Path(path).read_text()) or {}
+        moved = {(k if str(k).startswith("/") or "*" in str(k) else f"/{namespace}/{k}"): v
+                 for k, v in data.items()}
+        copy = pathlib.Path(out_dir) / f"{i}_{pathlib.Path(path).name}"
+        copy.write_text(yaml.safe_dump(moved, sort_keys=False))
+        out.append(copy)
+    return out
+
+
+def overrides_file(args, node, out_dir):
+    """Write `node_overrides` as a params file in ``node``'s namespaced section; return it."""
+    import yaml
+
+    values = {}
+    for item in node_overrides(args, node):
+        name, _, text = item.partition(":=")
+        values[name] = yaml.safe_load(text)  # typed as rcl types a -p value
+    path = pathlib.Path(out_dir) / f"{node}_overrides.yaml"
+    path.write_text(yaml.safe_dump({f"/{args.namespace}/{node}": {"ros__parameters": values}}))
+    return path
+
+
+def child_param_args(args, node, out_dir):
+    """Return the params arguments of child ``node``: files, then bringup's overrides."""
+    if not getattr(args, "namespace", ""):
+        return [*params_file_args(args.params), *override_args(args, node)]
+    files = namespaced_params(args.params, args.namespace, out_dir)
+    return [*params_file_args(files), "--params-file", str(overrides_file(args, node, out_dir))]

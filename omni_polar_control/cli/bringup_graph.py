@@ -3,6 +3,7 @@
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 
 import rclpy
@@ -13,12 +14,7 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
-from omni_polar_control.cli.bringup_args import (
-    NODES,
-    executable,
-    override_args,
-    params_file_args,
-)
+from omni_polar_control.cli.bringup_args import NODES, child_param_args, executable
 from omni_polar_control.cli.processes import spawn, stop_process
 from omni_polar_control.cli.recorder import TOPICS
 from omni_polar_control.nodes.ros_shutdown import try_shutdown
@@ -77,13 +73,16 @@ class Graph:
         self.monitor = None
         self.died = None
         self.t_running = None
+        self._tmp = None
 
     # ------------------------------------------------------------------ start
     def _start_children(self):
         a = self.args
+        # Namespaced params files and overrides go here (bringup_args.child_param_args).
+        self._tmp = tempfile.mkdtemp(prefix="bringup_params_")
         for name in NODES:
-            cmd = executable(name) + ["--ros-args", *params_file_args(a.params),
-                                      *override_args(a, name), *self.ros_args]
+            cmd = executable(name) + ["--ros-args", *child_param_args(a, name, self._tmp),
+                                      *self.ros_args]
             self.procs[name] = spawn(cmd)
         if a.record is not None:
             self.procs["recorder"] = spawn(self._record_cmd())
@@ -93,7 +92,10 @@ class Graph:
         if shutil.which("ros2") and subprocess.run(["ros2", "bag", "-h"], capture_output=True,
                                                    check=False).returncode == 0:
             # The robot PC: the real rosbag2 recorder, MCAP storage.
-            return ["ros2", "bag", "record", "-s", "mcap", "-o", str(a.record), *TOPICS,
+            # Full names: the graph's namespace, whatever the recorder resolves relative ones to.
+            ns = f"/{a.namespace}" if getattr(a, "namespace", "") else ""
+            topics = [t if t.startswith("/") else f"{ns}/{t}" for t in TOPICS]
+            return ["ros2", "bag", "record", "-s", "mcap", "-o", str(a.record), *topics,
                     *self.ros_args]
         return executable("record") + [str(a.record), *self.ros_args]
 
@@ -151,7 +153,8 @@ class Graph:
             print("bringup: trajectory_node/start did not answer", file=sys.stderr, flush=True)
             return 1
         self.t_running = time.monotonic()
-        print(f"bringup: running ({'sim' if self.args.sim else 'hardware'}; "
+        where = f" in /{self.args.namespace}" if getattr(self.args, "namespace", "") else ""
+        print(f"bringup: running{where} ({'sim' if self.args.sim else 'hardware'}; "
               f"params {' '.join(str(p) for p in self.args.params)})", flush=True)
         return self._supervise(stop)
 
@@ -205,6 +208,8 @@ class Graph:
             stop_process(hw)
         if self.monitor is not None:
             self.monitor.destroy_node()
+        if self._tmp is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
         try_shutdown()
         if self.died is not None:
             print(f"bringup: stopped after {self.died[0]} died", file=sys.stderr, flush=True)

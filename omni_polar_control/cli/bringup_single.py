@@ -15,7 +15,9 @@ replace are removed, so nothing is handled twice. The hardware node's
 real-time options apply to the whole process.
 """
 
+import shutil
 import sys
+import tempfile
 import time
 
 import rclpy
@@ -27,7 +29,12 @@ from omni_polar_control.nodes.ros_shutdown import init, make_executor, try_shutd
 
 def run_single(args, ros_args):
     """Run the graph in this process; return the exit code."""
-    from omni_polar_control.cli.bringup_args import NODES, node_overrides, params_file_args
+    from omni_polar_control.cli.bringup_args import (
+        NODES,
+        namespaced_params,
+        node_overrides,
+        params_file_args,
+    )
     from omni_polar_control.nodes.controller_node import ControllerNode
     from omni_polar_control.nodes.odometry_node import OdometryNode
     from omni_polar_control.nodes.trajectory_node import TrajectoryNode
@@ -36,7 +43,13 @@ def run_single(args, ros_args):
     overrides = {name: [_param(item) for item in node_overrides(args, name)] for name in NODES}
     # Our own SIGINT and SIGTERM (ros_shutdown.init): the context must outlive
     # them so the hardware can be deactivated (0 V) before the nodes go.
-    stop = init(["bringup", "--ros-args", *params_file_args(args.params), *ros_args])
+    files, tmp = args.params, None
+    if getattr(args, "namespace", ""):  # node sections under the namespace (bringup_args)
+        tmp = tempfile.mkdtemp(prefix="bringup_params_")
+        files = namespaced_params(args.params, args.namespace, tmp)
+    stop = init(["bringup", "--ros-args", *params_file_args(files), *ros_args])
+    if tmp is not None:
+        shutil.rmtree(tmp, ignore_errors=True)  # rcl has read the files
     nodes = []
     code = 0
     hw = None

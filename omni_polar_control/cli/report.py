@@ -1,7 +1,9 @@
 """bag_report: a recorded bag → the offline simulator's metrics, CSV and figures.
 
 Works on bags from the robot's ``ros2 bag record`` and from ``bringup
---record`` alike (rosbag2 layout, MCAP or sqlite3), read with ``rosbags``.
+--record`` alike (rosbag2 layout, MCAP or sqlite3), read with ``rosbags``;
+a namespaced graph's (``bringup --namespace NAME``: ``/NAME/...``) under the
+namespace its ``controller_state`` topic is in, unless ``--namespace`` says.
 One row per ``controller_state`` message while the law ran; at each row the
 latest ``polar_pose`` (measured), ``wheel_states`` (applied voltage, wheel
 speeds) and ``reference`` before it, and, on the sim backend, the
@@ -51,8 +53,9 @@ def read_bag(path, namespace=""):
 
     store = typestore_with_project_types()
     wanted = {}
+    ns = f"/{namespace.strip('/')}" if namespace.strip("/") else ""  # "r1", "/r1/": "/r1"
     for topic in TOPICS:
-        full = topic if topic.startswith("/") else f"{namespace.rstrip('/')}/{topic}"
+        full = topic if topic.startswith("/") else f"{ns}/{topic}"
         wanted[full] = topic
     out = {t: [] for t in TOPICS}
     with Reader(pathlib.Path(path)) as reader:
@@ -64,6 +67,26 @@ def read_bag(path, namespace=""):
     for series in out.values():
         series.sort(key=lambda item: item[0])
     return out
+
+
+def detect_namespace(path):
+    """Return the namespace the bag's graph ran in ("" for none), from its topics.
+
+    ``bringup --namespace NAME`` records ``/NAME/controller_state`` and the
+    rest under ``/NAME``. Raises ``ValueError`` when the bag holds several
+    graphs (``--namespace`` must then say which) or none.
+    """
+    from rosbags.rosbag2 import Reader
+
+    with Reader(pathlib.Path(path)) as reader:
+        topics = {c.topic for c in reader.connections}
+    tail = "/controller_state"
+    found = sorted(t[:-len(tail)].strip("/") for t in topics if t.endswith(tail))
+    if len(found) != 1:
+        raise ValueError(f"bag {path}: {len(found)} controller_state topics "
+                         f"({', '.join('/' + n if n else '/' for n in found) or 'none'}): "
+                         "give --namespace")
+    return found[0]
 
 
 def _latest(series, times, t):
@@ -185,14 +208,18 @@ def main(argv=None):
                    help="errors are measured from this time on [s] (default 10)")
     p.add_argument("--polar-origin", type=float, nargs=2, default=(0.0, 0.0),
                    metavar=("X", "Y"), help="pole of (r, phi) in odom [m] (default 0 0)")
-    p.add_argument("--namespace", default="", help="namespace the graph ran in")
+    p.add_argument("--namespace", default=None,
+                   help="namespace the graph ran in (bringup --namespace); default: the one "
+                        "the bag's controller_state topic is in")
     args = p.parse_args(argv)
     if not (args.bag / "metadata.yaml").is_file():
         p.error(f"bag: {args.bag} is not a rosbag2 folder (no metadata.yaml)")
     if not args.settle_time >= 0:
         p.error(f"--settle-time must be >= 0 s, got {args.settle_time}")
-    data = read_bag(args.bag, args.namespace)
     try:
+        if args.namespace is None:
+            args.namespace = detect_namespace(args.bag)
+        data = read_bag(args.bag, args.namespace)
         run = run_from_bag(args.bag, args.settle_time, tuple(args.polar_origin),
                            args.namespace, data=data)
     except ValueError as exc:

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from omni_polar_control.core.errors import require_range
-from omni_polar_control.core.identification import delta_method
 from omni_polar_control.core.identification_models import unpack_lumped
+from omni_polar_control.core.identification_stats import delta_method
 
 _PI1 = np.full((3, 3), 1.0 / 3.0)
 _PI = np.eye(3) - _PI1

@@ -23,22 +23,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from omni_polar_control.core.identification import (
-    Z95,
-    RecordingError,
-    Windows,
-    check_recording,
-)
+from omni_polar_control.core.identification import RecordingError, Windows, check_recording
 from omni_polar_control.core.identification_body import body_from_lumped
 from omni_polar_control.core.identification_models import (
     fit_lumped,
     fit_wheel,
     lumped_one_step,
+    wheel_one_step,
+)
+from omni_polar_control.core.identification_sim import (
     nrmse_percent,
     simulate_lumped,
     simulate_wheels,
-    wheel_one_step,
 )
+from omni_polar_control.core.identification_stats import Z95
 
 COUPLED_GAIN = 1.0     # lumped free-run error at most this share of the per-wheel one: use it
 POOR_RELATIVE = 0.10   # a 95 % half-width above 10 % of the value: "poorly excited"

@@ -52,6 +52,12 @@ class ParameterEstimator:
     """
 
     def __init__(self, nominal, bounds, rate, excitation, dead_zone, leakage, active):
+        self.value = None
+        self.configure(nominal, bounds, rate, excitation, dead_zone, leakage, active)
+        self.reset()
+
+    def configure(self, nominal, bounds, rate, excitation, dead_zone, leakage, active):
+        """Apply new settings (the parameters of the class); keep the estimates, clipped."""
         self.nominal = np.array(nominal, dtype=float)
         self.low = np.array([b[0] for b in bounds], dtype=float)
         self.high = np.array([b[1] for b in bounds], dtype=float)
@@ -63,7 +69,8 @@ class ParameterEstimator:
         self.dead_zone = float(dead_zone)
         self.leakage = float(leakage)
         self.active = np.array(active, dtype=bool)
-        self.reset()
+        if self.value is not None:
+            self.value = np.clip(self.value, self.low, self.high)
 
     def reset(self):
         """Back to the nominal values."""

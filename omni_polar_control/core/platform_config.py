@@ -70,8 +70,14 @@ class PlatformLawConfig:
         [periods] >= 0: the reference is taken this much further ahead (the
         zero-order hold acts, on average, half a period after it starts).
     friction_width : float
-        [rad/s] > 0: Coulomb friction is modelled as ``tau_c tanh(omega / width)``
-        (and compensated on the reference's wheel speeds).
+        [rad/s] > 0: the observer and the adaptation model Coulomb friction as
+        ``tau_c tanh(omega / width)``.
+    friction_compensation_width : float
+        [rad/s] > 0: the law compensates it as ``tau_c tanh(omega_d / width)`` on
+        the reference's wheel speeds ``omega_d``; wider than the model's, so that
+        a wheel's reversal spreads its step of ``2 tau_c / g`` over a few periods
+        (at the voltage margin, a step in one period can set off the path's
+        slowdown loop, `omni_polar_control.core.platform_speed`).
     adaptation_rate : float
         [1/s] >= 0: rate of the normalised gradient on the torque prediction
         error; 0 = no adaptation (the nominal model throughout).
@@ -93,6 +99,9 @@ class PlatformLawConfig:
         [s] >= 0: a soft start (``ControllerConfig.soft_start_time_s > 0``)
         lasts at least this: the practical preset's 2 s ask more torque than
         24 V give when the robot also turns a quarter turn on the way.
+    speed_scale_max_decrease : float
+        [1/s] > 0: path following's speed scale falls at most this fast (a
+        sudden slowdown asks a deceleration that would slow the path further).
     path_error_scale : float
         [m] > 0: path following also slows to ``1 / (1 + (|p - p_d| / e0)²)``
         of its speed: a robot left behind (a saturated transient, a slip) is
@@ -106,7 +115,7 @@ class PlatformLawConfig:
     kp: tuple = (8.0, 8.0, 8.0)
     ki: tuple = (12.0, 12.0, 12.0)
     k1: float = 8.0
-    k2: float = 0.0
+    k2: float = 0.2
     robust_width: float = 0.05
     integral_dead_zone: float = 2e-5
     hold_dead_zone: float = 1e-4
@@ -116,6 +125,7 @@ class PlatformLawConfig:
     delay_periods: int = 1
     feedforward_lead: float = 0.5
     friction_width: float = 0.05
+    friction_compensation_width: float = 0.2
     adaptation_rate: float = 0.5
     adaptation_excitation: float = 2e-3
     adaptation_min_speed: float = 0.3
@@ -127,8 +137,9 @@ class PlatformLawConfig:
     viscous_bounds: tuple = (-0.015, 0.05)
     coulomb_bounds: tuple = (0.0, 0.1)
     soft_start_min_s: float = 4.0
+    speed_scale_max_decrease: float = 1.5
     path_error_scale: float = 0.01
-    speed_voltage_margin: float = 0.9
+    speed_voltage_margin: float = 0.95
 
     def bounds(self):
         """Return the projection boxes: 4 ``(low, high)`` in `ESTIMATE_NAMES` order."""
@@ -151,13 +162,12 @@ class PlatformLawConfig:
             for i, k in enumerate(values):
                 require_range(f"platform.{name}[{i}]", k, 0.0, low_open=low_open)
         for name in ("k1", "k2", "integral_dead_zone", "hold_dead_zone", "feedforward_lead",
-                     "adaptation_rate",
-                     "adaptation_dead_zone", "adaptation_min_speed", "leakage", "integral_leak_s",
-                     "soft_start_min_s"):
+                     "adaptation_rate", "adaptation_dead_zone", "adaptation_min_speed", "leakage",
+                     "integral_leak_s", "soft_start_min_s"):
             require_range(f"platform.{name}", getattr(self, name), 0.0)
         for name in ("robust_width", "integral_limit", "path_error_scale", "observer_bandwidth",
-                     "friction_width",
-                     "adaptation_excitation"):
+                     "friction_width", "friction_compensation_width",
+                     "speed_scale_max_decrease", "adaptation_excitation"):
             require_range(f"platform.{name}", getattr(self, name), 0.0, low_open=True)
         if not (isinstance(self.delay_periods, int) and 0 <= self.delay_periods <= 5):
             raise ParameterError("platform.delay_periods", self.delay_periods,

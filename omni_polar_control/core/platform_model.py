@@ -146,8 +146,7 @@ class InputMap:
         self._pinv_t = self._pinv.T
         rx, ry = (float(v) for v in model.com_offset)
         self._rho = (rx, ry)
-        # M_w = J I + m R² P0^-T A P0^-1 + I_c R² P0^-T e3 e3^T P0^-1
-        # (A: M_b of unit mass, I_c = 0).
+        # M_w = J I + m R² P0^-T A P0^-1 + I_c R² P0^-T e3 e3^T P0^-1, A = M_b(m=1, I_c=0).
         a_unit = body_mass_matrix(1.0, 0.0, model.com_offset)
         self._m_mass = big_r * big_r * self._pinv_t @ a_unit @ self._pinv
         e3 = np.zeros((3, 3))

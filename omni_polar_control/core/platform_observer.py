@@ -67,6 +67,11 @@ class WheelObserver:
         self._k = None
         self.reset()
 
+    def set_bandwidth(self, bandwidth):
+        """Use another bandwidth [rad/s] from the next update on (the state is kept)."""
+        self.bandwidth = float(bandwidth)
+        self._dt = None
+
     def reset(self, omega=(0.0, 0.0, 0.0)):
         """Start again: measured angle 0, speeds ``omega``, no model error."""
         self.q_meas = np.zeros(3)
@@ -151,3 +156,28 @@ def predict(omega, accel_of, voltages, dt):
         angle = angle + 0.5 * dt * (w + w_next)
         w = w_next
     return w, angle
+
+
+def advance_pose(z, body_displacement):
+    """Return the polar pose ``[r, phi, theta]`` after a small body displacement.
+
+    Parameters
+    ----------
+    z : sequence of 3 float
+        Polar pose [m, rad, rad]; ``phi`` stays on its branch (kept where ``r`` ~ 0).
+    body_displacement : sequence of 3 float
+        ``(dx, dy, dtheta)`` in ``base_link`` [m, m, rad] (``R P0^-1 dq`` of the
+        wheel-angle increments), applied at the mid heading.
+    """
+    r, phi, th = (float(v) for v in z)
+    bx, by, dth = (float(v) for v in body_displacement)
+    mid = th + 0.5 * dth
+    c, s = math.cos(mid), math.sin(mid)
+    x = r * math.cos(phi) + c * bx - s * by
+    y = r * math.sin(phi) + s * bx + c * by
+    r_new = math.hypot(x, y)
+    phi_new = phi
+    if r_new > 1e-9:
+        a = math.atan2(y, x)
+        phi_new = a + 2.0 * math.pi * round((phi - a) / (2.0 * math.pi))
+    return np.array((r_new, phi_new, th + dth))

@@ -40,6 +40,9 @@ validated twice (range table, then ``ControllerConfig.validate``) and
 refused with the reason. The robot description (`robot.*`, shared by every
 node: geometry, drives), controller kind, preset and rate are read-only;
 ``alpha_nominal`` and ``beta_nominal`` start at ``robot.drive.*``.
+``controller: platform`` (`omni_polar_control.core.platform_law`) also has
+the ``platform.*`` parameters (`omni_polar_control.core.platform_params`)
+and takes its nominal body, wheels, drives and friction from ``robot.*``.
 """
 
 import dataclasses
@@ -51,7 +54,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 
-from omni_polar_control.core import excitation, robot_description
+from omni_polar_control.core import excitation, platform_params, robot_description
 from omni_polar_control.core.controllers import (
     ControllerConfig,
     ControllerKind,
@@ -59,6 +62,7 @@ from omni_polar_control.core.controllers import (
     make_controller,
 )
 from omni_polar_control.core.errors import OmniPolarError
+from omni_polar_control.core.platform_model import PlatformModel
 from omni_polar_control.core.references import carry
 from omni_polar_control.core.sampling import SYNC_CHOICES, SampleClock, SamplePairer, SyncMode
 from omni_polar_control.core.types import LimitFlags, Measurement, ReferenceSample
@@ -87,6 +91,7 @@ FIXED = (
           "free_running: on a timer at rate_hz", "-", read_only=True, choices=SYNC_CHOICES),
     Param("input_timeout_s", 0.1, "inputs older than this give 0 V", "s", 0.001, 10.0),
     Param("frame_id", "odom", "frame the pose and reference must be in", "-", read_only=True),
+    Param("base_frame", "base_link", "frame of the wheel voltage commands", "-", read_only=True),
 ) + robot_description.ROBOT + realtime.REALTIME
 
 
@@ -152,9 +157,13 @@ class ControllerNode(Node):
             alpha_nominal=fixed["robot.drive.alpha_nominal"],
             beta_nominal=fixed["robot.drive.beta_nominal"])
         self.gains = gain_table(base)
+        if self.kind is ControllerKind.PLATFORM:
+            # Its own gains (platform.*); its nominal platform is the robot description.
+            self.gains += platform_params.PARAMS
+            self.model = PlatformModel.from_fields(**robot_description.platform_fields(fixed))
         self.table = FIXED + self.gains
         values = declare_all(self, self.gains)
-        self.config = config_with(base, values)
+        self.config = self._config_from(base, values)
         self.values = {**fixed, **values}
         if self.excite:
             ex = declare_all(self, excitation.PARAMS)
@@ -169,6 +178,7 @@ class ControllerNode(Node):
 
         self.period = 1.0 / fixed["rate_hz"]
         self.frame = fixed["frame_id"]
+        self.base_frame = fixed["base_frame"]
         self.pose = self.wheels = self.ref = None   # (stamp, payload)
         self.refused = 0
         self.overruns = 0
@@ -203,7 +213,7 @@ class ControllerNode(Node):
             v = prm.value
             new[prm.name] = list(v) if hasattr(v, "__len__") and not isinstance(v, str) else v
         try:
-            cfg = config_with(self.config, new)
+            cfg = self._config_from(self.config, new)
         except OmniPolarError as exc:
             result.successful, result.reason = False, str(exc)
             return result
@@ -211,6 +221,14 @@ class ControllerNode(Node):
         if not self.excite:
             self.controller.config = cfg
         return result
+
+    def _config_from(self, cfg, values):
+        """Return ``cfg`` with the gains of ``values`` (and ``platform.*`` for that law)."""
+        cfg = config_with(cfg, values)
+        if self.kind is ControllerKind.PLATFORM:
+            pc = platform_params.config_from_values(values, self.model)
+            cfg = dataclasses.replace(cfg, platform=pc).validate()
+        return cfg
 
     # --------------------------------------------------------------- inputs
     def on_pose(self, msg):
@@ -320,13 +338,15 @@ class ControllerNode(Node):
             out, status = self._step(now, dt)
             voltage = out.voltage
         stamp, cycle = reading if reading is not None else (None, 0)
-        cmd = conv.wheel_voltages_msg(now, voltage, reading_stamp=stamp, reading_cycle=cycle)
+        cmd = conv.wheel_voltages_msg(now, voltage, self.base_frame, reading_stamp=stamp,
+                                      reading_cycle=cycle)
         for sink in self.command_sinks:  # one process: the hardware writes it now
             sink(cmd)
         self.cmd_pub.publish(cmd)
         if self.excite and out is not None:
             self.excite_pub.publish(conv.wheel_voltages_msg(
-                now, self.controller.injected, reading_stamp=stamp, reading_cycle=cycle))
+                now, self.controller.injected, self.base_frame, reading_stamp=stamp,
+                reading_cycle=cycle))
         compute = time.perf_counter() - t_start
         if skipped > 0 or compute > self.clock.period:
             self.overruns += 1
@@ -395,7 +415,8 @@ def main(args=None):
             # Last word is 0 V (the hardware node would time out anyway).
             if rclpy.ok():
                 now = node.get_clock().now().nanoseconds * 1e-9
-                node.cmd_pub.publish(conv.wheel_voltages_msg(now, (0.0, 0.0, 0.0)))
+                node.cmd_pub.publish(conv.wheel_voltages_msg(now, (0.0, 0.0, 0.0),
+                                                             node.base_frame))
             node.destroy_node()
         try_shutdown()
     return code

@@ -151,7 +151,9 @@ class OdometryNode(Node):
 
     def publish_diagnostics(self):
         """Publish counts of dropped inputs and corrections on /diagnostics."""
-        st = DiagnosticStatus(name=f"{self.get_name()}: odometry", hardware_id="omni_polar")
+        # /diagnostics is shared by every robot of the domain: the name says whose.
+        st = DiagnosticStatus(name=f"{self.get_fully_qualified_name().lstrip('/')}: odometry",
+                              hardware_id="omni_polar")
         st.level = DiagnosticStatus.OK if self.dropped == 0 else DiagnosticStatus.WARN
         st.message = "ok" if self.dropped == 0 else f"{self.dropped} inputs dropped"
         st.values = [KeyValue(key="dropped_inputs", value=str(self.dropped)),
