@@ -18,7 +18,9 @@ The real-time options (`omni_polar_control.nodes.realtime`) are applied at
 the first configure; a refusal fails the configure with the reason.
 A latched fault (backend error,
 frozen counters, an exception in the loop) writes 0 V and takes the node
-through the lifecycle error transition to unconfigured; with
+through the lifecycle error transition to unconfigured; before the loop stops
+(on any deactivation) one last ``wheel_states`` goes out with the fault bits
+and ``FAULT_INACTIVE``, so upstream sees the reason, not silence; with
 ``exit_on_error`` the process then exits with code 1. SIGINT / SIGTERM end
 the spin and the last write is 0 V; the exit code is then 0.
 """
@@ -75,6 +77,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._fault_text = ""
         self._writes = None        # sample_sync.SampledWrites: what to write, when
         self._last_cmd = None      # the DacCommand last written
+        self._last_state = None    # the WheelState last published (for the last word)
         self._realtime_done = False
         # bringup --single-process: called with each published wheel state (direct calls).
         self.state_sinks = []
@@ -146,6 +149,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
 
     def on_deactivate(self, state):
         """Stop the loop and write 0 V; ERROR if a fault brought us here."""
+        self._publish_last()
         self._stop_loop()
         ok = self._write_zero()
         return ERROR if (self.gate and self.gate.latched) or not ok else OK
@@ -177,6 +181,28 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             self._timer.cancel()
             self.destroy_timer(self._timer)
             self._timer = None
+
+    def _publish_last(self):
+        """Publish one last wheel state: the latched faults, e-stop and ``FAULT_INACTIVE``."""
+        msg = self._last_state
+        if msg is None or self.gate is None or not self.gate.active:
+            return
+        self._last_state = None
+        faults = Fault.INACTIVE | self.gate.latched
+        if self.gate.estopped:
+            faults |= Fault.ESTOP
+        # A new reading (same counts, now, 0 V), so a controller steps on it at once.
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.cycle = msg.cycle + 1
+        msg.applied_voltage = [0.0, 0.0, 0.0]
+        msg.faults = int(msg.faults) | int(faults)
+        msg.answered_cycle, msg.answer_latency = 0, float("nan")
+        try:
+            for sink in self.state_sinks:
+                sink(msg)
+            self.pub_state.publish(msg)
+        except Exception as e:  # never in the way of the 0 V that follows
+            self.get_logger().error(f"could not publish the last wheel state: {e!r}")
 
     def _write(self, cmd):
         self.backend.write_outputs(cmd)
@@ -257,6 +283,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             out.faults | extra, self._writes.tracker)
         if frozen.any():
             self.pub_state.publish(msg)
+            self._last_state = msg
             wheels = [i + 1 for i in range(3) if frozen[i]]
             self._fault(Fault.COUNTER_FROZEN, f"counter frozen on wheel(s) {wheels}")
             return
@@ -265,6 +292,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         for sink in self.state_sinks:
             sink(msg)
         self.pub_state.publish(msg)
+        self._last_state = msg
         if self.pub_pose is not None:
             pose = self.backend.true_pose()
             if pose is not None:

@@ -28,6 +28,7 @@ class Fault(enum.IntFlag):
     COMMAND_INVALID = 16
     ESTOP = 32
     OVERRUN = 64
+    INACTIVE = 128  # only in the last wheel state before the node leaves its active state
 
 
 #: Faults that stop the node (0 V, error state) until it is reconfigured.

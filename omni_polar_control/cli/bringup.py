@@ -13,7 +13,9 @@ node last; anything still alive after a grace period is killed with its
 process group. If a child died, bringup names it and exits 1.
 
 ``--single-process`` runs all four nodes in one executor in this process
-(lowest latency; no DDS hop between processes).
+(lowest latency; no DDS hop between processes). ``--namespace NAME`` runs
+the graph under ``/NAME`` with frame ids ``NAME/odom`` and ``NAME/base_link``
+(several robots in one domain; `omni_polar_control.cli.bringup_args`).
 """
 
 import sys

@@ -8,7 +8,7 @@ import time
 
 import rclpy
 from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState
+from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
@@ -17,6 +17,7 @@ from std_srvs.srv import Trigger
 from omni_polar_control.cli.bringup_args import NODES, child_param_args, executable
 from omni_polar_control.cli.processes import spawn, stop_process
 from omni_polar_control.cli.recorder import TOPICS
+from omni_polar_control.cli.service_calls import CallBudget, ServiceCaller
 from omni_polar_control.nodes.ros_shutdown import try_shutdown
 from omni_polar_msgs.msg import ControllerState, PolarPose, WheelState
 
@@ -38,6 +39,12 @@ class Monitor(Node):
         self.create_subscription(PolarPose, "polar_pose",
                                  lambda m: self._count("polar_pose"), 10)
         self.create_subscription(ControllerState, "controller_state", self._on_state, 10)
+        # The clients are made now, before the nodes come up: by the first call both the
+        # request and the reply path are matched (a fresh client per call lost replies).
+        self.caller = ServiceCaller(self, CallBudget(tries=3, timeout_s=3.0))
+        self.caller.prepare([(ChangeState, "hardware_node/change_state"),
+                             (GetState, "hardware_node/get_state"),
+                             (Trigger, "trajectory_node/start")])
 
     def _count(self, name):
         self.counts[name] += 1
@@ -49,18 +56,6 @@ class Monitor(Node):
     def _on_state(self, msg):
         self.counts["controller_state"] += 1
         self.last_state = msg
-
-    def call(self, srv_type, name, request, timeout=5.0):
-        """Call a service and wait; return the response or None."""
-        client = self.create_client(srv_type, name)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                return None
-            future = client.call_async(request)
-            rclpy.spin_until_future_complete(self, future, timeout_sec=timeout)
-            return future.result()
-        finally:
-            self.destroy_client(client)
 
 
 class Graph:
@@ -121,13 +116,10 @@ class Graph:
               flush=True)
         return False
 
-    def _lifecycle(self, transition_id, label, timeout=10.0):
-        req = ChangeState.Request()
-        req.transition.id = transition_id
-        res = self.monitor.call(ChangeState, "hardware_node/change_state", req, timeout)
-        ok = res is not None and res.success
+    def _lifecycle(self, transition_id, label, budget=None):
+        ok, why = self.monitor.caller.transition("hardware_node", transition_id, budget)
         if not ok:
-            print(f"bringup: hardware_node {label} failed", file=sys.stderr, flush=True)
+            print(f"bringup: hardware_node {label} failed: {why}", file=sys.stderr, flush=True)
         return ok
 
     def run(self, stop):
@@ -149,8 +141,12 @@ class Graph:
         if not self._spin_until(lambda: m.counts["wheel_states"] > 0 and
                                 m.counts["polar_pose"] > 0, up, "wheel_states and polar_pose"):
             return 1
-        if m.call(Trigger, "trajectory_node/start", Trigger.Request()) is None:
-            print("bringup: trajectory_node/start did not answer", file=sys.stderr, flush=True)
+        # ~/start is idempotent (a second start while running changes nothing): retrying
+        # after a lost reply is safe.
+        res, why = m.caller.call(Trigger, "trajectory_node/start", Trigger.Request())
+        if res is None or not res.success:
+            why = why or f"it answered: {res.message}"
+            print(f"bringup: trajectory_node/start failed: {why}", file=sys.stderr, flush=True)
             return 1
         self.t_running = time.monotonic()
         where = f" in /{self.args.namespace}" if getattr(self.args, "namespace", "") else ""
@@ -200,7 +196,10 @@ class Graph:
         """Safe order: 0 V first (deactivate), then the others, hardware last."""
         hw = self.procs.get("hardware_node")
         if self.monitor is not None and hw is not None and hw.poll() is None:
-            self._lifecycle(Transition.TRANSITION_DEACTIVATE, "deactivate", timeout=2.0)
+            # Two tries of 2 s: the stop must not hang, and the hardware's own command
+            # timeout gives 0 V anyway when the controller goes.
+            self._lifecycle(Transition.TRANSITION_DEACTIVATE, "deactivate",
+                            CallBudget(tries=2, timeout_s=2.0, ready_timeout_s=2.0))
         for name in ("controller_node", "trajectory_node", "odometry_node", "recorder"):
             if name in self.procs:
                 stop_process(self.procs[name])

@@ -43,7 +43,8 @@ def sample_messages():
     ws = WheelState(cycle=2**40 + 7, raw_counts=[0, 2**32 - 1, 123456789],
                     counts=[-(2**40), 2**40, -5], angle=[0.1, -0.2, 0.3],
                     velocity=[1.5, -2.5, 3.5], applied_voltage=[-24.0, 0.0, 23.5],
-                    faults=WheelState.FAULT_COMMAND_TIMEOUT | WheelState.FAULT_ESTOP,
+                    faults=WheelState.FAULT_COMMAND_TIMEOUT | WheelState.FAULT_ESTOP
+                    | WheelState.FAULT_INACTIVE,
                     answered_cycle=2**40 + 6, answer_latency=1.25e-3, missed_samples=17,
                     stale_commands=2**35 + 3)
     wv = WheelVoltages(voltage=[1.0, -2.0, 3.0], reading_cycle=2**40 + 6,
@@ -54,7 +55,8 @@ def sample_messages():
                          voltage=[7.0, 8.0, -9.0], estimate_names=["alpha_hat", "beta_hat"],
                          estimate_values=[0.39, 0.41],
                          flags=ControllerState.FLAG_SOFT_START, speed_scale=0.75,
-                         compute_time=1.5e-5, overruns=3, cycle=99)
+                         compute_time=1.5e-5, overruns=3, cycle=99,
+                         hold_reason=ControllerState.HOLD_LINK_LOST)
     return {PREFIX + "polar_pose": pose, PREFIX + "reference": ref,
             PREFIX + "wheel_states": ws, PREFIX + "wheel_voltage_cmd": wv,
             PREFIX + "controller_state": cs}

@@ -26,7 +26,8 @@ Per period (derivation and measurements in docs/theory.md, "Platform controller"
    scale (`platform_speed.PathSpeed`).
 
 While frozen (`ControllerBase.freeze`: the drives are off) the integral and
-the estimates hold, and the observer is told that 0 V acts.
+the estimates hold, and the observer is told that 0 V acts. The flag
+``ALPHA_PROJECTED`` says that some physical estimate sat at its box.
 """
 
 import collections

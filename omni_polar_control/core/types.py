@@ -48,6 +48,23 @@ class LimitFlags(enum.IntFlag):
     INPUT_STALE = 128
 
 
+class HoldReason(enum.IntEnum):
+    """Why the controller holds 0 V (``ControllerState.HOLD_*``; NONE while it drives)."""
+
+    NONE = 0
+    ESTOP = 1
+    COMMAND_TIMEOUT = 2
+    BACKEND_FAULT = 3
+    INACTIVE = 4
+    INPUT_STALE = 5
+    LINK_LOST = 6
+
+
+#: Holds after which the drives were off: the reference waits for them (trajectory node).
+DRIVES_OFF = frozenset({HoldReason.ESTOP, HoldReason.COMMAND_TIMEOUT, HoldReason.BACKEND_FAULT,
+                        HoldReason.INACTIVE, HoldReason.LINK_LOST})
+
+
 @dataclass(frozen=True)
 class Measurement:
     """What the controller knows of the robot at time ``t``.

@@ -24,7 +24,17 @@ Safety rule: if any input is missing, older than ``input_timeout_s``
 HOLD_ZERO, never a stale law step. When inputs come back the controller is
 reset: its soft start blends from the pose it then measures. The same
 happens when the reference restarts (``reference_time`` goes backwards) or
-switches (its ``name`` changes). An adaptive law keeps its estimates over
+switches (its ``name`` changes).
+
+The controller follows the hardware's state: while ``wheel_states`` says the
+drives are not driven (``FAULT_ESTOP``, ``FAULT_COMMAND_TIMEOUT``,
+``FAULT_BACKEND`` / ``FAULT_COUNTER_FROZEN``, ``FAULT_INACTIVE``), or an
+input is stale, it holds 0 V without stepping the law (HOLD_ZERO, the reason
+in ``hold_reason``: `omni_polar_control.core.types.HoldReason`; LINK_LOST
+when the hardware's samples stopped coming). Entering a hold freezes the
+law's adaptation and integrators (``freeze``); leaving it resets the law to
+the pose it then measures (soft start from where the robot is) and resumes
+them. The trajectory node pauses its reference meanwhile. An adaptive law keeps its estimates over
 these resets (the drive did not change); they start from the parameters
 only when the node starts.
 
@@ -65,7 +75,7 @@ from omni_polar_control.core.errors import OmniPolarError
 from omni_polar_control.core.platform_model import PlatformModel
 from omni_polar_control.core.references import carry
 from omni_polar_control.core.sampling import SYNC_CHOICES, SampleClock, SamplePairer, SyncMode
-from omni_polar_control.core.types import LimitFlags, Measurement, ReferenceSample
+from omni_polar_control.core.types import HoldReason, LimitFlags, Measurement, ReferenceSample
 from omni_polar_control.nodes import conversions as conv
 from omni_polar_control.nodes import realtime
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
@@ -184,6 +194,8 @@ class ControllerNode(Node):
         self.overruns = 0
         self.cycle = 0
         self.running = False
+        self.hold = HoldReason.NONE
+        self._wheel_faults = 0      # fault bits of the latest wheel state
         self._ref_key = None
         self._last_start = None
         self._pose_reading = None  # free-running: (stamp, cycle) of the latest pose
@@ -246,6 +258,8 @@ class ControllerNode(Node):
         """Keep valid wheel speeds (sample-triggered: pair them with their pose)."""
         got = conv.wheel_state_from_msg(msg)
         item = None if got is None else (got[0], got[2])
+        if got is not None:
+            self._wheel_faults = got[3]
         if self.sync is SyncMode.FREE_RUNNING or item is None:
             self._keep("wheels", item)
             return
@@ -283,6 +297,27 @@ class ControllerNode(Node):
             if item is None or not (-timeout < now - item[0] <= timeout):
                 names.append(slot)
         return names
+
+    def _hold_reason(self, stale):
+        """Return the `HoldReason` of this cycle (NONE: the law may drive)."""
+        f = self._wheel_faults
+        if f & WheelState.FAULT_ESTOP:
+            return HoldReason.ESTOP
+        if f & (WheelState.FAULT_BACKEND | WheelState.FAULT_COUNTER_FROZEN):
+            return HoldReason.BACKEND_FAULT
+        if f & WheelState.FAULT_INACTIVE:
+            return HoldReason.INACTIVE
+        if "pose" in stale or "wheels" in stale:
+            # Samples came before and stopped: the hardware or the link to it is gone.
+            return HoldReason.LINK_LOST if self.clock.last is not None \
+                else HoldReason.INPUT_STALE
+        if f & WheelState.FAULT_COMMAND_TIMEOUT:
+            return HoldReason.COMMAND_TIMEOUT
+        return HoldReason.INPUT_STALE if stale else HoldReason.NONE
+
+    def _resume_law(self):
+        if getattr(self.controller, "frozen", False):
+            self.controller.resume()
 
     def _on_sample(self, pose, wheels):
         """Sample-triggered: one law step on a reading (each reading once)."""
@@ -325,13 +360,18 @@ class ControllerNode(Node):
         t_start = time.perf_counter()
         self.cycle += 1
         stale = self._stale(now)
+        hold = self._hold_reason(stale)
         out = None
-        if stale:
+        if hold is not HoldReason.NONE:
             status = ControllerState.STATUS_HOLD_ZERO if self.running or self.cycle > 1 \
                 else ControllerState.STATUS_IDLE
             if self.running:
-                self.get_logger().warn(f"inputs stale or missing: {', '.join(stale)}: 0 V",
+                what = ", ".join(stale) if stale else "the drives are off"
+                self.get_logger().warn(f"hold ({hold.name.lower()}: {what}): 0 V",
                                        throttle_duration_sec=1.0)
+                freeze = getattr(self.controller, "freeze", None)
+                if freeze is not None:
+                    freeze()  # nothing learns from a response to volts nobody applies
             self.running = False
             voltage = (0.0, 0.0, 0.0)
         else:
@@ -352,7 +392,8 @@ class ControllerNode(Node):
             self.overruns += 1
         state = conv.controller_state_msg(now, self.kind_name, self.preset.name.lower(),
                                           status, out, compute, self.overruns, self.cycle,
-                                          self.frame)
+                                          self.frame, hold_reason=hold)
+        self.hold = hold
         if stale:
             state.flags = int(LimitFlags.INPUT_STALE)
         self.state_pub.publish(state)
@@ -373,7 +414,11 @@ class ControllerNode(Node):
         meas = Measurement(now, self.pose[1], self.wheels[1])
         if not self.running or restarted:
             self.controller.reset(meas, keep_estimates=True)
+            self._resume_law()
             self.running = True
+            # dt since the last reading stepped on spans the hold: one period, not that
+            # (its filters and estimates would take the whole hold as one step: 24 V).
+            dt = min(dt, self.period)
         out = self.controller.step(meas, sample, dt)
         status = ControllerState.STATUS_RUNNING
         if self.controller.last_fault:
@@ -387,7 +432,9 @@ class ControllerNode(Node):
         meas = Measurement(now, self.pose[1], self.wheels[1])
         if not self.running:
             self.controller.reset(meas, keep_estimates=True)
+            self._resume_law()
             self.running = True
+            dt = min(dt, self.period)
         out = self.controller.step(meas, None, dt)
         if self.controller.last_fault:
             self.get_logger().error(f"excitation fault: {self.controller.last_fault}: 0 V",

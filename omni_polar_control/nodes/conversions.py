@@ -204,13 +204,16 @@ def reference_from_msg(msg, frame_id="odom"):
 
 # ------------------------------------------------------------- controller state
 def controller_state_msg(t, controller, preset, status, out, compute_time, overruns, cycle,
-                         frame_id="odom"):
-    """Return ``omni_polar_msgs/ControllerState`` of a `ControlOutput` (or None → zeros)."""
+                         frame_id="odom", hold_reason=0):
+    """Return ``omni_polar_msgs/ControllerState`` of a `ControlOutput` (or None → zeros).
+
+    ``hold_reason`` is a `omni_polar_control.core.types.HoldReason` (its number).
+    """
     from omni_polar_msgs.msg import ControllerState
 
     msg = ControllerState(controller=controller, preset=preset, status=int(status),
                           compute_time=float(compute_time), overruns=int(overruns),
-                          cycle=int(cycle))
+                          cycle=int(cycle), hold_reason=int(hold_reason))
     msg.header.stamp = seconds_to_stamp(t)
     msg.header.frame_id = frame_id
     if out is not None:

@@ -12,6 +12,18 @@ backwards or the reference's ``name`` changes, so a restart blends from the
 robot's actual pose instead of jumping. Before the first start nothing is
 published (the controller then holds 0 V).
 
+The reference waits for the robot: while the controller holds 0 V
+(``controller_state`` status HOLD_ZERO: e-stop, command timeout, a fault, a
+lost link, a stale input) or ``controller_state`` is silent for
+``input_timeout_s`` (judged by this node's arrival times: a stopped process, a
+cut link), the time base stands still (state HELD: tracking's time offset
+grows by the hold time, a path's parameter waits). When the controller drives
+again the reference resumes by itself, from rest (``start_ramp_s``), while the
+controller soft-starts from the pose the robot then has. After an e-stop,
+``resume_after_estop: wait_for_start`` (default) leaves it PAUSED until
+``~/start``, as a person releasing an e-stop expects; ``resume`` goes on by
+itself. A tick far later than planned (this node was stopped) is a hold too.
+
 Path following reads ``speed_scale`` from ``controller_state``: the path
 parameter advances only as fast as the wheels allow.
 
@@ -24,6 +36,7 @@ outrun it. Each ramp costs ``start_ramp_s / 2`` of reference time.
 import enum
 import math
 import sys
+import time
 
 import numpy as np
 from rclpy.executors import ExternalShutdownException
@@ -74,6 +87,11 @@ PARAMS = (
           "0 = off", "s",
           0.0, 60.0),
     Param("frame_id", "odom", "frame of the reference", "-", read_only=True),
+    Param("input_timeout_s", 0.2, "controller_state silent this long: the reference waits",
+          "s", 0.01, 10.0),
+    Param("resume_after_estop", "wait_for_start",
+          "after an e-stop: stay paused until ~/start, or resume by itself", "-",
+          choices=("wait_for_start", "resume")),
 ) + robot_description.ROBOT  # declared as in every node (config/platform.yaml is for all)
 
 
@@ -83,6 +101,7 @@ class RunState(enum.Enum):
     IDLE = 0
     RUNNING = 1
     PAUSED = 2
+    HELD = 3  # the controller holds (or is silent): resumes by itself when it drives
 
 
 def build_reference(p):
@@ -130,6 +149,9 @@ class TrajectoryNode(Node):
         self.speed_scale = 1.0
         self._last_tick = None
         self._held = None
+        self.controller_holds = False  # the last controller_state: a hold (or silence)
+        self._state_arrival = None     # monotonic arrival of the last controller_state
+        self.holds = 0                 # holds the reference waited through
         self.period = 1.0 / self.params["rate_hz"]
         self.pub = self.create_publisher(PolarReference, "reference", 10)
         self.create_subscription(ControllerState, "controller_state", self.on_state, 10)
@@ -141,7 +163,17 @@ class TrajectoryNode(Node):
 
     # --------------------------------------------------------------- services
     def start(self):
-        """Start, or resume after a pause (the time base continues)."""
+        """Start, or resume after a pause (the time base continues).
+
+        While the controller holds, the reference is HELD: it goes on when the
+        controller drives again. Idempotent: a second start while running
+        changes nothing (bringup retries ``~/start`` when a reply goes missing).
+        """
+        if self.state in (RunState.HELD, RunState.RUNNING):
+            return
+        if self.controller_holds and self.state is not RunState.IDLE:
+            self.state = RunState.HELD
+            return
         if self.state is RunState.PAUSED and hasattr(self.reference, "resume"):
             # The robot stands at the held z_d: leave it from rest, as at the start.
             self.reference.resume(self.ref_time)
@@ -153,11 +185,19 @@ class TrajectoryNode(Node):
     def on_start(self, _req, res):
         """Service ``~/start``: see `start`."""
         self.start()
-        res.success, res.message = True, f"running {self.name} at t = {self.ref_time:.3f} s"
+        res.success = True
+        res.message = f"running {self.name} at t = {self.ref_time:.3f} s"
+        if self.state is RunState.HELD:
+            res.message = f"{self.name} at t = {self.ref_time:.3f} s goes on when the " \
+                "controller drives (it holds 0 V now)"
         return res
 
     def on_pause(self, _req, res):
         """Freeze the time base; the robot holds the current z_d."""
+        if self.state is RunState.HELD:  # stays paused after the hold
+            self.state = RunState.PAUSED
+            res.success, res.message = True, f"paused at t = {self.ref_time:.3f} s"
+            return res
         if self.state is not RunState.RUNNING:
             res.success, res.message = False, f"not running ({self.state.name.lower()})"
             return res
@@ -181,7 +221,7 @@ class TrajectoryNode(Node):
         if hasattr(self.reference, "reset"):
             self.reference.reset()
         if self.state is RunState.PAUSED:
-            self.state = RunState.RUNNING
+            self.state = RunState.HELD if self.controller_holds else RunState.RUNNING
 
     def on_params(self, params):
         """Validate, then switch to the new reference (time base back to 0)."""
@@ -205,18 +245,55 @@ class TrajectoryNode(Node):
         return result
 
     def on_state(self, msg):
-        """Keep the controller's speed_scale (path following slows with it)."""
+        """Keep the controller's speed_scale; wait while it holds, resume when it drives."""
+        self._state_arrival = time.monotonic()
         if math.isfinite(msg.speed_scale):
             self.speed_scale = min(1.0, max(0.0, msg.speed_scale))
+        holds = msg.status == ControllerState.STATUS_HOLD_ZERO \
+            and msg.hold_reason != ControllerState.HOLD_NONE
+        self._controller_holds(holds, msg.hold_reason)
+
+    def _controller_holds(self, holds, reason):
+        """Follow the controller's hold: RUNNING -> HELD (or PAUSED) -> RUNNING."""
+        if holds and not self.controller_holds:
+            self.controller_holds = True
+            if self.state is RunState.RUNNING:
+                self.holds += 1
+                wait = reason == ControllerState.HOLD_ESTOP \
+                    and self.params["resume_after_estop"] == "wait_for_start"
+                self.state = RunState.PAUSED if wait else RunState.HELD
+                self.get_logger().warn(
+                    f"the controller holds 0 V (hold reason {reason}): the reference waits"
+                    + (" for ~/start" if wait else ""))
+        elif holds and self.state is RunState.HELD and reason == ControllerState.HOLD_ESTOP \
+                and self.params["resume_after_estop"] == "wait_for_start":
+            self.state = RunState.PAUSED  # a hold that turned into an e-stop
+        elif not holds and self.controller_holds:
+            self.controller_holds = False
+            if self.state is RunState.HELD:
+                self.state = RunState.PAUSED
+                self.start()  # from rest (start_ramp_s), the time base from now
+                self.get_logger().info(f"the controller drives: resuming at "
+                                       f"t = {self.ref_time:.3f} s")
 
     # ------------------------------------------------------------------- loop
     def tick(self):
         """Advance the time base and publish one reference sample."""
         now = self.get_clock().now().nanoseconds * 1e-9
+        late = self._last_tick is not None and now - self._last_tick > \
+            self.params["input_timeout_s"]
         dt = 0.0 if self._last_tick is None else min(now - self._last_tick, 5 * self.period)
         self._last_tick = now
         if self.state is RunState.IDLE:
             return
+        arrival = self._state_arrival
+        if late or (arrival is not None and time.monotonic() - arrival
+                    > self.params["input_timeout_s"]):
+            # Stopped here, or the controller silent: the robot is not following.
+            self._controller_holds(True, ControllerState.HOLD_LINK_LOST)
+            if late:
+                dt = 0.0
+                self._state_arrival = time.monotonic()  # wait for a fresh word from it
         if self.state is RunState.RUNNING:
             scale = self.speed_scale if self.params["follow_speed_scale"] else 1.0
             self.reference.advance(dt, scale)

@@ -13,6 +13,15 @@ uint32 FLAG_SOFT_START = 32
 uint32 FLAG_REFERENCE_INFEASIBLE = 64
 uint32 FLAG_INPUT_STALE = 128
 
+# Why the status is HOLD_ZERO (NONE otherwise): what took the drives off.
+uint8 HOLD_NONE = 0
+uint8 HOLD_ESTOP = 1             # the hardware's e-stop is latched
+uint8 HOLD_COMMAND_TIMEOUT = 2   # the hardware timed our commands out (0 V applied there)
+uint8 HOLD_BACKEND_FAULT = 3     # the hardware latched a fault (backend, frozen counters)
+uint8 HOLD_INACTIVE = 4          # the hardware node left its active state
+uint8 HOLD_INPUT_STALE = 5       # the reference is missing or stale, or an input was refused
+uint8 HOLD_LINK_LOST = 6         # no hardware sample arrived for input_timeout_s
+
 std_msgs/Header header     # stamp: start of the control cycle
 string controller          # kinematic | robust | adaptive | cartesian_pi
 string preset              # paper | practical
@@ -28,3 +37,4 @@ float64 speed_scale        # [0, 1] path-parameter speed the wheels allow
 float64 compute_time       # [s] time spent in the law this cycle
 uint64 overruns            # cycles that started late by more than one period, since start
 uint64 cycle               # cycles since start
+uint8 hold_reason          # one of HOLD_* (HOLD_NONE unless status is HOLD_ZERO)

@@ -1,0 +1,46 @@
+"""The graph waits through a hold and resumes without a lurch (sim backend, robot ellipse).
+
+One graph (four processes, ``config/sim.yaml``) runs three holds in turn
+(`benchmarks.recovery_runs`): an e-stop (cleared, then ``~/start``), the
+controller process stopped (SIGSTOP / SIGCONT) and the trajectory process
+stopped, each for ``HOLD`` s. After each: the robot's true speed from the
+release to 3 s after the resume stays within 1.5x the path speed (it lurched
+at 3-4.5x when the reference ran on through the hold), |U| within 12 V (the
+saturation is 24 V), every estimate within 2 % of its value before the fault
+(frozen through the hold), and the position error is back under 2 mm
+within 10 s. The benchmark runs the same with 5 s holds.
+"""
+
+import pytest
+
+from benchmarks.recovery_runs import RecoveryGraph
+
+pytestmark = pytest.mark.graph
+DOMAIN = 131
+HOLD = 3.0
+WINDOW = 5.0
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory):
+    with RecoveryGraph(DOMAIN, str(tmp_path_factory.mktemp("hold"))) as g:
+        assert g.wait_tracking(), "the graph never ran 4 s without a hold"
+        yield g
+
+
+def _check(fig):
+    print(fig)
+    assert fig["path_speed"] > 0.01, fig  # the robot was moving: the peak can fail
+    assert fig["peak_speed"] <= 1.5 * fig["path_speed"], fig
+    assert fig["peak_u"] <= 12.0, fig
+    assert fig["estimate_change"] <= 0.02, fig
+    assert fig["back_s"] is not None and fig["back_s"] <= WINDOW, fig
+
+
+@pytest.mark.parametrize("case", ["estop", "controller", "trajectory"])
+def test_hold_and_resume_without_a_lurch(graph, case):
+    fig = graph.run_case(case, HOLD, window_s=WINDOW)
+    if case == "estop":
+        assert 1 in fig["hold_reasons"], fig  # HOLD_ESTOP: the controller knew why
+    _check(fig)
+    assert graph.wait_tracking(timeout=20.0, settle=1.0)
