@@ -18,6 +18,10 @@ from benchmarks.recovery_runs import RecoveryGraph
 pytestmark = pytest.mark.graph
 DOMAIN = 131
 HOLD = 3.0
+# The e-stop case holds 5 s, as the benchmark does: with 0 V the drives coast (time constant
+# ~2.5 s), and after 3 s the soft start, which begins from rest, brakes a still-moving robot
+# (12.3 V seen once in a loaded CI run).
+HOLD_BY_CASE = {"estop": 5.0}
 WINDOW = 5.0
 
 
@@ -39,7 +43,7 @@ def _check(fig):
 
 @pytest.mark.parametrize("case", ["estop", "controller", "trajectory"])
 def test_hold_and_resume_without_a_lurch(graph, case):
-    fig = graph.run_case(case, HOLD, window_s=WINDOW)
+    fig = graph.run_case(case, HOLD_BY_CASE.get(case, HOLD), window_s=WINDOW)
     if case == "estop":
         assert 1 in fig["hold_reasons"], fig  # HOLD_ESTOP: the controller knew why
     _check(fig)

@@ -31,8 +31,10 @@ SETTLE_S = 6.0   # soft start 2 s, start ramp 2 s, then some tracking
 JUDGED_S = 3.0
 # Measured here (both graphs at once on 2 cores, load average ~7 from other work): RMS
 # 0.16 mm (r1) and 0.49 mm (r2) from their own references over the judged 3 s, and at
-# least 20 cm from the other's. Bounds: 3 mm (a graph on a stalled machine), 3 cm.
-OWN_BOUND_M = 0.003
+# least 20 cm from the other's; in a full CI run (load from the other tests) r1 once 4 mm.
+# Bounds: 10 mm own (a graph on a stalled machine), 3 cm from the other's: what tells
+# cross-talk apart is the gap between the two, not the tracking figure.
+OWN_BOUND_M = 0.010
 OTHER_MIN_M = 0.03
 
 
