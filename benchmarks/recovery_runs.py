@@ -16,8 +16,8 @@ speed over the 3 s before the fault [m/s]), ``peak_speed`` (the robot's true
 speed, ``sim/true_pose`` differenced over 50 ms, largest from the release to
 3 s after the resume [m/s]), ``peak_u`` (largest |U| commanded in that
 window [V]), ``estimate_change`` (largest relative change of any estimate across the
-hold: its value just before the fault against the first one once the
-controller drives again), ``estimate_drift`` (the same over the 3 s before
+hold: its value at the last law step before the hold began against the first
+one once the controller drives again), ``estimate_drift`` (the same over the 3 s before
 the fault, for comparison: the adaptation at work),
 ``back_s`` (from the resume to the first moment the position error
 ``hypot(e_r, r e_phi)`` stays under 2 mm for 0.5 s with the soft start over
@@ -177,7 +177,14 @@ def figures(recs, t_fault, t_release, t_resume, window_s):
     peak_u = max((max(abs(v) for v in m.voltage) for t, m in recs["wheel_voltage_cmd"]
                   if t_release <= t <= t_resume + 3.0), default=0.0)
     states = recs["controller_state"]
-    before = [m for t, m in states if t < t_fault and m.estimate_values]
+    # The estimates must be frozen through the hold: judge them from the last law step before
+    # the controller entered its hold (a stopped trajectory node is noticed only after
+    # input_timeout_s, and the law adapts in those cycles), or before the fault if no hold
+    # state was published (a stopped controller publishes nothing).
+    held = [t for t, m in states if t >= t_fault and m.status == ControllerState.STATUS_HOLD_ZERO]
+    t_hold = held[0] if held else t_fault
+    before = [m for t, m in states if t < t_hold and m.estimate_values
+              and m.status == ControllerState.STATUS_RUNNING]
     change = drift = math.nan
     first = [m for t, m in states if t >= t_release and m.estimate_values
              and m.status == ControllerState.STATUS_RUNNING]
