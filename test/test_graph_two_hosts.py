@@ -153,9 +153,6 @@ def speed_of_reference(msg):
     return math.hypot(msg.z_d_dot[0], msg.z_d[0] * msg.z_d_dot[1])
 
 
-@pytest.mark.xfail(strict=False, reason="needs the controller's hold-and-resume after a fault: "
-                   "today the reference runs on while the link is down and the soft start "
-                   "catches up with it at several times the path speed")
 def test_link_restored_resumes_without_a_lurch(link_cut):
     bag, t_up = link_cut["bag"], link_cut["t_up"]
     path_speed = max(speed_of_reference(m) for _, m in bag["reference"])
