@@ -1,5 +1,5 @@
 # The paper's robot: HCTL-2032 counters on an ICP DAS PIO-D48, a PIO-DA DAC card.
-# Run as root or with CAP_SYS_RAWIO (see docs/hardware.md). Loaded after
+# Run as root or with CAP_SYS_RAWIO (see docs/hardware_notes.md). Loaded after
 # config/platform.yaml (the robot description, robot.*, for every node).
 hardware_node:
   ros__parameters:

@@ -2,13 +2,13 @@
 
 The counters give unsigned 32-bit values that wrap. Increments are taken as
 the modular difference ``((raw - prev + 2**31) mod 2**32) - 2**31``, i.e. the
-two's-complement reading of the chips' counts (docs/hardware.md notes this is an
+two's-complement reading of the chips' counts (docs/hardware_notes.md notes this is an
 inference from the public drivers, which return unsigned 32 bits); it is
 exact as long as a wheel moves less than 2**31 counts in one cycle, which the
 jump check below guarantees by a wide margin.
 
 Counts per wheel turn: ``pulses_per_rev * 4 (4X decoding) * gear_ratio``, the
-encoders sitting on the motor shafts (docs/hardware.md: 300 pulses, r_g = 20 by
+encoders sitting on the motor shafts (docs/hardware_notes.md: 300 pulses, r_g = 20 by
 default, 24,000 counts/turn).
 """
 
@@ -42,7 +42,7 @@ class EncoderConfig:
     quadrature : int
         Counts per line: 4 in the HCTL-2032's 4X mode.
     gear_ratio : float
-        Motor turns per wheel turn, r_g (20 by default, docs/hardware.md).
+        Motor turns per wheel turn, r_g (20 by default, docs/hardware_notes.md).
     signs : tuple of 3 ints
         +1 or -1 per wheel, so that a positive count increment means a
         positive wheel speed in the model's convention.

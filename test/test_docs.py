@@ -20,13 +20,13 @@ SELF = ":!test/test_docs.py"
 # The patterns are assembled from pieces: written out whole they would be hits themselves
 # (this file is excluded anyway; the pieces keep copies of it harmless too).
 _MD = r"\.md"
-#: Names of material that lives outside the repository (case-sensitive: the repo's own
-#: docs/hardware.md is lower case).
+#: Names of material that lives outside the repository (matched in any case: the repo's own
+#: hardware document is docs/hardware_notes.md, so it never looks like one of them).
 OUTSIDE_DOCS = "|".join(
     [name + _MD for name in ("EQUATIONS", "HARD" + "WARE", "ENVIRON" + "MENT")]
     + ["seed" + "-paper", r"\.\./" + "shared"]
 )
-#: "issue 4", "Issue #3", "issue-12": a tracker reference instead of saying what is meant.
+#: A tracker reference ("iss" "ue" and a number) instead of saying what is meant.
 ISSUE_REF = "iss" + "ue[ -]?#?[0-9]"
 #: Absolute paths of a particular machine. No file needs one: code that wants a scratch
 #: directory asks `tempfile.gettempdir()`, so there is no allow-list.
@@ -131,8 +131,8 @@ def _python_sources():
 
 def test_no_pointer_to_material_outside_the_repo():
     _require_checkout()
-    hits = git_grep(OUTSIDE_DOCS)
-    assert not hits, "cite docs/theory.md or docs/hardware.md instead:\n" + "\n".join(hits)
+    hits = git_grep(OUTSIDE_DOCS, ignore_case=True)
+    assert not hits, "cite docs/theory.md or docs/hardware_notes.md instead:\n" + "\n".join(hits)
 
 
 def test_no_tracker_references():
@@ -149,11 +149,11 @@ def test_no_absolute_machine_paths():
 
 def test_patterns_catch_what_they_are_for():
     # The grep patterns are plain POSIX extended regexes, so Python's re reads them the same.
-    outside, issue, paths = (re.compile(OUTSIDE_DOCS), re.compile(ISSUE_REF, re.I),
+    outside, issue, paths = (re.compile(OUTSIDE_DOCS, re.I), re.compile(ISSUE_REF, re.I),
                              re.compile(MACHINE_PATHS))  # fmt: skip
-    for text in ("see " + "EQUATIONS" + ".md", "../" + "shared/x", "the " + "seed-paper"):
+    for text in ("see " + "EQUATIONS" + ".md", "../" + "shared/x", "the " + "seed" + "-paper"):
         assert outside.search(text), text
-    assert not outside.search("docs/hardware.md and docs/theory.md")
+    assert not outside.search("docs/hardware_notes.md and docs/theory.md")
     for text in ("(iss" + "ue 4)", "Iss" + "ue #3", "iss" + "ue-12"):
         assert issue.search(text), text
     assert not issue.search("no issue here; 4 wheels")

@@ -10,7 +10,7 @@ from omni_polar_hw.encoders import EncoderConfig, EncoderDecoder, EncoderFault, 
 
 
 def test_counts_per_rev_default():
-    # 300 lines x 4 (4X) x r_g 20 = 24,000 counts per wheel turn (docs/hardware.md).
+    # 300 lines x 4 (4X) x r_g 20 = 24,000 counts per wheel turn (docs/hardware_notes.md).
     c = EncoderConfig()
     assert c.counts_per_rev == 24000
     assert c.rad_per_count == pytest.approx(2 * math.pi / 24000)

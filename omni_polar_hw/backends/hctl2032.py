@@ -1,7 +1,7 @@
 """HCTL-2032 quadrature counters on a parallel DIO card: wiring and read sequence.
 
 Chip behaviour relied on (Avago/Broadcom HCTL-2032 datasheet, as summarised
-in docs/hardware.md and used by the robogaia MegaEncoderCounter
+in docs/hardware_notes.md and used by the robogaia MegaEncoderCounter
 driver): each chip has X and Y 32-bit counters and one 8-bit tri-state bus.
 X/Y low selects X. OE low (active low) inhibits the output latch of the
 selected axis, so the four bytes read belong to one snapshot while the
