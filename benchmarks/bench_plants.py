@@ -5,24 +5,27 @@ Run from the repository root: ``python benchmarks/bench_plants.py [--quick]
 cores (``--quick``: every table case for 10 s and a 4-run sweep, written nowhere).
 
 Table: every controller (default: each `ControllerKind` but the kinematic law,
-which ignores the drives; ``--controllers`` names others) in the practical
-preset as it is (the PI baseline with its `ControllerConfig` gains, printed,
-never retuned) × plant (``eq11``, ``rigid_body``, ``mujoco``) × scenario
-(``ellipse-robot``, ``limacon-x10``) × body mass (12 kg, and 20 kg hidden from
-the controller, which stays configured as for 12 kg; on ``eq11`` mass has no
-meaning and is left out): 100 Hz, 24 V, quantized encoders (24000 counts per
-wheel turn) with dead reckoning, a one-sample command delay, 60 s. Position
-errors are RMS from 20 s on against the reference at the same instant, on
-the true pose and on the measured (dead-reckoned) one; ``drift`` is the gap
-between the two at the end; voltage RMS from 20 s on, saturated fraction over
-the whole run; each estimate's final value and its change over the last 15 s.
+which ignores the drives; so the platform law too; ``--controllers`` names
+others) in the practical preset as it is (the PI baseline with its
+`ControllerConfig` gains, printed, never retuned) × plant (``eq11``,
+``rigid_body``, ``mujoco``) × scenario (``ellipse-robot``, ``limacon-x10``) ×
+body mass (12 kg, and 20 kg hidden from the controller, which stays
+configured as for 12 kg; on ``eq11`` mass has no meaning and is left out):
+100 Hz, 24 V, quantized encoders (24000 counts per wheel turn) with dead
+reckoning, a one-sample command delay, 60 s. Position errors are RMS from
+20 s on against the reference at the same instant, on the true pose and on
+the measured (dead-reckoned) one; ``drift`` is the gap between the two at
+the end; voltage RMS from 20 s on, saturated fraction over the whole run;
+each estimate's final value and its change over the last 15 s.
 
 Sweep: ``--sweep-runs`` (100) random platforms (`plant_runs.random_platform`)
 on ``rigid_body``, ``ellipse-robot``, 30 s (settle 10 s), the same platforms
 for every controller: divergences (the simulator's ``diverged``: non-finite,
 stopped, a fault, alpha_hat out of range), runs that lost the reference
 (true RMS > 5 cm), and estimates parked at a projection bound (runs that
-touched one, runs still there at the end, the longest stretch there).
+touched one, runs still there at the end, the longest stretch there; the
+bounds are the controller's own ``estimate_bounds()`` where it has one, as the
+platform law's physical estimates do, else the `ControllerConfig` fields).
 """
 
 import argparse
@@ -55,7 +58,8 @@ from tools.results_doc import write_section  # noqa: E402
 SECTION = "plant-benchmark"
 SCENARIOS = ("ellipse-robot", "limacon-x10")
 PLANTS = (PlantKind.EQ11, PlantKind.RIGID_BODY, PlantKind.MUJOCO)
-SYMBOL = {"alpha_hat": "α̂", "beta_hat": "β̂", "f_hat": "f̂"}
+SYMBOL = {"alpha_hat": "α̂", "beta_hat": "β̂", "f_hat": "f̂", "mass_hat": "m̂",
+          "yaw_inertia_hat": "Î_z", "viscous_hat": "b̂", "coulomb_hat": "τ̂_c"}
 # (duration, settle, last window) of the table and of the sweep [s]; --quick: a smoke.
 FULL = {"table": (60.0, 20.0, 15.0), "sweep": (30.0, 10.0, 10.0), "sweep_runs": 100}
 QUICK = {"table": (10.0, 4.0, 3.0), "sweep": (6.0, 2.0, 2.0), "sweep_runs": 4}

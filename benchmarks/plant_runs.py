@@ -10,7 +10,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
+from omni_polar_control.core.controllers import (
+    ControllerConfig,
+    ControllerKind,
+    Preset,
+    make_controller,
+)
 from omni_polar_control.plants.base import PlantKind
 from omni_polar_control.plants.platform import PlatformParams
 from omni_polar_control.sim.scenarios import SCENARIOS
@@ -114,16 +119,20 @@ def longest_true_run(mask):
     return best
 
 
-def parked(estimates, config, dt):
+def parked(estimates, config, dt, bounds=None):
     """Return, per bounded estimate, how it sat at its projection bounds.
 
     Parameters
     ----------
     estimates : dict of str to numpy.ndarray, shape (n,)
     config : ControllerConfig
-        The bounds (`ESTIMATE_BOUNDS`).
+        The bounds of the scalar laws' estimates (`ESTIMATE_BOUNDS`).
     dt : float
         Control period [s].
+    bounds : dict of str to (float, float) or None
+        ``{name: (low, high)}`` the controller states itself (its
+        ``estimate_bounds()``, e.g. the platform law's physical estimates);
+        these win over `ESTIMATE_BOUNDS`.
 
     Returns
     -------
@@ -131,12 +140,16 @@ def parked(estimates, config, dt):
         ``(touched, at the end, longest stretch [s], total time [s])`` at a
         bound (the projection clips to the bound exactly: equality counts).
     """
+    own = bounds or {}
     out = {}
     for name, series in estimates.items():
-        bounds = ESTIMATE_BOUNDS.get(name)
-        if bounds is None or (bounds[2] and not config.projection):
-            continue
-        lo, hi = getattr(config, bounds[0]), getattr(config, bounds[1])
+        if name in own:
+            lo, hi = own[name]
+        else:
+            fields = ESTIMATE_BOUNDS.get(name)
+            if fields is None or (fields[2] and not config.projection):
+                continue
+            lo, hi = getattr(config, fields[0]), getattr(config, fields[1])
         at = (series <= lo) | (series >= hi)
         out[name] = (bool(at.any()), bool(at[-1]) if len(at) else False,
                      longest_true_run(at) * dt, float(np.sum(at)) * dt)
@@ -164,13 +177,17 @@ def run_case(case):
     config = controller_config(preset)
     sc = SCENARIOS[scenario].with_changes(duration_s=duration, settle_time_s=settle,
                                           plant_kind=PlantKind(plant))
-    res = simulate(sc, ControllerKind(controller), config, options(platform))
+    kind = ControllerKind(controller)
+    law = make_controller(kind, config)
+    res = simulate(sc, kind, config, options(platform), controller=law)
     keep = ("rms_position_error_m", "rms_position_error_measured_m", "odometry_drift_final_m",
             "odometry_drift_rms_m", "mean_speed_scale", "rms_voltage_v",
             "voltage_saturated_fraction", "diverged", "stopped_early", "n_steps")
     m = {k: res.metrics[k] for k in keep}
     m["estimates"] = estimate_changes(res.t, res.estimates, last_s)
-    m["parked"] = parked(res.estimates, config, 1.0 / sc.rate_hz)
+    own = getattr(law, "estimate_bounds", None)
+    m["parked"] = parked(res.estimates, config, 1.0 / sc.rate_hz,
+                         own() if own is not None else None)
     m["wall_s"] = res.wall_time_s
     m["lost"] = not res.metrics["rms_position_error_m"] < LOST_M  # NaN counts as lost
     return case, m

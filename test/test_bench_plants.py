@@ -46,3 +46,20 @@ def test_estimate_changes_over_the_last_window():
     final, change = estimate_changes(t, est, 2.0)["alpha_hat"]
     assert final == pytest.approx(0.4 + 0.099)
     assert change == pytest.approx(0.01 * (9.9 - 8.0))
+
+
+def test_parked_uses_the_bounds_a_controller_states():
+    # The platform law's mass estimate: box [-15, 80] kg from its estimate_bounds(), which
+    # the ControllerConfig fields know nothing of. At the ceiling in samples 2-4 (3 of 5).
+    from omni_polar_control.core.controllers import ControllerKind, make_controller
+
+    law = make_controller(ControllerKind.PLATFORM, ControllerConfig.preset(Preset.PRACTICAL))
+    bounds = law.estimate_bounds()
+    lo, hi = bounds["mass_hat"]
+    mass = np.array([12.0, 20.0, hi, hi, hi])
+    cfg = ControllerConfig.preset(Preset.PRACTICAL)
+    assert "mass_hat" not in parked({"mass_hat": mass}, cfg, 0.01)  # unknown without them
+    out = parked({"mass_hat": mass, "coulomb_hat": np.full(5, 0.02)}, cfg, 0.01, bounds)
+    assert out["mass_hat"] == (True, True, pytest.approx(0.03), pytest.approx(0.03))
+    assert out["coulomb_hat"] == (False, False, 0.0, 0.0)  # inside its box throughout
+    assert lo < 12.0 < hi
