@@ -46,6 +46,11 @@ def hold_ref(z, t):
 
 
 def test_model_defaults_are_the_platform_and_the_robot_description():
+    # One description of the robot: the controller's model, the plants' platform and the
+    # core's dataclass are the same class.
+    from omni_polar_control.core.platform_description import PlatformParams as Core
+
+    assert PlatformModel is Core and PlatformParams is Core
     # The controller's nominal platform is the plants' default one, field by field.
     assert PlatformModel.from_fields(**vars(PlatformParams())) == PlatformModel()
     fields = robot_description.platform_fields(robot_description.DEFAULTS)

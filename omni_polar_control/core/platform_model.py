@@ -29,87 +29,18 @@ wheels' own inertia and the two directions differ by a quarter: no single
 `regressors`. The friction terms are linear in ``b`` and ``tau_c``.
 """
 
-from dataclasses import dataclass, fields
-
 import numpy as np
 
-from omni_polar_control.core.errors import ParameterError, require_finite, require_range
+from omni_polar_control.core.errors import ParameterError
 from omni_polar_control.core.kinematics import Geometry, p_inverse
+from omni_polar_control.core.platform_description import PlatformParams
 
-
-@dataclass(frozen=True)
-class PlatformModel:
-    """The physical platform the controller assumes (SI units; wheel-side torques).
-
-    The defaults are the robot description's (``config/platform.yaml``).
-
-    Attributes
-    ----------
-    body_mass : float
-        Body mass m [kg], > 0.
-    yaw_inertia : float
-        Yaw inertia about the centre of mass I_c [kg·m²], > 0.
-    com_offset : tuple of 2 float
-        Centre of mass in ``base_link`` [m].
-    wheel_inertia : float
-        Wheel plus reflected rotor inertia J [kg·m²], > 0.
-    gear_ratio : float
-        N, > 0.
-    torque_constant, emf_constant : float
-        k_t [N·m/A], k_e [V·s/rad] (motor side), > 0.
-    armature_resistance : float
-        R_a [Ω], > 0.
-    viscous_friction : float
-        b [N·m·s/rad] at the axle, >= 0.
-    coulomb_friction : float
-        tau_c [N·m] at the axle, >= 0.
-    """
-
-    body_mass: float = 12.0
-    yaw_inertia: float = 0.47
-    com_offset: tuple = (0.0, 0.0)
-    wheel_inertia: float = 0.04
-    gear_ratio: float = 20.0
-    torque_constant: float = 0.035
-    emf_constant: float = 0.035
-    armature_resistance: float = 43.75
-    viscous_friction: float = 0.0048
-    coulomb_friction: float = 0.0192
-
-    def __post_init__(self):
-        for name in ("body_mass", "yaw_inertia", "wheel_inertia", "gear_ratio",
-                     "torque_constant", "emf_constant", "armature_resistance"):
-            require_range(name, getattr(self, name), 0.0, low_open=True)
-        for name in ("viscous_friction", "coulomb_friction"):
-            require_range(name, getattr(self, name), 0.0)
-        if len(self.com_offset) != 2:
-            raise ParameterError("com_offset", self.com_offset, "must be (x, y) [m]")
-        for i, v in enumerate(self.com_offset):
-            require_finite(f"com_offset[{i}]", v)
-
-    @classmethod
-    def from_fields(cls, **values):
-        """Return the model of the keyword arguments that name its fields (others ignored).
-
-        ``PlatformModel.from_fields(**robot_description.platform_fields(v))`` and
-        ``PlatformModel.from_fields(**vars(platform_params))`` both work.
-        """
-        names = {f.name for f in fields(cls)}
-        kw = {k: v for k, v in values.items() if k in names}
-        if "com_offset" in kw:
-            kw["com_offset"] = tuple(float(x) for x in kw["com_offset"])
-        return cls(**kw)
-
-    @property
-    def drive_gain(self):
-        """Return ``g = N k_t / R_a`` [N·m/V]: wheel torque per volt at standstill."""
-        return self.gear_ratio * self.torque_constant / self.armature_resistance
-
-    @property
-    def emf_damping(self):
-        """Return ``N² k_t k_e / R_a`` [N·m·s/rad]: the back-EMF's share of the damping."""
-        n = self.gear_ratio
-        return n * n * self.torque_constant * self.emf_constant / self.armature_resistance
+#: The physical platform the controller assumes: the robot's `PlatformParams`
+#: (SI units; wheel-side torques). It uses the body (mass, yaw inertia, centre of
+#: mass), the wheel inertia, the drive constants and the friction; its geometry
+#: comes from the controller's configuration, and the contact fields (floor
+#: friction, rollers, per-wheel spread) are the plants' alone.
+PlatformModel = PlatformParams
 
 
 def body_mass_matrix(mass, yaw_inertia, com_offset=(0.0, 0.0)):
@@ -128,15 +59,15 @@ class InputMap:
 
     Parameters
     ----------
-    model : PlatformModel
+    model : PlatformParams
         ``J``, the drive constants and ``rho`` (mass and inertia may be replaced).
     geometry : Geometry
         ``L``, ``R`` [m].
     """
 
     def __init__(self, model, geometry):
-        if not isinstance(model, PlatformModel):
-            raise ParameterError("model", model, "must be a PlatformModel")
+        if not isinstance(model, PlatformParams):
+            raise ParameterError("model", model, "must be a PlatformParams")
         if not isinstance(geometry, Geometry):
             raise ParameterError("geometry", geometry, "must be a Geometry")
         self.model = model
@@ -218,5 +149,5 @@ def free_wheel_equivalent(model):
     return model.drive_gain / j, (model.emf_damping + model.viscous_friction) / j
 
 
-__all__ = ["InputMap", "PlatformModel", "body_mass_matrix", "free_wheel_equivalent",
-           "modal_inertias", "smooth_sign"]
+__all__ = ["InputMap", "PlatformModel", "PlatformParams", "body_mass_matrix",
+           "free_wheel_equivalent", "modal_inertias", "smooth_sign"]

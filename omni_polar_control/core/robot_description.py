@@ -8,7 +8,7 @@ needs through `geometry`, `counts_per_wheel_rev` and `platform_fields`.
 
 The physical platform rows (mass, inertias, motor constants, friction,
 floor contact) are assumed until the robot is identified; their defaults
-equal those of `omni_polar_control.plants.platform.PlatformParams`, whose
+equal those of `omni_polar_control.core.platform_description.PlatformParams`, whose
 motor constants make a lifted wheel respond like Eq. 11 with the nominal
 ``alpha`` and ``beta`` below. All rows are read-only: the robot does not
 change while the nodes run.
@@ -115,8 +115,8 @@ def platform_fields(values):
     """Return the `PlatformParams` keyword arguments (all but geometry) of ``values``.
 
     ``PlatformParams(geometry=geometry(v), **platform_fields(v))`` is the
-    platform the description states (the plants layer builds it; this layer
-    does not import it).
+    platform the description states
+    (`omni_polar_control.core.platform_description.PlatformParams`).
     """
     out = {field: _get(values, name) for field, name in PLATFORM_FIELDS.items()}
     out["com_offset"] = tuple(float(x) for x in out["com_offset"])
