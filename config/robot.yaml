@@ -57,10 +57,11 @@ trajectory_node:
 
 controller_node:
   ros__parameters:
-    controller: adaptive               # kinematic | robust | adaptive | cartesian_pi | platform
+    controller: platform               # kinematic | robust | adaptive | cartesian_pi | platform
                                        # platform: the rigid-body law (docs/theory.md,
-                                       # "Platform controller"; its gains: platform.*); it wins
-                                       # offline (docs/results.md) but not yet in the graph
+                                       # "Platform controller"; its gains: platform.*): it beats
+                                       # the PI baseline on the coupled plants (docs/results.md)
+                                       # and the graph tracks as the offline run does
     preset: practical                  # paper | practical
     rate_hz: 100.0
     sync: sample_triggered             # step on each hardware sample; rate_hz is then a check

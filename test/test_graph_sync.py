@@ -9,12 +9,15 @@ One ``bringup --sim --record`` run (four processes, defaults: sample-triggered,
 - The offline simulator, given the latency the hardware node measured as its
   sub-sample delay (``SimOptions.delay_s``), matches the graph's
   ``rms_position_error_measured_m`` within 1.5x. Both run the same scenario,
-  law and preset, the plant the sim backend builds from config/platform.yaml
-  and config/sim.yaml (`omni_polar_hw.node_config.build`), 24000-count
-  encoders, a 14-bit DAC over +-24 V and the 2 s start ramp; the error after
-  3 s (the ramp done) over what the graph ran. (Measured here: 1.08 mm
-  offline; the graph 1.08 mm, and 1.34 mm on a machine at load 5 that made it
-  miss a hundred samples.)
+  the law config/sim.yaml selects (read from it: an offline run of another
+  law is no comparison) and its preset, the plant the sim backend builds from
+  config/platform.yaml and config/sim.yaml (`omni_polar_hw.node_config.build`),
+  24000-count encoders, a 14-bit DAC over +-24 V and the 2 s start ramp; the
+  error after 3 s (the ramp done) over what the graph ran. (Measured here with
+  the platform law: 4.11 mm offline, the graph 3.99 mm; most of it is the
+  law's soft start, which lasts 4 s. With the adaptive law: 1.08 mm offline,
+  the graph 1.08 mm, and 1.34 mm on a machine at load 5 that made it miss a
+  hundred samples.)
 """
 
 import subprocess
@@ -60,15 +63,17 @@ def test_one_law_step_per_reading_and_the_offline_run_agrees(tmp_path):
     sc = SCENARIOS["ellipse-robot"].with_changes(duration_s=float(run.t[-1]),
                                                  settle_time_s=SETTLE_S)
     cfg = REPO / "config"
+    sim_yaml = yaml.safe_load((cfg / "sim.yaml").read_text())
     values = {**yaml.safe_load((cfg / "platform.yaml").read_text())["/**"]["ros__parameters"],
-              **yaml.safe_load((cfg / "sim.yaml").read_text())["hardware_node"]["ros__parameters"]}
+              **sim_yaml["hardware_node"]["ros__parameters"]}
+    law = sim_yaml["controller_node"]["ros__parameters"]
+    kind, preset = ControllerKind(law["controller"]), Preset[law["preset"].upper()]
     plant = build(values).sim  # what the graph's sim backend ran
     opts = SimOptions(real_encoders=True, dac_bits=14, dac_range_v=24.0, start_ramp_s=2.0,
                       plant_kind=plant.plant_kind, platform=plant.platform, delay_s=delay,
                       friction=Friction.COULOMB if plant.plant_kind is PlantKind.EQ11
                       and plant.coulomb_friction else Friction.CONSTANT)
-    offline = simulate(sc, ControllerKind.ADAPTIVE, ControllerConfig.preset(Preset.PRACTICAL),
-                       opts)
+    offline = simulate(sc, kind, ControllerConfig.preset(preset), opts)
     graph_m = run.metrics["rms_position_error_measured_m"]
     offline_m = offline.metrics["rms_position_error_measured_m"]
     assert graph_m > 0 and offline_m > 0

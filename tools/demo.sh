@@ -22,7 +22,10 @@ bringup --sim --record "$OUT/bag" --duration "$DURATION" --status-period 5 \
   -p "trajectory_node:scenario:=$SCENARIO"
 echo "demo: bag -> figures"
 bag_report "$OUT/bag" --out "$OUT/graph"
-echo "demo: the same scenario in the offline simulator"
-sim --scenario "$SCENARIO" --controller adaptive --preset practical --real-encoders \
+# The offline run uses the law and preset the graph ran (config/sim.yaml's controller_node).
+read -r LAW PRESET < <(python -c 'import yaml; p = yaml.safe_load(open("config/sim.yaml"))
+p = p["controller_node"]["ros__parameters"]; print(p["controller"], p["preset"])')
+echo "demo: the same scenario in the offline simulator ($LAW, $PRESET)"
+sim --scenario "$SCENARIO" --controller "$LAW" --preset "$PRESET" --real-encoders \
   --plant rigid_body --duration "$DURATION" --out "$OUT/offline"
 echo "demo: done. Figures: $OUT/graph/*.png (recorded graph), $OUT/offline/*.png (offline)"
