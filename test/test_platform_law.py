@@ -234,3 +234,26 @@ def test_node_parameter_table_gives_the_defaults_and_reconfigures_in_place():
     assert ctl.pcfg.kp == (10.0, 10.0, 10.0) and ctl._obs.bandwidth == 30.0
     assert ctl.estimates()["mass_hat"] == 17.0 and np.all(ctl._int.value == 1e-4)
     assert ctl.config.soft_start_time_s == 4.0  # the law's own minimum, as at the start
+
+
+@pytest.mark.parametrize("node_file", ["sim.yaml", "robot.yaml"])
+def test_shipped_configs_give_the_node_the_law_the_offline_runs_use(node_file):
+    # The graph is compared with offline runs of ControllerConfig.preset(PRACTICAL) (the
+    # graph test, make demo, bench_plants): the node must build that very platform law
+    # from the files bringup loads (platform.yaml's robot.*, then the node file).
+    import pathlib
+
+    import yaml
+
+    from omni_polar_control.core.platform_law import platform_config
+    from omni_polar_control.core.platform_params import PARAMS, config_from_values
+
+    config = pathlib.Path(__file__).resolve().parents[1] / "config"
+    robot = yaml.safe_load((config / "platform.yaml").read_text())["/**"]["ros__parameters"]
+    node = yaml.safe_load((config / node_file).read_text())["controller_node"]
+    node = node["ros__parameters"]
+    assert node["controller"] == "platform" and node["preset"] == "practical"
+    values = {**{p.name: p.default for p in PARAMS}, **node}
+    model = PlatformModel.from_fields(**robot_description.platform_fields(
+        {**robot_description.DEFAULTS, **robot}))
+    assert config_from_values(values, model) == platform_config(PRACTICAL)
