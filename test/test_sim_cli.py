@@ -44,6 +44,25 @@ def test_curve_run_with_realism(tmp_path):
     assert not list(out.glob("*.png"))
 
 
+def test_platform_law_run_writes_its_estimates(tmp_path):
+    # make demo runs offline the law config/sim.yaml selects: the platform law too.
+    out = tmp_path / "platform"
+    rc = main(["--scenario", "ellipse-robot", "--controller", "platform", "--plant",
+               "rigid_body", "--real-encoders", "--duration", "2", "--settle", "1",
+               "--out", str(out), "--quiet"])
+    assert rc == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["controller"] == "platform" and m["diverged"] is False
+    header = (out / "timeseries.csv").read_text().splitlines()[0]
+    assert "mass_hat" in header, header
+    assert (out / "estimates.png").stat().st_size > 1000
+    # Every law the core offers is a --controller choice.
+    from omni_polar_control.core.types import ControllerKind
+    from omni_polar_control.sim.sim_cli import CONTROLLERS
+
+    assert set(CONTROLLERS) == {k.value for k in ControllerKind}
+
+
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [

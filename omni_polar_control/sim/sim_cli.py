@@ -17,7 +17,7 @@ import sys
 
 from omni_polar_control.core.errors import OmniPolarError
 
-CONTROLLERS = ("adaptive", "robust", "kinematic", "cartesian_pi")
+CONTROLLERS = ("adaptive", "robust", "kinematic", "cartesian_pi", "platform")
 PRESETS = ("paper", "practical")
 PLANTS = ("eq11", "rigid_body", "mujoco")  # omni_polar_control.plants.base.PlantKind values
 
