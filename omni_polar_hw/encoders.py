@@ -150,7 +150,7 @@ class EncoderDecoder:
 
     def __init__(self, config=None):
         self.config = config or EncoderConfig()
-        self._signs = np.asarray(self.config.signs, dtype=np.int64)
+        self._sign_list = [int(v) for v in self.config.signs]
         self._prev = None
         self._counts = np.zeros(3, dtype=np.int64)
         self._vel = np.zeros(3)
@@ -185,28 +185,36 @@ class EncoderDecoder:
             raise ParameterError("raw", raw, "must have 3 entries")
         if self._prev is None:
             self.reset(raw64)
-        delta = wrap_difference(raw64, self._prev) * self._signs
-        jump = np.abs(delta) > self.max_increment(dt)
-        delta = np.where(jump, 0, delta)
-        self._prev = raw64
-        self._counts = self._counts + delta
+        # Plain ints and floats, wheel by wheel: once per sample on the way to the
+        # wheel_states publish, where numpy's calls on 3 values cost more than the
+        # arithmetic. The same operations as the array form, so the same values.
+        new = raw64.tolist()
+        prev = self._prev.tolist()
+        counts = self._counts.tolist()
+        vel = self._vel.tolist()
+        limit = self.max_increment(dt)
         rpc = self.config.rad_per_count
-        if dt > 0:
-            speed = np.where(jump, self._vel, delta * rpc / dt)
-            tau = self.config.filter_tau
-            if tau > 0:
+        tau = self.config.filter_tau
+        a = 1.0 - math.exp(-dt / tau) if dt > 0 and tau > 0 else 0.0
+        delta, jump = [0, 0, 0], [False, False, False]
+        for i in range(3):
+            d = (((new[i] - prev[i] + _HALF) % _WRAP) - _HALF) * self._sign_list[i]
+            jump[i] = abs(d) > limit
+            delta[i] = 0 if jump[i] else d
+            counts[i] += delta[i]
+            if dt > 0:
                 # Exact discretisation of a first-order lag for a sample held over dt.
-                a = 1.0 - math.exp(-dt / tau)
-                self._vel = self._vel + a * (speed - self._vel)
-            else:
-                self._vel = speed
-        faults = EncoderFault.JUMP if jump.any() else EncoderFault.NONE
+                speed = vel[i] if jump[i] else delta[i] * rpc / dt
+                vel[i] = vel[i] + a * (speed - vel[i]) if tau > 0 else speed
+        self._prev = raw64
+        self._counts = np.array(counts, dtype=np.int64)
+        self._vel = np.array(vel, dtype=float)
         return EncoderReading(
             raw=raw64.astype(np.uint32),
             counts=self._counts.copy(),
             angle=self._counts * rpc,
             velocity=self._vel.copy(),
-            delta=delta,
-            faults=faults,
-            jump_mask=jump,
+            delta=np.array(delta, dtype=np.int64),
+            faults=EncoderFault.JUMP if any(jump) else EncoderFault.NONE,
+            jump_mask=np.array(jump),
         )

@@ -103,11 +103,13 @@ def fill_wheel_state(msg, stamp, frame_id, cycle, reading, command, faults, trac
     msg.header.stamp = stamp.to_msg()
     msg.header.frame_id = frame_id
     msg.cycle = cycle
-    msg.raw_counts = [int(x) for x in reading.raw]
-    msg.counts = [int(x) for x in reading.counts]
-    msg.angle = [float(x) for x in reading.angle]
-    msg.velocity = [float(x) for x in reading.velocity]
-    msg.applied_voltage = [float(x) for x in command.volts]
+    # The decoder's arrays have the fields' dtypes (uint32, int64, float64): assigned as
+    # they are, without a list of Python numbers in between (the sample path).
+    msg.raw_counts = reading.raw
+    msg.counts = reading.counts
+    msg.angle = reading.angle
+    msg.velocity = reading.velocity
+    msg.applied_voltage = command.volts
     msg.faults = int(faults)
     if tracker is not None:
         msg.answered_cycle, msg.answer_latency = tracker.take_answer()

@@ -147,12 +147,13 @@ class OutputStage:
         Values are clamped to each channel's ``model_limit``; a non-finite
         entry becomes 0 V (callers validate first; this is the last line).
         """
-        u = np.asarray(volts, dtype=float).reshape(3)
-        u = np.where(np.isfinite(u), u, 0.0)
-        u = np.clip(u, -self.limits, self.limits)
+        # Plain floats: on the command path numpy's calls on 3 values cost more than the
+        # arithmetic (the same IEEE operations, so the same codes).
+        u = np.asarray(volts, dtype=float).reshape(3).tolist()
         codes, dirs, applied = [], [], np.zeros(3)
         for i, m in enumerate(self.maps):
-            ui = m.sign * u[i]
+            x = u[i] if math.isfinite(u[i]) else 0.0
+            ui = m.sign * min(max(x, -m.model_limit), m.model_limit)
             scale = m.card_full_scale / m.model_limit
             if m.mode is OutputMode.BIPOLAR:
                 code = m.code_of_card_volts(ui * scale)
@@ -252,5 +253,6 @@ class SlewLimiter:
             self.value = target.copy()
         else:
             d = self.rate * max(float(dt), 0.0)
-            self.value = self.value + np.clip(target - self.value, -d, d)
+            # minimum/maximum: np.clip's result at a third of its cost on 3 values.
+            self.value = self.value + np.minimum(np.maximum(target - self.value, -d), d)
         return self.value.copy()

@@ -60,6 +60,7 @@ class DeadReckoning:
         self._body_from_wheels = p_inverse(0.0, self.geometry.L) * self.geometry.R
         self._last_angles = None
         self._last_t = None
+        self._pending = []  # covariance steps not taken yet: (cos, sin, dx, dy, dq) each
         self.twist_body = np.zeros(3)
         self.set_pose(*initial_pose)
 
@@ -145,17 +146,34 @@ class DeadReckoning:
         by = v_c * ds[0] + v_s * ds[1]
         c, s = math.cos(self.theta), math.sin(self.theta)
         dx, dy = c * bx - s * by, s * bx + c * by
-        # Covariance: F couples heading error into position; G maps wheel noise.
-        f = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        g = rot @ self._body_from_wheels
-        q_var = self.count_resolution ** 2 / 6.0 + (self.slip_fraction * dq) ** 2
-        self.covariance = f @ self.covariance @ f.T + g @ np.diag(q_var) @ g.T
+        # The covariance step is taken when the covariance is next read (`covariance`):
+        # the pose goes out first on the sample path, the odom message with it after.
+        self._pending.append((c, s, dx, dy, dq))
+        if len(self._pending) >= 64:  # nobody reads it: keep the backlog bounded
+            self.covariance  # noqa: B018 - reading takes the steps
         self.x += dx
         self.y += dy
         self.theta += a
         # Track phi every step so it stays on the continuous branch.
         self._phi = cartesian_to_polar(self.x, self.y, self.polar_origin, self._phi)[1]
+
+    @property
+    def covariance(self):
+        """Covariance (3, 3) of ``[x, y, theta]`` [m², m·rad, rad²]."""
+        for c, s, dx, dy, dq in self._pending:
+            # F couples heading error into position; G maps wheel noise.
+            f = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
+            rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            g = rot @ self._body_from_wheels
+            q_var = self.count_resolution ** 2 / 6.0 + (self.slip_fraction * dq) ** 2
+            self._covariance = f @ self._covariance @ f.T + g @ np.diag(q_var) @ g.T
+        self._pending.clear()
+        return self._covariance
+
+    @covariance.setter
+    def covariance(self, value):
+        self._pending.clear()
+        self._covariance = value
 
     @property
     def pose(self):

@@ -30,6 +30,11 @@ def _finite(*values):
     return all(np.all(np.isfinite(np.asarray(v, dtype=float))) for v in values)
 
 
+def _all_finite(values):
+    """Whether every float of the sequence ``values`` is finite (plain floats: no numpy)."""
+    return all(map(math.isfinite, values))
+
+
 def yaw_to_quaternion(yaw):
     """Return ``geometry_msgs/Quaternion`` of a rotation ``yaw`` [rad] about z."""
     from geometry_msgs.msg import Quaternion
@@ -47,7 +52,9 @@ def wheel_state_from_msg(msg):
     """Return ``(t, angle (3,), velocity (3,), faults)`` or None if unusable."""
     angle = np.array(msg.angle, dtype=float)
     vel = np.array(msg.velocity, dtype=float)
-    if angle.shape != (3,) or vel.shape != (3,) or not _finite(angle, vel):
+    # On the sample path: the check on plain floats costs a third of numpy's on 3-vectors.
+    if angle.shape != (3,) or vel.shape != (3,) or not _all_finite(angle.tolist()
+                                                                  + vel.tolist()):
         return None
     return stamp_to_seconds(msg.header.stamp), angle, vel, int(msg.faults)
 
@@ -88,11 +95,11 @@ def polar_pose_msg(t, z, z_dot, xy, frame_id="odom", cycle=0, stamp=None):
 
 def polar_pose_from_msg(msg, frame_id="odom"):
     """Return ``(t, z (3,))`` or None if non-finite, r < 0 or in another frame."""
-    z = np.array([msg.r, msg.phi, msg.theta], dtype=float)
-    if msg.header.frame_id != frame_id or not _finite(z, msg.r_dot, msg.phi_dot,
-                                                       msg.theta_dot) or z[0] < 0:
+    r, phi, theta = msg.r, msg.phi, msg.theta
+    if msg.header.frame_id != frame_id or not _all_finite(
+            (r, phi, theta, msg.r_dot, msg.phi_dot, msg.theta_dot)) or r < 0:
         return None
-    return stamp_to_seconds(msg.header.stamp), z
+    return stamp_to_seconds(msg.header.stamp), np.array([r, phi, theta], dtype=float)
 
 
 def transform_msg(t, pose, frame_id="odom", child_frame_id="base_link"):

@@ -104,10 +104,9 @@ class OdometryNode(Node):
             return
         t, angle, _vel, _faults = got
         self._last_stamp = t
-        self.odo.update(angle, t)
+        pose = self.odo.update(angle, t)
         r, phi = self.odo.polar
         rates = self.odo.polar_rates()
-        pose = self.odo.pose
         polar = conv.polar_pose_msg(t, (r, phi, pose[2]), rates, pose[:2], self.odom_frame,
                                     msg.cycle, msg.header.stamp)
         for sink in self.pose_sinks:  # the sample goes on first; monitoring follows
