@@ -205,7 +205,10 @@ class ControllerNode(Node):
         self.command_sinks = []  # bringup --single-process: called with each command
         self.cmd_pub = self.create_publisher(WheelVoltages, "wheel_voltage_cmd", 10)
         self.state_pub = self.create_publisher(ControllerState, "controller_state", 10)
-        self.sub_pose = self.create_subscription(PolarPose, "polar_pose", self.on_pose, 10)
+        # Best-effort, as wheel_states (the publisher stays reliable): a retransmitted pose
+        # would be an old sample; see the hardware node's command subscription.
+        self.sub_pose = self.create_subscription(PolarPose, "polar_pose", self.on_pose,
+                                                 qos_profile_sensor_data)
         self.sub_wheels = self.create_subscription(WheelState, "wheel_states", self.on_wheels,
                                                    qos_profile_sensor_data)
         self.create_subscription(PolarReference, "reference", self.on_reference, 10)
