@@ -87,7 +87,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self.pub_pose = None
         # Best-effort on the sample path (publishers stay reliable, so echo and bags match):
         # a late retransmission would answer an old reading anyway, and the reliable
-        # protocol's traffic cost ~0.3 ms of read->write latency at 100 Hz.
+        # protocol's acknowledgements are traffic on the path (docs/architecture.md).
         self.sub_cmd = self.create_subscription(WheelVoltages, "wheel_voltage_cmd",
                                                 self.on_command, qos_profile_sensor_data)
         self.create_estop_and_diagnostics()
