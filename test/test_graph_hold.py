@@ -5,7 +5,7 @@ One graph (four processes, ``config/sim.yaml``) runs three holds in turn
 controller process stopped (SIGSTOP / SIGCONT) and the trajectory process
 stopped, each for ``HOLD`` s. After each: the robot's true speed from the
 release to 3 s after the resume stays within 1.5x the path speed (it lurched
-at 3-4.5x when the reference ran on through the hold), |U| below saturation (the
+at 3-4.5x when the reference ran on through the hold), |U| within 12 V (the
 saturation is 24 V), every estimate within 2 % of its value before the fault
 (frozen through the hold), and the position error is back under 2 mm
 within 10 s. The benchmark runs the same with 5 s holds.
@@ -18,10 +18,15 @@ from benchmarks.recovery_runs import RecoveryGraph
 pytestmark = pytest.mark.graph
 DOMAIN = 131
 HOLD = 3.0
-# The e-stop case holds 5 s, as the benchmark does: with 0 V the drives coast (time constant
-# ~2.5 s), and after 3 s the soft start, which begins from rest, brakes a still-moving robot
-# (12.3 V seen once in a loaded CI run).
+# The e-stop case holds 5 s, as the benchmark does (the robot coasts to rest in ~2.5 s
+# with 0 V; the person releasing the e-stop takes longer than that).
 HOLD_BY_CASE = {"estop": 5.0}
+# The goal. The robot coasts 30-60 mm past the point where the reference waits; resumed
+# there, the reference lay behind it and the reversal asked 10-13.6 V. Rejoining the path
+# where the robot stands (trajectory_node, core.rejoin): 7-10.1 V in bench_recovery quiet,
+# 7.6-9.7 V with two busy loops on both cores (7.0-9.3 V in this file so), the rest being
+# the start from rest against friction plus load stalls of 60-80 ms: a margin of ~2 V.
+U_MAX = 12.0
 WINDOW = 5.0
 
 
@@ -36,10 +41,7 @@ def _check(fig):
     print(fig)
     assert fig["path_speed"] > 0.01, fig  # the robot was moving: the peak can fail
     assert fig["peak_speed"] <= 1.5 * fig["path_speed"], fig
-    # The goal is |U| <= 12 V; measured 7 V on a quiet machine (bench_recovery) but 12.3-13.6 V
-    # in loaded suite runs: the soft start begins from rest and brakes a robot still coasting.
-    # Until it starts from the measured velocity, the test holds the line at no saturation.
-    assert fig["peak_u"] < 24.0, fig
+    assert fig["peak_u"] <= U_MAX, fig
     assert fig["estimate_change"] <= 0.02, fig
     assert fig["back_s"] is not None and fig["back_s"] <= WINDOW, fig
 

@@ -19,10 +19,16 @@ lost link, a stale input) or ``controller_state`` is silent for
 cut link), the time base stands still (state HELD: tracking's time offset
 grows by the hold time, a path's parameter waits). When the controller drives
 again the reference resumes by itself, from rest (``start_ramp_s``), while the
-controller soft-starts from the pose the robot then has. After an e-stop,
+controller soft-starts from the pose the robot then has. With the drives off the
+robot coasts on past the held point (30-60 mm on the robot ellipse), so the
+reference first rejoins its path at the point nearest the robot's pose
+(``polar_pose``; `omni_polar_control.core.rejoin`), no further on than it would
+have gone without the hold: resumed behind the robot, the soft start pulled it
+back and the reversal asked for 10-13.6 V. After an e-stop,
 ``resume_after_estop: wait_for_start`` (default) leaves it PAUSED until
 ``~/start``, as a person releasing an e-stop expects; ``resume`` goes on by
-itself. A tick far later than planned (this node was stopped) is a hold too.
+itself. A tick far later than planned (this node was stopped or starved) counts
+no time; whether it was a hold is the controller's word (its queued states).
 
 Path following reads ``speed_scale`` from ``controller_state``: the path
 parameter advances only as fast as the wheels allow.
@@ -52,13 +58,14 @@ from omni_polar_control.core.references import (
     ThetaMode,
     TrackingReference,
 )
+from omni_polar_control.core.rejoin import rejoin
 from omni_polar_control.core.start_ramp import StartRamp
 from omni_polar_control.core.types import ReferenceKind, ReferenceSample
 from omni_polar_control.nodes import conversions as conv
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_control.sim.scenarios import SCENARIOS
-from omni_polar_msgs.msg import ControllerState, PolarReference
+from omni_polar_msgs.msg import ControllerState, PolarPose, PolarReference
 
 MODES = ("tracking", "path_following", "regulation")
 
@@ -152,9 +159,13 @@ class TrajectoryNode(Node):
         self.controller_holds = False  # the last controller_state: a hold (or silence)
         self._state_arrival = None     # monotonic arrival of the last controller_state
         self.holds = 0                 # holds the reference waited through
+        self.pose_z = None             # the robot's latest pose (r, phi, theta)
+        self._hold_since = None        # node time the time base stopped (held or paused)
+        self._stalled = None           # (last tick, wake-up) of this node's latest stall
         self.period = 1.0 / self.params["rate_hz"]
         self.pub = self.create_publisher(PolarReference, "reference", 10)
         self.create_subscription(ControllerState, "controller_state", self.on_state, 10)
+        self.create_subscription(PolarPose, "polar_pose", self.on_pose, 10)
         self.create_service(Trigger, "~/start", self.on_start)
         self.create_service(Trigger, "~/pause", self.on_pause)
         self.create_service(Trigger, "~/restart", self.on_restart)
@@ -174,9 +185,11 @@ class TrajectoryNode(Node):
         if self.controller_holds and self.state is not RunState.IDLE:
             self.state = RunState.HELD
             return
-        if self.state is RunState.PAUSED and hasattr(self.reference, "resume"):
-            # The robot stands at the held z_d: leave it from rest, as at the start.
-            self.reference.resume(self.ref_time)
+        if self.state is RunState.PAUSED:
+            self._rejoin()
+            if hasattr(self.reference, "resume"):
+                # The robot stands at the held z_d: leave it from rest, as at the start.
+                self.reference.resume(self.ref_time)
         self.state = RunState.RUNNING
         self._held = None
         # The time base runs from now: no idle or paused time gets counted.
@@ -215,6 +228,7 @@ class TrajectoryNode(Node):
         """Reset the time base and the path parameter; keep the run state."""
         self.ref_time = 0.0
         self._held = None
+        self._hold_since = None  # a restart's reference does not rejoin an older hold
         # Time 0 is now: the next tick adds only what elapsed since, not the
         # time of a slow switch (parsing a curve) before it.
         self._last_tick = self.get_clock().now().nanoseconds * 1e-9
@@ -244,6 +258,32 @@ class TrajectoryNode(Node):
         self.get_logger().info(f"reference switched to {name}")
         return result
 
+    def on_pose(self, msg):
+        """Keep the robot's pose: where a held reference rejoins its path."""
+        got = conv.polar_pose_from_msg(msg, self.params["frame_id"])
+        if got is not None:
+            self.pose_z = got[1]
+
+    def _mark_hold(self, now):
+        """Note when the time base stopped (after a stall here: at the tick before it)."""
+        if self._hold_since is None:
+            stalled = self._stalled[0] if self._stalled is not None else None
+            self._hold_since = now if stalled is None else stalled
+
+    def _rejoin(self):
+        """Move the held reference on to the path point nearest the robot (it coasted)."""
+        if self.pose_z is None or self._hold_since is None:
+            return
+        now = self.get_clock().now().nanoseconds * 1e-9
+        horizon = max(0.0, now - self._hold_since)
+        t_new = rejoin(self.reference, self.ref_time, self.pose_z, horizon, self.period)
+        if t_new != self.ref_time:
+            self.get_logger().info(f"the robot coasted on: the reference rejoins its path "
+                                   f"{t_new - self.ref_time:.3f} s further on")
+            self._hold_since += t_new - self.ref_time  # what is left of the horizon
+            self.ref_time = t_new
+        self._held = None  # the held sample is now the rejoined point
+
     def on_state(self, msg):
         """Keep the controller's speed_scale; wait while it holds, resume when it drives."""
         self._state_arrival = time.monotonic()
@@ -262,6 +302,7 @@ class TrajectoryNode(Node):
                 wait = reason == ControllerState.HOLD_ESTOP \
                     and self.params["resume_after_estop"] == "wait_for_start"
                 self.state = RunState.PAUSED if wait else RunState.HELD
+                self._mark_hold(self.get_clock().now().nanoseconds * 1e-9)
                 self.get_logger().warn(
                     f"the controller holds 0 V (hold reason {reason}): the reference waits"
                     + (" for ~/start" if wait else ""))
@@ -270,6 +311,10 @@ class TrajectoryNode(Node):
             self.state = RunState.PAUSED  # a hold that turned into an e-stop
         elif not holds and self.controller_holds:
             self.controller_holds = False
+            # The controller soft-starts from the robot's pose now: toward the path
+            # point the robot coasted to, not back to the held one.
+            if self.state in (RunState.HELD, RunState.PAUSED):
+                self._rejoin()
             if self.state is RunState.HELD:
                 self.state = RunState.PAUSED
                 self.start()  # from rest (start_ramp_s), the time base from now
@@ -283,23 +328,36 @@ class TrajectoryNode(Node):
         late = self._last_tick is not None and now - self._last_tick > \
             self.params["input_timeout_s"]
         dt = 0.0 if self._last_tick is None else min(now - self._last_tick, 5 * self.period)
+        prev_tick = self._last_tick
         self._last_tick = now
         if self.state is RunState.IDLE:
             return
         arrival = self._state_arrival
-        if late or (arrival is not None and time.monotonic() - arrival
-                    > self.params["input_timeout_s"]):
-            # Stopped here, or the controller silent: the robot is not following.
+        timeout = self.params["input_timeout_s"]
+        if late:
+            # This node was stopped or starved: no time counted for the gap. Whether the
+            # robot waited is the controller's word (it holds once the reference is stale;
+            # its held states are queued for this node), and silence counts from now. Taken
+            # as a hold by itself, a 0.2 s stall of the machine with the controller driving
+            # restarted the reference from rest under a moving robot: 24 V of braking.
+            dt = 0.0
+            self._stalled = (prev_tick, now)
+            if self._hold_since is not None:  # a hold its queued states began on waking
+                self._hold_since = min(self._hold_since, prev_tick)
+            self._state_arrival = time.monotonic()
+        elif arrival is not None and time.monotonic() - arrival > timeout:
+            # The controller silent: the robot is not following.
             self._controller_holds(True, ControllerState.HOLD_LINK_LOST)
-            if late:
-                dt = 0.0
-                self._state_arrival = time.monotonic()  # wait for a fresh word from it
         if self.state is RunState.RUNNING:
+            self._hold_since = None
+            if self._stalled is not None and now - self._stalled[1] > 2.0 * timeout:
+                self._stalled = None  # its queued states are read by now
             scale = self.speed_scale if self.params["follow_speed_scale"] else 1.0
             self.reference.advance(dt, scale)
             self.ref_time += dt
             sample = self.reference.sample(self.ref_time)
         else:
+            self._mark_hold(now)
             if self._held is None:
                 s = self.reference.sample(self.ref_time)
                 z3 = np.zeros(3)
