@@ -29,6 +29,7 @@ import sys
 import time
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.qos import qos_profile_sensor_data
@@ -110,6 +111,9 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._frame = self.get_parameter("frame_id").value
         self._odom_frame = self.get_parameter("odom_frame").value  # of sim/true_pose
         self._check_stamp = bool(self.get_parameter("check_command_stamp").value)
+        self._stamp_offset = Duration(nanoseconds=int(
+            round(self.get_parameter("stamp_offset_s").value * 1e9)))
+        self._offset_warned = False
         self._period = 1.0 / self.cfg.rate_hz
         self.backend = make_backend(self.cfg)
         try:
@@ -192,7 +196,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         if self.gate.estopped:
             faults |= Fault.ESTOP
         # A new reading (same counts, now, 0 V), so a controller steps on it at once.
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = (self.get_clock().now() + self._stamp_offset).to_msg()
         msg.cycle = msg.cycle + 1
         msg.applied_voltage = [0.0, 0.0, 0.0]
         msg.faults = int(msg.faults) | int(faults)
@@ -266,7 +270,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         dt, extra = self._stats.tick(now, self._period)
         raw = self.backend.read_counts()
         t_read = time.monotonic()
-        stamp = self.get_clock().now()
+        stamp = self.get_clock().now() + self._stamp_offset
         reading = self.decoder.update(raw, dt)
         if reading.faults & EncoderFault.JUMP:
             self._stats.counts["jumps"] += 1
@@ -308,7 +312,17 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         age = None
         st = msg.header.stamp
         if self._check_stamp and (st.sec or st.nanosec):
+            # Arrival minus stamp: not an age (the stamp is the controller's clock, maybe
+            # another host's); the gate ages commands from arrival and refuses only a gap
+            # beyond stamp_tolerance_s. A gap beyond the timeout is a clock offset: say so once.
             age = (self.get_clock().now().nanoseconds - st.sec * 10**9 - st.nanosec) * 1e-9
+            if abs(age) > self.cfg.safety.command_timeout_s and not self._offset_warned:
+                self._offset_warned = True
+                self.get_logger().warn(
+                    f"commands arrive {age:+.3f} s from their stamps (clock offset to the "
+                    f"controller's host?): ages count from arrival; beyond "
+                    f"{self.cfg.safety.stamp_tolerance_s} s they are not taken "
+                    "(/diagnostics: command_stamp_gap_s)")
         cmd = self._writes.on_command(list(msg.voltage), msg.reading_cycle, time.monotonic(),
                                       age)
         if cmd is None:

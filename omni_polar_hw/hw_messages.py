@@ -204,6 +204,8 @@ def diagnostic_status(state, cfg, stats, estopped, gate, fault_text, backend, tr
     if gate is not None:
         vals.update({k: str(v) for k, v in gate.counts.items()})
         vals["latched_faults"] = str(gate.latched)
+        # Arrival minus stamp of the last command: the clock offset to the controller's host.
+        vals["command_stamp_gap_s"] = f"{getattr(gate, 'last_stamp_gap', math.nan):+.3f}"
         if gate.latched:
             level, text = DiagnosticStatus.ERROR, fault_text or "fault latched"
     if fault_text and level == DiagnosticStatus.OK:

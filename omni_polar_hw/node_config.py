@@ -73,8 +73,12 @@ PARAMETERS = (
     P("auto_activate", False, "configure and activate at start (standalone use)", "-"),
     P("exit_on_error", True, "leave the process with code 1 after a fault (0 V written)", "-"),
     P("command_timeout_s", 0.2, "command age beyond which 0 V is applied", "s", 0.001, 10.0),
-    P("check_command_stamp", True, "count the command's header stamp age against the timeout",
-      "-"),
+    P("check_command_stamp", True, "refuse commands stamped further than stamp_tolerance_s "
+      "from their arrival (ages count from arrival either way)", "-"),
+    P("stamp_tolerance_s", 0.75, "largest |arrival - stamp| of a command taken; wider than "
+      "clock offsets between hosts (0.5 s), far wider than path delays", "s", 0.001, 60.0),
+    P("stamp_offset_s", 0.0, "for tests only: shifts this node's outgoing header stamps "
+      "(wheel_states, sim/true_pose), as a clock that far ahead would", "s", -10.0, 10.0),
     P("slew_rate_v_per_s", 480.0, "slew limit of normal commands; 0 = off", "V/s", 0.0, 1e6),
     P("frozen_voltage_v", 6.0, "|U| that must move a wheel (frozen-counter check)",
       "V", 0.01, 1000.0),
@@ -286,6 +290,7 @@ def build(values):
     sim = _sim_config(v, enc)
     safety = SafetyConfig(
         command_timeout_s=float(v["command_timeout_s"]),
+        stamp_tolerance_s=float(v["stamp_tolerance_s"]),
         slew_rate=float(v["slew_rate_v_per_s"]),
         frozen_voltage=float(v["frozen_voltage_v"]), frozen_cycles=int(v["frozen_cycles"]))
     return NodeConfig(BackendKind.parse(v["backend"]), float(v["rate_hz"]), safety, enc,

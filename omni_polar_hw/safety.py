@@ -42,7 +42,14 @@ class SafetyConfig:
     Attributes
     ----------
     command_timeout_s : float
-        Age [s] beyond which the last command is replaced by 0 V.
+        Age [s] beyond which the last command is replaced by 0 V, counted from
+        its arrival on this node's clock (the sender's clock may be another
+        host's, offset by any amount).
+    stamp_tolerance_s : float
+        A command whose stamp is further than this [s] from its arrival time
+        (either way) is not taken: a clock that far off, or a command that old,
+        is not a fresh word from the controller. Wider than the offsets seen
+        between hosts (0.5 s) and far wider than any path delay.
     slew_rate : float
         Largest |dU/dt| [V/s] of normal commands; 0 = no limit.
     frozen_voltage : float
@@ -53,12 +60,14 @@ class SafetyConfig:
     """
 
     command_timeout_s: float = 0.2
+    stamp_tolerance_s: float = 0.75
     slew_rate: float = 480.0
     frozen_voltage: float = 6.0
     frozen_cycles: int = 50
 
     def __post_init__(self):
         require_range("command_timeout_s", self.command_timeout_s, 0.0, low_open=True)
+        require_range("stamp_tolerance_s", self.stamp_tolerance_s, 0.0, low_open=True)
         require_range("slew_rate", self.slew_rate, 0.0)
         require_range("frozen_voltage", self.frozen_voltage, 0.0, low_open=True)
         require_range("frozen_cycles", self.frozen_cycles, 0)
@@ -103,11 +112,13 @@ class CommandGate:
         self.latched = Fault.NONE
         self._cmd = None
         self._cmd_time = -math.inf
+        self.last_stamp_gap = math.nan  # arrival - stamp of the last command [s] (diagnostics)
         self._invalid = False
         self._timed_out = True
         self._frozen_run = np.zeros(3, dtype=np.int64)
         self._last_volts = np.zeros(3)
-        self.counts = {"commands": 0, "refused": 0, "timeouts": 0, "ignored": 0, "estops": 0}
+        self.counts = {"commands": 0, "refused": 0, "timeouts": 0, "ignored": 0, "estops": 0,
+                       "far_stamps": 0}
 
     # -- inputs ---------------------------------------------------------------
     def submit(self, values, now, stamp_age=None):
@@ -120,8 +131,9 @@ class CommandGate:
         now : float
             Receipt time [s] on the loop's monotonic clock.
         stamp_age : float or None
-            How old the command's own stamp was at receipt [s], if known;
-            a positive age makes the command that much older.
+            Arrival time minus the command's own stamp [s], if known. Not an
+            age (the stamp is the sender's clock): beyond ``stamp_tolerance_s``
+            either way the command is not taken (the last one ages on).
 
         Returns
         -------
@@ -138,13 +150,15 @@ class CommandGate:
             self._invalid = True
             self._cmd = None
             return why
-        age = 0.0
-        if stamp_age is not None and math.isfinite(stamp_age) and stamp_age > 0:
-            age = stamp_age
+        if stamp_age is not None:
+            self.last_stamp_gap = float(stamp_age)
+        if stamp_age is not None and not abs(stamp_age) <= self.config.stamp_tolerance_s:
+            self.counts["far_stamps"] += 1  # nan too: no judgement possible, not fresh
+            return CommandRefusal.NONE
         self.counts["commands"] += 1
         self._invalid = False
         self._cmd = u
-        self._cmd_time = now - age
+        self._cmd_time = now
         return CommandRefusal.NONE
 
     def estop(self):

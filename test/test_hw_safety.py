@@ -35,10 +35,23 @@ def test_no_command_yet_is_a_timeout():
     assert out.command.codes == ZERO and out.faults & Fault.COMMAND_TIMEOUT
 
 
-def test_old_stamp_counts_against_the_age():
-    g = gate(command_timeout_s=0.2, slew_rate=0.0)
-    g.submit([5.0, 5.0, 5.0], now=1.0, stamp_age=0.25)  # computed 0.25 s ago
-    assert g.step(1.0, DT).command.codes == ZERO
+def test_age_counts_from_arrival_and_a_far_stamp_is_not_taken():
+    # The stamp is the controller's clock, maybe another host's: 0.5 s either way (clocks
+    # of two hosts) is within stamp_tolerance_s (0.75 s), so the command drives, and its
+    # age counts from arrival: still driving 0.2 s later, 0 V after 0.2 s + one cycle.
+    for gap in (0.5, -0.5):
+        g = gate(command_timeout_s=0.2, slew_rate=0.0)
+        g.submit([5.0, 5.0, 5.0], now=1.0, stamp_age=gap)
+        assert g.step(1.0, DT).command.codes != ZERO
+        assert g.step(1.2, DT).command.codes != ZERO
+        assert g.step(1.2 + DT, DT).command.codes == ZERO
+        assert g.last_stamp_gap == gap  # for /diagnostics
+    # 1 s off (or no judgement possible): not a fresh word, 0 V, and counted.
+    for gap in (1.0, -1.0, math.nan):
+        g = gate(command_timeout_s=0.2, slew_rate=0.0)
+        g.submit([5.0, 5.0, 5.0], now=1.0, stamp_age=gap)
+        assert g.step(1.0, DT).command.codes == ZERO
+        assert g.counts["far_stamps"] == 1 and g.counts["commands"] == 0
 
 
 def test_timeout_bypasses_slew():

@@ -19,7 +19,9 @@ scheme kept for comparison: a timer at ``rate_hz`` steps on the latest inputs.
 ``on_pose``) and takes its commands the same way (``command_sinks``).
 
 Safety rule: if any input is missing, older than ``input_timeout_s``
-(judged by its header stamp against this node's clock), or was refused
+(judged by its arrival on this node's clock: the stamp is the sender's clock,
+maybe another host's), stamped further than ``stamp_tolerance_s`` from its
+arrival (a clock that far off, or an old message), or was refused
 (NaN, inf, wrong frame, r < 0), the command is 0 V and the status
 HOLD_ZERO, never a stale law step. When inputs come back the controller is
 reset: its soft start blends from the pose it then measures. The same
@@ -99,7 +101,12 @@ FIXED = (
           "must show (a check)", "Hz", 1.0, 1000.0, True),
     Param("sync", "sample_triggered", "sample_triggered: step on each hardware sample; "
           "free_running: on a timer at rate_hz", "-", read_only=True, choices=SYNC_CHOICES),
-    Param("input_timeout_s", 0.1, "inputs older than this give 0 V", "s", 0.001, 10.0),
+    Param("input_timeout_s", 0.1, "inputs that arrived longer ago than this give 0 V", "s",
+          0.001, 10.0),
+    Param("stamp_tolerance_s", 0.75, "inputs stamped further than this from their arrival "
+          "give 0 V; wider than clock offsets between hosts (0.5 s)", "s", 0.001, 60.0),
+    Param("stamp_offset_s", 0.0, "for tests only: shifts this node's outgoing header stamps "
+          "(commands, state), as a clock that far ahead would", "s", -10.0, 10.0),
     Param("frame_id", "odom", "frame the pose and reference must be in", "-", read_only=True),
     Param("base_frame", "base_link", "frame of the wheel voltage commands", "-", read_only=True),
 ) + robot_description.ROBOT + realtime.REALTIME
@@ -190,6 +197,9 @@ class ControllerNode(Node):
         self.frame = fixed["frame_id"]
         self.base_frame = fixed["base_frame"]
         self.pose = self.wheels = self.ref = None   # (stamp, payload)
+        self._arrived = {"pose": None, "wheels": None, "ref": None}  # this node's clock [s]
+        self._offset_warned = set()
+        self._sample_arrival = None  # sample-triggered: arrival of the last reading stepped on
         self.refused = 0
         self.overruns = 0
         self.cycle = 0
@@ -284,6 +294,19 @@ class ControllerNode(Node):
                 self._control(self._now(), self.period)  # 0 V now, not at the watchdog
             return
         setattr(self, slot, got)
+        self._arrived[slot] = self._now()
+        self._check_offset(slot, got[0])
+
+    def _check_offset(self, slot, stamp):
+        """Warn once per input when its stamps sit far from its arrival (a clock offset)."""
+        gap = self._arrived[slot] - stamp
+        if abs(gap) > self.values["input_timeout_s"] and slot not in self._offset_warned:
+            self._offset_warned.add(slot)
+            refused = abs(gap) > self.values["stamp_tolerance_s"]
+            self.get_logger().warn(
+                f"the {slot} arrives {gap:+.3f} s from its stamps (clock offset between "
+                f"hosts?): ages count from arrival; "
+                + ("beyond stamp_tolerance_s: refused, 0 V" if refused else "still taken"))
 
     def _now(self):
         return self.get_clock().now().nanoseconds * 1e-9
@@ -291,10 +314,12 @@ class ControllerNode(Node):
     # ----------------------------------------------------------------- loop
     def _stale(self, now):
         timeout = self.values["input_timeout_s"]
+        tolerance = self.values["stamp_tolerance_s"]
         names = []
         for slot in ("pose", "wheels") if self.excite else ("pose", "wheels", "ref"):
-            item = getattr(self, slot)
-            if item is None or not (-timeout < now - item[0] <= timeout):
+            item, arrived = getattr(self, slot), self._arrived[slot]
+            if item is None or arrived is None or not (now - arrived <= timeout
+                                                       and abs(arrived - item[0]) <= tolerance):
                 names.append(slot)
         return names
 
@@ -326,6 +351,10 @@ class ControllerNode(Node):
         if step is None:
             return  # seen already, or older than one seen
         self.pose, self.wheels = got, wheels
+        now = self._now()
+        self._sample_arrival = self._arrived["pose"] = self._arrived["wheels"] = now
+        self._check_offset("pose", got[0])
+        self._check_offset("wheels", wheels[0])
         self._control(self._now(), step.dt, (msg.header.stamp, msg.cycle), step.skipped)
         if step.cycle % 500 == 1 and abs(self.clock.rate_error()) > 0.2:  # rate_hz: a check
             self.get_logger().warn(
@@ -336,7 +365,8 @@ class ControllerNode(Node):
     def watchdog(self):
         """Sample-triggered: 0 V, HOLD_ZERO while no sample came for ``input_timeout_s``."""
         now = self._now()
-        if self.clock.age(now) > self.values["input_timeout_s"]:
+        last = self._sample_arrival  # by arrival: the readings' stamps are the robot's clock
+        if last is None or now - last > self.values["input_timeout_s"]:
             self._control(now, self.period)
 
     def tick(self):
@@ -378,19 +408,20 @@ class ControllerNode(Node):
             out, status = self._step(now, dt)
             voltage = out.voltage
         stamp, cycle = reading if reading is not None else (None, 0)
-        cmd = conv.wheel_voltages_msg(now, voltage, self.base_frame, reading_stamp=stamp,
+        out_t = now + self.values["stamp_offset_s"]  # 0 but in tests of clock offsets
+        cmd = conv.wheel_voltages_msg(out_t, voltage, self.base_frame, reading_stamp=stamp,
                                       reading_cycle=cycle)
         for sink in self.command_sinks:  # one process: the hardware writes it now
             sink(cmd)
         self.cmd_pub.publish(cmd)
         if self.excite and out is not None:
             self.excite_pub.publish(conv.wheel_voltages_msg(
-                now, self.controller.injected, self.base_frame, reading_stamp=stamp,
+                out_t, self.controller.injected, self.base_frame, reading_stamp=stamp,
                 reading_cycle=cycle))
         compute = time.perf_counter() - t_start
         if skipped > 0 or compute > self.clock.period:
             self.overruns += 1
-        state = conv.controller_state_msg(now, self.kind_name, self.preset.name.lower(),
+        state = conv.controller_state_msg(out_t, self.kind_name, self.preset.name.lower(),
                                           status, out, compute, self.overruns, self.cycle,
                                           self.frame, hold_reason=hold)
         self.hold = hold

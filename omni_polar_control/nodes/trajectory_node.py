@@ -94,6 +94,8 @@ PARAMS = (
           "0 = off", "s",
           0.0, 60.0),
     Param("frame_id", "odom", "frame of the reference", "-", read_only=True),
+    Param("stamp_offset_s", 0.0, "for tests only: shifts this node's outgoing header stamps, "
+          "as a clock that far ahead would", "s", -10.0, 10.0),
     Param("input_timeout_s", 0.2, "controller_state silent this long: the reference waits",
           "s", 0.01, 10.0),
     Param("resume_after_estop", "wait_for_start",
@@ -364,7 +366,8 @@ class TrajectoryNode(Node):
                 self._held = ReferenceSample(self.ref_time, s.z_d, z3, z3.copy(),
                                              ReferenceKind.REGULATION, s.path_parameter)
             sample = self._held
-        self.pub.publish(conv.reference_msg(now, sample, self.name,
+        self.pub.publish(conv.reference_msg(now + self.params["stamp_offset_s"], sample,
+                                            self.name,
                                             self.params["frame_id"]))
 
 

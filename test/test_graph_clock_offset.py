@@ -1,0 +1,163 @@
+"""Ages hold across hosts: the command timeout and the stale-input rule with clocks 0.5 s apart.
+
+Two graphs at once (four processes each, ``config/sim.yaml``), one per offset.
+The robot's host is emulated ``OFFSET`` s ahead of the controller's: the
+hardware and trajectory nodes stamp ``+OFFSET`` (``stamp_offset_s``; the
+odometry copies the hardware's stamps), the controller ``-OFFSET``. So the
+controller sees its inputs ``OFFSET`` s from its clock and the hardware the
+commands ``OFFSET`` s the other way. With the stamps judged against the local
+clock (the old rule), +0.5 s made every command 0.5 s old (the hardware timed
+them all out) and -0.5 s every input (the controller held). Judged by arrival:
+
+1. With inputs flowing nothing holds: the controller RUNNING and the hardware
+   without a command timeout, for 1 s.
+2. The stale-input rule acts on time: the trajectory process stopped, the
+   controller holds (INPUT_STALE) more than ``input_timeout_s`` (0.1 s) after the
+   last reference was sent and within 0.1 s + 60 ms (watchdog every 25 ms, a
+   cycle, stalls of 5-15 ms).
+3. The command timeout acts on time: the controller process stopped, the
+   hardware's first wheel state with ``FAULT_COMMAND_TIMEOUT`` (0 V applied) comes
+   ``command_timeout_s`` (0.2 s) after the last command was sent, within one cycle
+   (10 ms) + 40 ms.
+
+Times are the nodes' own stamps with the known offsets taken off (one machine,
+one clock underneath), never this test's timing.
+"""
+
+import os
+import signal
+import time
+
+import pytest
+
+from rosproc import Listener, executable, start, stop, wait_for
+
+pytestmark = pytest.mark.graph
+DOMAINS = {+0.5: 171, -0.5: 172}
+PARAMS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                      "config", "sim.yaml")
+INPUT_TIMEOUT = 0.1    # controller input_timeout_s (config/sim.yaml)
+COMMAND_TIMEOUT = 0.2  # hardware command_timeout_s (config/sim.yaml)
+
+
+def _t(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+class OffsetGraph:
+    """The four nodes with the robot's stamps ``offset`` s ahead of the controller's."""
+
+    def __init__(self, offset, log_dir):
+        from omni_polar_msgs.msg import (
+            ControllerState,
+            PolarReference,
+            WheelState,
+            WheelVoltages,
+        )
+
+        self.offset = offset
+        self.domain = DOMAINS[offset]
+        shift = {"hardware_node": offset, "trajectory_node": offset,
+                 "controller_node": -offset, "odometry_node": None}
+        self.procs = {}
+        for name, off in shift.items():
+            extra = [] if off is None else ["-p", f"stamp_offset_s:={off}"]
+            self.procs[name] = start(
+                [executable(name), "--ros-args", "--params-file", PARAMS, *extra],
+                self.domain, log_path=os.path.join(log_dir, f"{name}_{self.domain}.log"))
+        self.listener = Listener(self.domain, {
+            "controller_state": ControllerState, "reference": PolarReference,
+            "wheel_states": WheelState, "wheel_voltage_cmd": WheelVoltages})
+        self.log_dir = log_dir
+
+    def close(self):
+        for p in self.procs.values():
+            try:
+                os.kill(p.pid, signal.SIGCONT)
+            except OSError:
+                pass
+        self.listener.close()
+        for p in self.procs.values():
+            stop(p)
+
+    def logs(self):
+        out = []
+        for name in self.procs:
+            path = os.path.join(self.log_dir, f"{name}_{self.domain}.log")
+            with open(path) as f:
+                out.append(f"--- {name}\n" + f.read()[-2000:])
+        return "\n".join(out)
+
+    def running_for(self, seconds):
+        """Return True once the controller ran, no hold, for ``seconds`` (its stamps)."""
+        from omni_polar_msgs.msg import ControllerState
+
+        states = self.listener.get("controller_state")
+        if not states or time.monotonic() - states[-1][0] > 0.3:
+            return False
+        t_end = _t(states[-1][1])
+        window = [m for _, m in states if _t(m) > t_end - seconds]
+        return _t(states[0][1]) < t_end - seconds and all(
+            m.status == ControllerState.STATUS_RUNNING for m in window)
+
+    def stop_for(self, name, seconds):
+        """SIGSTOP the process ``name`` for ``seconds``; return the records before the stop."""
+        before = self.listener.get_all()
+        pid = self.procs[name].pid
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(seconds)
+        os.kill(pid, signal.SIGCONT)
+        return before
+
+
+@pytest.fixture(scope="module")
+def graphs(tmp_path_factory):
+    log_dir = str(tmp_path_factory.mktemp("clock_offset"))
+    made = []
+    try:
+        for off in DOMAINS:
+            made.append(OffsetGraph(off, log_dir))
+        yield {g.offset: g for g in made}
+    finally:
+        for g in made:
+            g.close()
+
+
+@pytest.mark.parametrize("offset", list(DOMAINS))
+def test_ages_hold_with_clocks_apart(graphs, offset):
+    from omni_polar_msgs.msg import ControllerState, WheelState
+
+    g = graphs[offset]
+    # 1. Inputs flowing: the controller drives and keeps driving, the hardware takes it.
+    assert wait_for(lambda: g.running_for(1.0), 40.0), g.logs()
+    ws = g.listener.get("wheel_states")[-50:]
+    assert ws and not any(m.faults & WheelState.FAULT_COMMAND_TIMEOUT for _, m in ws), \
+        [m.faults for _, m in ws]
+    assert any(max(abs(v) for v in m.applied_voltage) > 0.05 for _, m in ws), g.logs()
+
+    # 2. The reference stops: the controller holds, input_timeout_s after the last one sent.
+    before = g.stop_for("trajectory_node", 0.5)
+    time.sleep(0.3)  # the hold states are in
+    t_last_ref = _t(before["reference"][-1][1]) - offset           # sent, the one clock
+    holds = [_t(m) + offset for _, m in g.listener.get("controller_state")
+             if m.status == ControllerState.STATUS_HOLD_ZERO and _t(m) + offset > t_last_ref]
+    reasons = {m.hold_reason for _, m in g.listener.get("controller_state")
+               if m.status == ControllerState.STATUS_HOLD_ZERO}
+    assert holds, g.logs()
+    assert ControllerState.HOLD_INPUT_STALE in reasons, reasons
+    delay = holds[0] - t_last_ref
+    # It arrived after it was sent, and the rule is "arrived longer ago than 0.1 s".
+    assert INPUT_TIMEOUT - 1e-3 < delay <= INPUT_TIMEOUT + 0.06, delay
+    assert wait_for(lambda: g.running_for(0.5), 15.0), g.logs()
+
+    # 3. The commands stop: the hardware writes 0 V command_timeout_s after the last one.
+    before = g.stop_for("controller_node", 0.5)
+    time.sleep(0.3)
+    t_last_cmd = _t(before["wheel_voltage_cmd"][-1][1]) + offset  # sent, the one clock
+    timed_out = [(_t(m) - offset, m) for _, m in g.listener.get("wheel_states")
+                 if m.faults & WheelState.FAULT_COMMAND_TIMEOUT and _t(m) - offset > t_last_cmd]
+    assert timed_out, g.logs()
+    t_zero, first = timed_out[0]
+    assert list(first.applied_voltage) == [0.0, 0.0, 0.0], first
+    assert COMMAND_TIMEOUT - 0.01 < t_zero - t_last_cmd <= COMMAND_TIMEOUT + 0.05, \
+        t_zero - t_last_cmd
