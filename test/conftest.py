@@ -11,7 +11,8 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # check on another Python (tools/run_core_tests.sh, no ROS there) leaves them
 # out; single ROS tests in other files carry the `ros` marker.
 ROS_TEST_FILES = [
-    "test_foundation.py", "test_graph_bringup.py", "test_graph_controller_inputs.py",
+    "test_foundation.py", "test_graph_bringup.py", "test_graph_clock_offset.py",
+    "test_graph_controller_inputs.py",
     "test_controller_sampling.py", "test_graph_kill.py", "test_graph_nodes.py",
     "test_graph_ramp.py", "test_graph_single.py", "test_graph_sync.py",
     "test_graph_tf.py", "test_hw_messages.py", "test_hw_node.py", "test_hw_node_faults.py",
