@@ -68,6 +68,7 @@ from omni_polar_control.sim.scenarios import SCENARIOS
 from omni_polar_msgs.msg import ControllerState, PolarPose, PolarReference
 
 MODES = ("tracking", "path_following", "regulation")
+FRESH_S = 0.05  # [s] a pose later than the quickest by more than this is an old one
 
 PARAMS = (
     Param("rate_hz", 100.0, "publishing rate", "Hz", 1.0, 1000.0, True),
@@ -162,6 +163,9 @@ class TrajectoryNode(Node):
         self._state_arrival = None     # monotonic arrival of the last controller_state
         self.holds = 0                 # holds the reference waited through
         self.pose_z = None             # the robot's latest pose (r, phi, theta)
+        self.pose_fresh = False        # it arrived as quickly as poses can
+        self._min_gap = math.inf       # least arrival - stamp of a pose [s]
+        self._resume_pending = False   # the controller drives; waiting for a fresh pose
         self._hold_since = None        # node time the time base stopped (held or paused)
         self._stalled = None           # (last tick, wake-up) of this node's latest stall
         self.period = 1.0 / self.params["rate_hz"]
@@ -263,8 +267,19 @@ class TrajectoryNode(Node):
     def on_pose(self, msg):
         """Keep the robot's pose: where a held reference rejoins its path."""
         got = conv.polar_pose_from_msg(msg, self.params["frame_id"])
-        if got is not None:
-            self.pose_z = got[1]
+        if got is None:
+            return
+        self.pose_z = got[1]
+        # Fresh: arrived as soon as the quickest pose did (arrival minus stamp, the clock
+        # offset between hosts cancelling). After a stall here the socket still holds
+        # poses from the hold's start, read first: rejoined on one, the reference stayed
+        # behind the robot (12.9 V).
+        gap = self.get_clock().now().nanoseconds * 1e-9 - got[0]
+        self._min_gap = min(self._min_gap, gap)
+        self.pose_fresh = gap - self._min_gap <= FRESH_S
+        if self.pose_fresh and self._resume_pending:
+            self._resume_pending = False
+            self._resume()
 
     def _mark_hold(self, now):
         """Note when the time base stopped (after a stall here: at the tick before it)."""
@@ -313,15 +328,24 @@ class TrajectoryNode(Node):
             self.state = RunState.PAUSED  # a hold that turned into an e-stop
         elif not holds and self.controller_holds:
             self.controller_holds = False
-            # The controller soft-starts from the robot's pose now: toward the path
-            # point the robot coasted to, not back to the held one.
-            if self.state in (RunState.HELD, RunState.PAUSED):
-                self._rejoin()
-            if self.state is RunState.HELD:
-                self.state = RunState.PAUSED
-                self.start()  # from rest (start_ramp_s), the time base from now
-                self.get_logger().info(f"the controller drives: resuming at "
-                                       f"t = {self.ref_time:.3f} s")
+            if self.pose_fresh or self.pose_z is None:
+                self._resume()
+            else:
+                self._resume_pending = True  # on the next fresh pose
+
+    def _resume(self):
+        """Rejoin the path where the robot is and go on if HELD: the controller drives."""
+        if self.controller_holds:
+            return  # it held again meanwhile
+        # The controller soft-starts from the robot's pose now: toward the path
+        # point the robot coasted to, not back to the held one.
+        if self.state in (RunState.HELD, RunState.PAUSED):
+            self._rejoin()
+        if self.state is RunState.HELD:
+            self.state = RunState.PAUSED
+            self.start()  # from rest (start_ramp_s), the time base from now
+            self.get_logger().info(f"the controller drives: resuming at "
+                                   f"t = {self.ref_time:.3f} s")
 
     # ------------------------------------------------------------------- loop
     def tick(self):
