@@ -57,11 +57,12 @@ trajectory_node:
 
 controller_node:
   ros__parameters:
-    controller: platform               # kinematic | robust | adaptive | cartesian_pi | platform
+    controller: adaptive               # kinematic | robust | adaptive | cartesian_pi | platform
                                        # platform: the rigid-body law (docs/theory.md,
                                        # "Platform controller"; its gains: platform.*): it beats
-                                       # the PI baseline on the coupled plants (docs/results.md)
-                                       # and the graph tracks as the offline run does
+                                       # the PI baseline on the coupled plants (docs/results.md),
+                                       # but after a stall of the trajectory node its restart
+                                       # can still saturate (24 V seen): not the default yet
     preset: practical                  # paper | practical
     rate_hz: 100.0
     sync: sample_triggered             # step on each hardware sample; rate_hz is then a check

@@ -130,9 +130,9 @@ def test_ages_hold_with_clocks_apart(graphs, offset):
     g = graphs[offset]
     # 1. Inputs flowing: the controller drives and keeps driving, the hardware takes it.
     assert wait_for(lambda: g.running_for(1.0), 40.0), g.logs()
-    # The listener's best-effort wheel_states match may complete only at the next
-    # discovery announcement (~3 s): wait for half a second of them before judging.
-    assert wait_for(lambda: len(g.listener.get("wheel_states")) >= 50, 10.0), g.logs()
+    # The listener's match of a topic may complete only at the next discovery announcement
+    # (~3 s; seen after another graph test in the same process): wait for 50 of each.
+    assert g.listener.wait_all(15.0, count=50), g.logs()
     ws = g.listener.get("wheel_states")[-50:]
     assert ws and not any(m.faults & WheelState.FAULT_COMMAND_TIMEOUT for _, m in ws), \
         [m.faults for _, m in ws]
