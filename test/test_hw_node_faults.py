@@ -65,6 +65,9 @@ def test_frozen_counters_fault(listener, tmp_path):
     with BoardEmulator(counts_per_code_s=0.0) as board:  # the wheels never turn
         proc, log = start_node(tmp_path, "frozen", board, "-p", "frozen_cycles:=20")
         t0 = time.time()
+        # The fault comes 20 cycles after the first 9 V: the listener must hear the node
+        # before that (its match can wait for the next discovery announcement, ~3 s).
+        assert wait_for(lambda: len(states_after(listener, t0)) > 5, 20.0), "no wheel_states"
         cmd = Commander(listener.node, (9.0, 9.0, 9.0))
         try:
             assert wait_for(lambda: proc.poll() is not None, 25.0), "no frozen-counter fault"
