@@ -73,9 +73,12 @@ def test_override_of_l_reaches_controller_odometry_and_plant(tmp_path):
         def turned():
             kids.update(children_of(proc.pid))
             poses = listener.get("sim/true_pose")
-            return poses and yaw(poses[-1][1]) > 1.4  # of the reference's pi/2
+            # Turned to the reference's pi/2, and 1.5 s of the best-effort topics heard
+            # (their match can wait for the next discovery announcement, ~3 s).
+            return poses and yaw(poses[-1][1]) > 1.4 and len(poses) > 150 \
+                and len(listener.get("wheel_states")) > 150
 
-        assert wait_for(turned, 20.0, interval=0.1), log.read_text()
+        assert wait_for(turned, 30.0, interval=0.1), log.read_text()
         # Every node took the override; nothing else of the description moved.
         for node in ("controller_node", "odometry_node", "trajectory_node", "hardware_node"):
             got = get_params(listener, node, ["robot.wheel_distance_l", "robot.wheel_radius_r"])
