@@ -79,13 +79,6 @@ def cpu_ticks(pid):
     return int(fields[11]) + int(fields[12])
 
 
-def read_writes(path):
-    rows = []
-    for line in path.read_text().splitlines():
-        f = line.split()
-        if len(f) == 7:
-            rows.append((float(f[0]), [float(v) for v in f[4:7]]))
-    return rows
 
 
 BOARD = """
@@ -129,7 +122,7 @@ def bringup_cmd(case, seconds, wlog, port):
 def run_case(case, seconds, domain, workdir):
     """Run one graph; return the case with its figures."""
     from omni_polar_msgs.msg import ControllerState, WheelState, WheelVoltages
-    from rosproc import Listener, children_of, executable, start, stop, wait_for
+    from rosproc import Listener, children_of, executable, read_writes, start, stop, wait_for
 
     tag = "_".join(str(case[k]) for k in ("backend", "graph", "rate", "sync"))
     wlog = workdir / f"writes_{tag}.log"

@@ -98,6 +98,20 @@ def children_of(pid):
     return {k: v.decode(errors="replace") for k, v in out.items()}
 
 
+def read_writes(path):
+    """Return the hardware node's own write log: ``(wall time [s], volts)`` per DAC write.
+
+    A line is ``time code code code volts volts volts`` (7 fields, the node's
+    ``write_log_path``); a line cut short by a process killed mid-write is skipped.
+    """
+    rows = []
+    for line in pathlib.Path(path).read_text().splitlines():
+        f = line.split()
+        if len(f) == 7:
+            rows.append((float(f[0]), [float(v) for v in f[4:7]]))
+    return rows
+
+
 def alive(pid):
     """Return True while ``pid`` exists and is not a zombie."""
     try:

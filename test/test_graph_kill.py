@@ -19,7 +19,7 @@ import time
 import pytest
 
 from omni_polar_msgs.msg import PolarPose, PolarReference, WheelState, WheelVoltages
-from rosproc import REPO, Listener, executable, start, stop, wait_for
+from rosproc import REPO, Listener, executable, read_writes, start, stop, wait_for
 
 pytestmark = pytest.mark.graph
 PARAMS = REPO / "config" / "sim.yaml"
@@ -75,13 +75,6 @@ def first_zero_after(records, t_from, field):
     return None
 
 
-def read_writes(path):
-    """Return the hardware node's own record: ``(wall time [s], volts)`` per DAC write."""
-    rows = []
-    for line in path.read_text().splitlines():
-        f = line.split()
-        rows.append((float(f[0]), [float(v) for v in f[4:7]]))
-    return rows
 
 
 @pytest.mark.parametrize("graph", [31], indirect=True)

@@ -26,7 +26,7 @@ import time
 import pytest
 
 from netns import two_hosts
-from rosproc import REPO, executable, stop, wait_for
+from rosproc import REPO, executable, read_writes, stop, wait_for
 
 pytestmark = pytest.mark.graph
 PROBE = REPO / "test" / "netns_probe.py"
@@ -46,14 +46,6 @@ def read_json(path, proc, log):
     return json.loads(path.read_text())
 
 
-def read_writes(path):
-    """Return the hardware node's own record: ``(wall time [s], volts)`` per DAC write."""
-    rows = []
-    for line in path.read_text().splitlines():
-        f = line.split()
-        if len(f) == 7:
-            rows.append((float(f[0]), [float(v) for v in f[4:7]]))
-    return rows
 
 
 def test_laptop_monitor_lists_echoes_and_estops_the_robot(tmp_path):

@@ -47,6 +47,35 @@ class PlantState(NamedTuple):
     w3: float
 
 
+class StepClock:
+    """A plant's time: ``t_base + k dt`` over a run of equal steps ``dt``.
+
+    No drift over 10^5 additions, so a schedule's edge falls on the step a
+    caller computes as ``k dt``; a step of another length starts a new run.
+    """
+
+    __slots__ = ("base", "k", "dt")
+
+    def __init__(self, t=0.0):
+        self.base, self.k, self.dt = float(t), 0, None
+
+    @property
+    def t(self):
+        """The time [s]."""
+        return self.base if self.dt is None else self.base + self.k * self.dt
+
+    def start_step(self, dt):
+        """Begin a step of ``dt`` [s] > 0; return ``(its start time [s], dt changed)``."""
+        changed = dt != self.dt
+        if changed:
+            self.base, self.k, self.dt = self.t, 0, dt
+        return self.base + self.k * dt, changed
+
+    def end_step(self):
+        """Count the step begun by `start_step` as done."""
+        self.k += 1
+
+
 class Plant(abc.ABC):
     """A three-wheel omnidirectional robot: voltages in, wheel angles and body pose out."""
 

@@ -37,7 +37,7 @@ import numpy as np
 
 from omni_polar_control.core.errors import ParameterError, require_range
 from omni_polar_control.core.kinematics import Geometry
-from omni_polar_control.plants.base import Plant, PlantKind, PlantState
+from omni_polar_control.plants.base import Plant, PlantKind, PlantState, StepClock
 from omni_polar_control.plants.eq11_wheel import basis, coulomb_wheel
 from omni_polar_control.plants.motor import MotorParams, ParamSchedule
 
@@ -155,14 +155,12 @@ class Eq11Plant(Plant):
         self._w = [0.0, 0.0, 0.0]
         self._q = [0.0, 0.0, 0.0]
         self._vel = (0.0, 0.0, 0.0)
-        # The clock is t_base + k dt over a run of equal steps (no drift over 10^5
-        # additions, so a schedule's edge falls on the step a caller computes as k dt).
-        self._t_base, self._k, self._dt = float(t), 0, None
+        self._clock = StepClock(t)
 
     @property
     def t(self):
         """The plant's time [s]."""
-        return self._t_base if self._dt is None else self._t_base + self._k * self._dt
+        return self._clock.t
 
     def wheel_angles(self):
         """Return the wheel angles [rad], shape (3,)."""
@@ -219,11 +217,10 @@ class Eq11Plant(Plant):
             if dt == 0.0:
                 return
             raise ParameterError("dt", dt, "must be >= 0")
-        if dt != self._dt:
-            self._t_base, self._k, self._dt = self.t, 0, dt
+        t0, changed = self._clock.start_step(dt)
+        if changed:
             n = max(1, math.ceil(dt / self.config.substep_s - 1e-9))
             self._nh = (n, dt / n)
-        t0 = self._t_base + self._k * dt
         u1, u2, u3 = float(volts[0]), float(volts[1]), float(volts[2])
         n, h = self._nh
         g1, g2, g3 = self._g
@@ -294,4 +291,4 @@ class Eq11Plant(Plant):
         bx, by = _SQ3 * (r3 - r2), (2.0 * r1 - r2 - r3) / 3.0
         c, s = math.cos(th), math.sin(th)
         self._vel = (c * bx - s * by, s * bx + c * by, k3 * (r1 + r2 + r3))
-        self._k += 1
+        self._clock.end_step()

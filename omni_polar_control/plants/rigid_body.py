@@ -56,7 +56,7 @@ import numpy as np
 
 from omni_polar_control.core.errors import ParameterError, require_finite, require_range
 from omni_polar_control.core.kinematics import sc_vectors
-from omni_polar_control.plants.base import Plant, PlantKind, PlantState
+from omni_polar_control.plants.base import Plant, PlantKind, PlantState, StepClock
 from omni_polar_control.plants.platform import PlatformParams
 from omni_polar_control.plants.rigid_body_modes import ContactModes
 
@@ -132,12 +132,12 @@ class RigidBodyPlant(Plant):
         self._modes.reset()
         if self._ledger is not None:
             self._ledger = dict.fromkeys(LEDGER_TERMS, 0.0)
-        self._t_base, self._k, self._dt = require_finite("t", t), 0, None
+        self._clock = StepClock(require_finite("t", t))
 
     @property
     def t(self):
         """The plant's time [s]."""
-        return self._t_base if self._dt is None else self._t_base + self._k * self._dt
+        return self._clock.t
 
     def wheel_angles(self):
         """Return the wheel angles [rad], shape (3,)."""
@@ -205,8 +205,7 @@ class RigidBodyPlant(Plant):
             raise ParameterError("volts", volts, "must be 3 numbers") from None
         if len(u) != 3 or not all(math.isfinite(v) for v in u):
             raise ParameterError("volts", volts, "must be 3 finite numbers")
-        if dt != self._dt:
-            self._t_base, self._k, self._dt = self.t, 0, dt
+        self._clock.start_step(dt)
         self._volts = u
         n = max(1, math.ceil(dt / self._h_max - 1e-9))
         h = dt / n
@@ -215,7 +214,7 @@ class RigidBodyPlant(Plant):
                 pass  # a constraint was released: the same substep in the new mode
             if self._modes.watch:
                 self._events(u)
-        self._k += 1
+        self._clock.end_step()
 
     # --- modes --------------------------------------------------------------------
     def _force(self, y, volts):
