@@ -48,12 +48,11 @@ trajectory_node:
 
 controller_node:
   ros__parameters:
-    controller: adaptive               # kinematic | robust | adaptive | cartesian_pi | platform
+    controller: platform               # kinematic | robust | adaptive | cartesian_pi | platform
                                        # platform: the rigid-body law (docs/theory.md,
                                        # "Platform controller"; its gains: platform.*): it beats
-                                       # the PI baseline on the coupled plants (docs/results.md),
-                                       # but after a stall of the trajectory node its restart
-                                       # can still saturate (24 V seen): not the default yet
+                                       # the PI baseline on the coupled plants (docs/results.md);
+                                       # adaptive: the paper's Eq. 26 with the practical preset
     preset: practical                  # paper | practical
     rate_hz: 100.0
     sync: sample_triggered             # step on each hardware sample; rate_hz is then a check

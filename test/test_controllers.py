@@ -264,9 +264,11 @@ def test_soft_start_blend_is_consistent():
 
 
 def test_soft_start_begins_at_measured_pose():
-    # The platform law's soft start lasts at least platform.soft_start_min_s: 0 here.
+    # The platform law stretches its soft start for a long way (10 m here): not with
+    # blend rates of 100 m/s and 100 rad/s (15/8 * 10 m / 100 m/s = 0.19 s < 2 s).
     cfg = ControllerConfig.preset(Preset.PRACTICAL, soft_start_time_s=2.0,
-                                  platform=PlatformLawConfig(soft_start_min_s=0.0))
+                                  platform=PlatformLawConfig(soft_start_speed=100.0,
+                                                             soft_start_yaw_rate=100.0))
     for kind in ALL_KINDS:
         ctl = make_controller(kind, cfg)
         m0 = meas([1.0, 0.0, 0.0], t=5.0)

@@ -167,3 +167,75 @@ def test_the_law_compares_the_pose_with_the_reference_at_the_pose_stamp(tmp_path
         thread.join(1.0)
         listener.close()
         stop(proc)
+
+
+def test_a_controller_that_fell_behind_answers_the_newest_pose(tmp_path):
+    # The controller is stopped (SIGSTOP: a stall, a starved core) while five readings
+    # (cycles c+1 .. c+5, 2 ms apart) arrive, then continued 30 ms later, well inside
+    # input_timeout_s. Its pose subscription keeps one sample: it steps on cycle c+5 and
+    # answers that, not five old ones in turn (each of which the hardware would refuse as
+    # stale, the newest of them only after four law steps). One early take of c+1 while
+    # its DDS thread was still reading the burst is allowed: at most two answered, and
+    # the newest among them.
+    import os
+    import signal
+
+    proc = start([executable("controller_node"), "--ros-args", "-p", "controller:=robust",
+                  "-p", "preset:=practical", "-p", "input_timeout_s:=0.1"], DOMAIN + 2,
+                 log_path=tmp_path / "controller.log")
+    listener = Listener(DOMAIN + 2, {"wheel_voltage_cmd": WheelVoltages})
+    pubs = {"pose": listener.node.create_publisher(PolarPose, "polar_pose", 10),
+            "wheels": listener.node.create_publisher(WheelState, "wheel_states", 10),
+            "ref": listener.node.create_publisher(PolarReference, "reference", 10)}
+    run = {"on": True, "paused": False, "cycle": 0}
+    lock = threading.Lock()
+
+    def send(cycle):
+        msgs = good()
+        msgs["pose"].cycle = msgs["wheels"].cycle = cycle
+        for slot in ("ref", "wheels", "pose"):
+            msgs[slot].header.stamp = _now_stamp()
+            pubs[slot].publish(msgs[slot])
+
+    def loop():
+        while run["on"]:
+            with lock:
+                if not run["paused"]:
+                    run["cycle"] += 1
+                    send(run["cycle"])
+            time.sleep(0.01)
+
+    def answered_since(cycle):
+        return {m.reading_cycle for _, m in listener.get("wheel_voltage_cmd")
+                if m.reading_cycle > cycle}
+
+    thread = threading.Thread(target=loop, daemon=True)
+    thread.start()
+    try:
+        log = tmp_path / "controller.log"
+        assert wait_for(lambda: len(answered_since(0)) > 50, 20.0), log.read_text()
+        for _ in range(3):
+            with lock:
+                run["paused"] = True
+                first = run["cycle"] + 1
+            time.sleep(0.02)  # the last loop cycle answered
+            os.kill(proc.pid, signal.SIGSTOP)
+            try:
+                for k in range(5):
+                    send(first + k)
+                    time.sleep(0.002)
+                time.sleep(0.03)
+            finally:
+                os.kill(proc.pid, signal.SIGCONT)
+            time.sleep(0.3)
+            burst = answered_since(first - 1)
+            assert first + 4 in burst and len(burst) <= 2, (first, sorted(burst))
+            with lock:
+                run["cycle"] = first + 4
+                run["paused"] = False
+            assert wait_for(lambda f=first: len(answered_since(f + 4)) > 20, 5.0)
+    finally:
+        run["on"] = False
+        thread.join(1.0)
+        listener.close()
+        stop(proc)

@@ -209,13 +209,26 @@ def test_config_validation_names_the_field(field, value):
         ControllerConfig.preset(Preset.PRACTICAL, platform=PlatformLawConfig(**{field: value}))
 
 
-def test_soft_start_lasts_at_least_the_laws_own_and_flags():
-    ctl = make_controller(ControllerKind.PLATFORM, PRACTICAL)  # 2 s asked, 4 s at least
+def test_soft_start_stretches_for_a_long_way_and_flags():
+    # 2 s asked. A quarter turn at 0.75 rad/s peak: 15/8 * (pi/2) / 0.75 = 3.93 s.
+    ctl = make_controller(ControllerKind.PLATFORM, PRACTICAL)
     z0 = [0.2, 0.0, 0.0]
     ctl.reset(meas(z0))
     goal = [0.3, 0.0, math.pi / 2]
-    assert ctl.step(meas(z0, t=3.0), hold_ref(goal, 3.0), 0.01).flags & LimitFlags.SOFT_START
-    assert not ctl.step(meas(z0, t=4.5), hold_ref(goal, 4.5), 0.01).flags & LimitFlags.SOFT_START
+    assert ctl.step(meas(z0, t=3.8), hold_ref(goal, 3.8), 0.01).flags & LimitFlags.SOFT_START
+    assert not ctl.step(meas(z0, t=4.0), hold_ref(goal, 4.0), 0.01).flags & LimitFlags.SOFT_START
+    # 0.5 m straight out at 0.15 m/s peak: 15/8 * 0.5 / 0.15 = 6.25 s.
+    ctl.reset(meas(z0, t=10.0))
+    far = [0.7, 0.0, 0.0]
+    assert ctl.step(meas(z0, t=16.2), hold_ref(far, 16.2), 0.01).flags & LimitFlags.SOFT_START
+    assert not ctl.step(meas(z0, t=16.3), hold_ref(far, 16.3), 0.01).flags \
+        & LimitFlags.SOFT_START
+    # 3 cm (a resume next to the path): the configured 2 s.
+    ctl.reset(meas(z0, t=20.0))
+    near = [0.23, 0.0, 0.0]
+    assert ctl.step(meas(z0, t=21.9), hold_ref(near, 21.9), 0.01).flags & LimitFlags.SOFT_START
+    assert not ctl.step(meas(z0, t=22.0), hold_ref(near, 22.0), 0.01).flags \
+        & LimitFlags.SOFT_START
 
 
 def test_node_parameter_table_gives_the_defaults_and_reconfigures_in_place():
@@ -233,7 +246,7 @@ def test_node_parameter_table_gives_the_defaults_and_reconfigures_in_place():
     ctl.config = replace(PRACTICAL, platform=faster)
     assert ctl.pcfg.kp == (10.0, 10.0, 10.0) and ctl._obs.bandwidth == 30.0
     assert ctl.estimates()["mass_hat"] == 17.0 and np.all(ctl._int.value == 1e-4)
-    assert ctl.config.soft_start_time_s == 4.0  # the law's own minimum, as at the start
+    assert ctl.config.soft_start_time_s == PRACTICAL.soft_start_time_s
 
 
 @pytest.mark.parametrize("node_file", ["sim.yaml", "robot.yaml"])
@@ -252,8 +265,7 @@ def test_shipped_configs_give_the_node_the_law_the_offline_runs_use(node_file):
     robot = yaml.safe_load((config / "platform.yaml").read_text())["/**"]["ros__parameters"]
     node = yaml.safe_load((config / node_file).read_text())["controller_node"]
     node = node["ros__parameters"]
-    # Whichever law the file selects, selecting platform there builds this one.
-    assert node["controller"] in ("platform", "adaptive") and node["preset"] == "practical"
+    assert node["controller"] == "platform" and node["preset"] == "practical"
     values = {**{p.name: p.default for p in PARAMS}, **node}
     model = PlatformModel.from_fields(**robot_description.platform_fields(
         {**robot_description.DEFAULTS, **robot}))

@@ -172,6 +172,7 @@ class ControllerBase:
         self.config = config.validate()
         self._z0 = None
         self._t0 = 0.0
+        self._soft_s = None  # this soft start's duration, fixed at the first step after reset
         self._speed_scale = 1.0
         self.last_fault = None
         self.fault_count = 0
@@ -220,6 +221,7 @@ class ControllerBase:
         z = np.asarray(measurement.z, dtype=float)
         self._z0 = z.copy() if all_finite(z) else None
         self._t0 = float(measurement.t)
+        self._soft_s = None
         self._speed_scale = 1.0
         self.last_fault = None
         if keep_estimates:
@@ -230,6 +232,14 @@ class ControllerBase:
     def _reset_integrators(self):
         """Reset what must restart with the soft start but is not an estimate."""
         self._reset_state()
+
+    def soft_start_duration(self, z0, reference):
+        """Return the soft start's duration [s] from the pose ``z0`` to ``reference``.
+
+        ``config.soft_start_time_s`` here; a law may stretch it for a long way
+        to go. Asked once, at the first step after `reset`.
+        """
+        return self.config.soft_start_time_s
 
     def _fault(self, reason, pose_error=None, flags=None):
         self.last_fault = reason
@@ -284,9 +294,10 @@ class ControllerBase:
         if not (z.shape == omega.shape == (3,) and all_finite(z, omega, *ref_arrays)
                 and math.isfinite(measurement.t) and self._z0 is not None):  # fmt: skip
             return self._fault("non-finite or malformed measurement or reference")
-        ref, blending = soft_start(
-            reference, self._z0, float(measurement.t) - self._t0, self.config.soft_start_time_s
-        )
+        if self._soft_s is None:
+            self._soft_s = float(self.soft_start_duration(self._z0, reference))
+        ref, blending = soft_start(reference, self._z0, float(measurement.t) - self._t0,
+                                   self._soft_s)
         try:
             voltage, omega_star, eta, pose_error, flags, speed_scale, ok = self._compute(
                 z, omega, ref, dt)

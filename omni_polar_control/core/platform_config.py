@@ -95,10 +95,14 @@ class PlatformLawConfig:
     mass_bounds, yaw_inertia_bounds, viscous_bounds, coulomb_bounds : tuple of 2 float
         Projection boxes [kg], [kg·m²], [N·m·s/rad], [N·m]; the viscous
         estimate may go below 0 (it corrects the assumed back-EMF damping too).
-    soft_start_min_s : float
-        [s] >= 0: a soft start (``ControllerConfig.soft_start_time_s > 0``)
-        lasts at least this: the practical preset's 2 s ask more torque than
-        24 V give when the robot also turns a quarter turn on the way.
+    soft_start_speed, soft_start_yaw_rate : float
+        [m/s], [rad/s] > 0: a soft start (``ControllerConfig.soft_start_time_s
+        > 0``) lasts long enough that its blend moves no faster than these
+        (`PlatformController.soft_start_duration`): the practical preset's
+        2 s ask more torque than 24 V give when the robot also turns a
+        quarter turn on the way.
+    soft_start_max_s : float
+        [s] >= 0: the longest such stretched soft start.
     speed_scale_max_decrease : float
         [1/s] > 0: path following's speed scale falls at most this fast (a
         sudden slowdown asks a deceleration that would slow the path further).
@@ -136,7 +140,9 @@ class PlatformLawConfig:
     yaw_inertia_bounds: tuple = (-1.5, 6.0)
     viscous_bounds: tuple = (-0.015, 0.05)
     coulomb_bounds: tuple = (0.0, 0.1)
-    soft_start_min_s: float = 4.0
+    soft_start_speed: float = 0.15
+    soft_start_yaw_rate: float = 0.75
+    soft_start_max_s: float = 8.0
     speed_scale_max_decrease: float = 1.5
     path_error_scale: float = 0.01
     speed_voltage_margin: float = 0.95
@@ -163,11 +169,12 @@ class PlatformLawConfig:
                 require_range(f"platform.{name}[{i}]", k, 0.0, low_open=low_open)
         for name in ("k1", "k2", "integral_dead_zone", "hold_dead_zone", "feedforward_lead",
                      "adaptation_rate", "adaptation_dead_zone", "adaptation_min_speed", "leakage",
-                     "integral_leak_s", "soft_start_min_s"):
+                     "integral_leak_s", "soft_start_max_s"):
             require_range(f"platform.{name}", getattr(self, name), 0.0)
         for name in ("robust_width", "integral_limit", "path_error_scale", "observer_bandwidth",
                      "friction_width", "friction_compensation_width",
-                     "speed_scale_max_decrease", "adaptation_excitation"):
+                     "speed_scale_max_decrease", "adaptation_excitation", "soft_start_speed",
+                     "soft_start_yaw_rate"):
             require_range(f"platform.{name}", getattr(self, name), 0.0, low_open=True)
         if not (isinstance(self.delay_periods, int) and 0 <= self.delay_periods <= 5):
             raise ParameterError("platform.delay_periods", self.delay_periods,

@@ -61,8 +61,8 @@ class PlatformController(ControllerBase):
     config : ControllerConfig
         Geometry, voltage and ``omega*`` limits, small-r guard, speed-scale lag;
         the law's own settings are ``config.platform`` (a `PlatformLawConfig`,
-        None = defaults). A soft start (``config.soft_start_time_s > 0``) lasts at
-        least ``config.platform.soft_start_min_s``.
+        None = defaults). A soft start (``config.soft_start_time_s > 0``) is
+        stretched when the way to go is long (`soft_start_duration`).
     """
 
     def __init__(self, config):
@@ -72,7 +72,7 @@ class PlatformController(ControllerBase):
 
     @property
     def config(self):
-        """The `ControllerConfig` in use (soft start and speed-scale lag as this law runs them).
+        """The `ControllerConfig` in use (the speed-scale lag as this law runs it).
 
         Setting it (``controller_node`` does, on a parameter change) applies new
         settings and keeps the estimates, the integral and the observer.
@@ -82,13 +82,10 @@ class PlatformController(ControllerBase):
     @config.setter
     def config(self, config):
         pc = platform_config(config)
-        soft = config.soft_start_time_s
-        if soft > 0.0:
-            soft = max(soft, pc.soft_start_min_s)
         first = self._config is None
         self.pcfg = pc
         # The scale is smoothed by PathSpeed (it needs the published value), not the base.
-        self._config = replace(config, soft_start_time_s=soft, speed_scale_time_constant=0.0)
+        self._config = replace(config, speed_scale_time_constant=0.0)
         self._map = InputMap(pc.model, config.geometry)
         margin_v = pc.speed_voltage_margin * config.voltage_limit_value
         if first:
@@ -126,6 +123,30 @@ class PlatformController(ControllerBase):
 
     def _on_freeze(self):
         self._obs.hold()
+
+    def soft_start_duration(self, z0, reference):
+        """Return ``config.soft_start_time_s``, longer if the blend would be too fast.
+
+        The quintic blend's peak rate is ``15/8`` of its mean: the duration is
+        at least ``15/8`` of the way to go over ``platform.soft_start_speed``
+        (the polar path length ``hypot(dr, max(r) dphi)`` [m]) and over
+        ``platform.soft_start_yaw_rate`` (``|d theta|`` [rad]). A start a
+        quarter turn and 0.3 m away then takes ~4 s, where 2 s ask more
+        torque than 24 V give; a resume a few cm from the path keeps the
+        configured time, so it ends with the reference's own start ramp. At most
+        ``platform.soft_start_max_s``: farther starts (the paper's, 10 m out)
+        saturate and the voltage limit slows them.
+        """
+        base = self.config.soft_start_time_s
+        if base <= 0.0:
+            return base
+        gap = np.asarray(reference.z_d, dtype=float) - np.asarray(z0, dtype=float)
+        reach = max(abs(float(z0[0])), abs(float(reference.z_d[0])))
+        way = math.hypot(float(gap[0]), reach * float(gap[1]))
+        pc = self.pcfg
+        stretch = max(1.875 * way / pc.soft_start_speed,
+                      1.875 * abs(float(gap[2])) / pc.soft_start_yaw_rate)
+        return max(base, min(stretch, pc.soft_start_max_s))
 
     def estimates(self):
         """Return the estimates of `ESTIMATE_NAMES`.

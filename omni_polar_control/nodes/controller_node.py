@@ -1,7 +1,7 @@
 """controller_node: runs one of the core's controllers, once per hardware sample.
 
-Inputs: ``polar_pose`` (z), ``wheel_states`` (ω, sensor-data QoS) and
-``reference``. Outputs: ``wheel_voltage_cmd`` and ``controller_state``.
+Inputs: ``polar_pose`` (z; best effort, the newest only), ``wheel_states``
+(ω, sensor-data QoS) and ``reference``. Outputs: ``wheel_voltage_cmd`` and ``controller_state``.
 
 Timing (``sync``, `omni_polar_control.core.sampling`): ``sample_triggered``
 (default) steps the law on each pose, paired with the wheel state of the same
@@ -64,7 +64,7 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from omni_polar_control.core import excitation, platform_params, robot_description
 from omni_polar_control.core.controllers import (
@@ -216,9 +216,12 @@ class ControllerNode(Node):
         self.cmd_pub = self.create_publisher(WheelVoltages, "wheel_voltage_cmd", 10)
         self.state_pub = self.create_publisher(ControllerState, "controller_state", 10)
         # Best-effort, as wheel_states (the publisher stays reliable): a retransmitted pose
-        # would be an old sample; see the hardware node's command subscription.
-        self.sub_pose = self.create_subscription(PolarPose, "polar_pose", self.on_pose,
-                                                 qos_profile_sensor_data)
+        # would be an old sample; see the hardware node's command subscription. One deep: a
+        # node that fell behind (a stall, a starved core) steps on the newest pose next, not
+        # on a queue of old ones whose commands the hardware would refuse as stale.
+        newest = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                            reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.sub_pose = self.create_subscription(PolarPose, "polar_pose", self.on_pose, newest)
         self.sub_wheels = self.create_subscription(WheelState, "wheel_states", self.on_wheels,
                                                    qos_profile_sensor_data)
         self.create_subscription(PolarReference, "reference", self.on_reference, 10)
