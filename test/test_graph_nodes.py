@@ -172,8 +172,9 @@ def test_trajectory_start_pause_restart_and_switch(node_proc):
     time.sleep(0.3)
     after = refs_after(lis, t_restart + 0.02)
     assert after[0].reference_time < resumed[-1].reference_time
-    # The first tick after the restart adds one dt (about a period) to 0.
-    assert min(m.reference_time for m in after) < 0.05
+    # The first tick after the restart adds one dt to 0: about a period, at most the
+    # node's cap of 5 periods (50 ms) after a stall of this machine.
+    assert min(m.reference_time for m in after) <= 0.05 + 1e-9
 
     # Switch to a user curve (one atomic change): new name, time from ~0, and
     # the published r_d really is the curve at phi_d.
@@ -184,7 +185,7 @@ def test_trajectory_start_pause_restart_and_switch(node_proc):
     time.sleep(0.4)
     curve = [m for m in refs_after(lis, t_switch) if m.name != "ellipse-robot"]
     assert curve and curve[0].name == "r = 0.25+0.05*cos(phi)"
-    assert curve[0].reference_time < 0.05
+    assert curve[0].reference_time <= 0.05 + 1e-9  # one dt, as after the restart
     for m in curve:
         assert m.z_d[0] == pytest.approx(0.25 + 0.05 * math.cos(m.z_d[1]), abs=1e-9)
     assert not [m for m in refs_after(lis, time.monotonic() - 0.2) if m.name == "ellipse-robot"]
