@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from omni_polar_control.core.errors import ExpressionError
+from omni_polar_control.core.errors import ExpressionError, ParameterError
 from omni_polar_control.core.expression import parse_curve
 from omni_polar_control.core.expression_parser import MAX_DEPTH, MAX_LENGTH
 
@@ -138,3 +138,16 @@ def test_long_sum_does_not_exhaust_the_stack():
     text = " + ".join(f"sin({k}*phi)" for k in range(1, 60))
     c = parse_curve(text)
     assert c.f(0.3) == pytest.approx(sum(math.sin(k * 0.3) for k in range(1, 60)))
+
+
+def test_core_errors_survive_pickling():
+    # A benchmark worker's error crosses to the parent process by pickle: it must come back
+    # as the same error with the same fields (the default pickling passed only the message
+    # to __init__, and the parent's result thread died on the TypeError).
+    import pickle
+
+    for err in (ParameterError("kp[1]", -2.0, "must be > 0"),
+                ExpressionError("r +* 2", 3, "unexpected '*'")):
+        back = pickle.loads(pickle.dumps(err))
+        assert type(back) is type(err) and str(back) == str(err)
+        assert back.reason == err.reason

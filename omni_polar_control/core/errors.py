@@ -24,6 +24,11 @@ class ParameterError(OmniPolarError):
         self.reason = reason
         super().__init__(f"{name} {reason}, got {value!r}")
 
+    def __reduce__(self):
+        # Rebuilt from its own fields (the default uses the one message argument): a
+        # benchmark worker's error must reach the parent process intact.
+        return type(self), (self.name, self.value, self.reason)
+
 
 class ExpressionError(OmniPolarError):
     """A curve expression could not be parsed or uses something not allowed.
@@ -44,6 +49,9 @@ class ExpressionError(OmniPolarError):
         self.reason = reason
         where = f" at position {position}" if position >= 0 else ""
         super().__init__(f"curve expression {text!r}: {reason}{where}")
+
+    def __reduce__(self):
+        return type(self), (self.text, self.position, self.reason)
 
 
 def require_finite(name, value):
