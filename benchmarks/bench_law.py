@@ -1,15 +1,31 @@
-"""Time one evaluation of the adaptive robust law: plain floats vs numpy matrices.
+"""Time one evaluation of the control laws: plain floats vs numpy matrices, and a step.
 
-Run: ``python benchmarks/bench_law.py``. Prints microseconds per call for
+Run: ``python benchmarks/bench_law.py [--doc LABEL]``. Prints microseconds per call for
 
 - ``law.adaptive_robust`` (plain floats, closed-form T, T^-1; what the core uses);
 - a numpy version of the same law (3x3 matrices from `kinematics`, ``@``);
 - the float law's cost of building the result arrays (``np.array`` x 7);
-- a full ``controller.step`` of the adaptive and Cartesian PI controllers
-  (practical preset).
+- a full ``controller.step`` of the adaptive, Cartesian PI and platform
+  controllers (practical preset) on one fixed input, and its ratio to the
+  adaptive law's;
+- the platform controller's step over the inputs of a recorded closed-loop run
+  (``ellipse-robot`` on ``rigid_body``, quantized encoders, one-sample delay):
+  the realistic mix of its branches (learning, holding, limits).
+
+``--doc LABEL`` also writes the step costs into section `SECTION` of
+docs/results.md as the row ``LABEL`` (e.g. ``before`` and ``after`` a change,
+each run on its own code): the rows of other labels already there are kept, so
+one section holds both. Without it, it only prints.
 """
 
+import argparse
+import datetime
 import math
+import os
+import pathlib
+import subprocess
+import sys
+import time
 import timeit
 
 import numpy as np
@@ -24,6 +40,9 @@ from omni_polar_control.core.controllers import (
 )
 from omni_polar_control.core.types import Measurement, ReferenceSample
 
+REPO = pathlib.Path(__file__).resolve().parents[1]
+SECTION = "law-step-cost"
+STEP_KINDS = (ControllerKind.ADAPTIVE, ControllerKind.CARTESIAN_PI, ControllerKind.PLATFORM)
 L, R = 0.23, 0.0508
 KP = np.array([7.5, 7.5, 7.5])
 
@@ -55,7 +74,109 @@ def per_call_us(fn, number):
     return best / number * 1e6
 
 
-def main():
+class _Recorder:
+    """A controller that records every ``reset`` and ``step`` it is given."""
+
+    def __init__(self, inner):
+        self._inner = inner
+        self.calls = []
+
+    def reset(self, measurement, keep_estimates=False):
+        self.calls.append((measurement, None, keep_estimates))
+        self._inner.reset(measurement, keep_estimates)
+
+    def step(self, measurement, reference, dt):
+        self.calls.append((measurement, reference, dt))
+        return self._inner.step(measurement, reference, dt)
+
+
+def recorded_run_us(repeat=3):
+    """Return the platform step's cost over a recorded closed-loop run [us/step], and its length.
+
+    The run is simulated once with the inputs recorded; each repeat replays them
+    through a fresh controller (its resets included) and the best is kept.
+    """
+    from omni_polar_control.plants.base import PlantKind
+    from omni_polar_control.plants.platform import PlatformParams
+    from omni_polar_control.sim.scenarios import SCENARIOS
+    from omni_polar_control.sim.simulate import SimOptions, simulate
+
+    cfg = ControllerConfig.preset(Preset.PRACTICAL)
+    kind = ControllerKind.PLATFORM
+    rec = _Recorder(make_controller(kind, cfg))
+    sc = SCENARIOS["ellipse-robot"].with_changes(plant_kind=PlantKind.RIGID_BODY)
+    opts = SimOptions(real_encoders=True, delay_steps=1,
+                      platform=PlatformParams(geometry=cfg.geometry))
+    simulate(sc, kind, cfg, opts, controller=rec)
+    steps = sum(1 for c in rec.calls if c[1] is not None)
+    best = math.inf
+    for _ in range(repeat):
+        ctl = make_controller(kind, cfg)
+        start = time.perf_counter()
+        for meas, ref, arg in rec.calls:
+            if ref is None:
+                ctl.reset(meas, arg)
+            else:
+                ctl.step(meas, ref, arg)
+        best = min(best, time.perf_counter() - start)
+    return best / steps * 1e6, steps
+
+
+def _commit():
+    """Return the short commit of the code measured ("+" if the work tree differs), or "?"."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, check=True,
+                              capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=REPO, check=True, capture_output=True, text=True).stdout
+        return head + ("+" if dirty.strip() else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "?"
+
+
+def _row(label, steps_us, run_us):
+    adaptive = steps_us[ControllerKind.ADAPTIVE]
+    platform = steps_us[ControllerKind.PLATFORM]
+    load = os.getloadavg()[0]
+    day = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d")
+    return (f"| {label} | {_commit()} | {day} | {adaptive:.1f} | "
+            f"{steps_us[ControllerKind.CARTESIAN_PI]:.1f} | {platform:.1f} | "
+            f"{platform / adaptive:.2f} | {run_us:.1f} | {load:.2f} |")
+
+
+HEAD = ("| code | commit | date | adaptive step [us] | cartesian_pi step [us] "
+        "| platform step [us] | platform / adaptive | platform, recorded run [us/step] "
+        "| load avg |")
+
+
+def write_doc(label, row):
+    """Put ``row`` into section `SECTION` of docs/results.md, keeping other labels' rows."""
+    sys.path.insert(0, str(REPO))
+    from tools.results_doc import get_section, write_section
+
+    path = REPO / "docs" / "results.md"
+    old = get_section(path.read_text(encoding="utf-8"), SECTION) if path.exists() else None
+    rows = [ln for ln in (old or "").splitlines()
+            if ln.startswith("| ") and not ln.startswith(("| code ", "|---"))
+            and ln.split("|")[1].strip() != label]
+    text = "\n".join([
+        "## Cost of one control step", "",
+        "Written by `benchmarks/bench_law.py --doc LABEL` (do not edit by hand; run it "
+        "again on the code of each row). Best of 5 timings of `controller.step` "
+        "(practical preset, one fixed input, 100 Hz period), and of the platform law over "
+        "the recorded inputs of a closed-loop `ellipse-robot` run on `rigid_body` "
+        "(quantized encoders, one-sample delay; best of 3 replays). The step runs on the "
+        "graph's sample-to-voltage path. Figures from runs under the heavy-run lock.", "",
+        HEAD, "|---|---|---|---|---|---|---|---|---|", *rows, row])
+    return write_section(path, SECTION, text)
+
+
+def main(argv=None):
+    """Time the laws and steps, print the figures, write the section with ``--doc``."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--doc", metavar="LABEL", default=None,
+                   help="write the step costs into docs/results.md as the row LABEL")
+    cli = p.parse_args(argv)
     z = np.array([1.3, 0.4, 1.2])
     w = np.array([3.0, -2.0, 1.5])
     zd = np.array([1.2, 0.35, math.pi / 2])
@@ -72,12 +193,21 @@ def main():
     print(f"  of which result arrays (x7) : {t_arrays:7.2f} us/call (float version)")
     ref = ReferenceSample(0.0, zd, zdd, zddd)
     meas = Measurement(0.0, z, w)
-    for kind in (ControllerKind.ADAPTIVE, ControllerKind.CARTESIAN_PI):
+    steps_us = {}
+    for kind in STEP_KINDS:
         ctl = make_controller(kind, ControllerConfig.preset(Preset.PRACTICAL, soft_start_time_s=0))
         ctl.reset(meas)
-        t_step = per_call_us(lambda ctl=ctl: ctl.step(meas, ref, 0.01), n // 4)
-        print(f"controller.step {kind.name:<13}: {t_step:7.2f} us/call")
+        steps_us[kind] = per_call_us(lambda ctl=ctl: ctl.step(meas, ref, 0.01), n // 4)
+        ratio = steps_us[kind] / steps_us[ControllerKind.ADAPTIVE]
+        print(f"controller.step {kind.name:<13}: {steps_us[kind]:7.2f} us/call "
+              f"({ratio:.2f} x adaptive)")
+    run_us, run_steps = recorded_run_us()
+    print(f"controller.step PLATFORM over a recorded run ({run_steps} steps): "
+          f"{run_us:7.2f} us/step")
+    if cli.doc is not None:
+        print(f"wrote {write_doc(cli.doc, _row(cli.doc, steps_us, run_us))}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
