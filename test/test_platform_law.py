@@ -133,7 +133,7 @@ def test_freeze_holds_estimates_and_integral_resume_releases_them():
     ctl.freeze()
     res = run_rigid(ControllerKind.PLATFORM, "limacon-x10", 20.0, 4.0, 1.0, controller=ctl)
     assert all(np.all(v == v[0]) for v in res.estimates.values())
-    assert np.all(ctl._int.value == 0.0)
+    assert ctl._int.value == (0.0, 0.0, 0.0)
     ctl.resume()
     res = run_rigid(ControllerKind.PLATFORM, "limacon-x10", 20.0, 4.0, 1.0, controller=ctl)
     assert res.estimates["mass_hat"][-1] > 13.0
@@ -227,12 +227,12 @@ def test_node_parameter_table_gives_the_defaults_and_reconfigures_in_place():
     # A gain change while running keeps what the controller learnt.
     ctl = make_controller(ControllerKind.PLATFORM, PRACTICAL)
     ctl._est.value[0] = 17.0
-    ctl._int.value[:] = 1e-4
+    ctl._int.value = (1e-4, 1e-4, 1e-4)
     faster = config_from_values({**values, "platform.kp": [10.0, 10.0, 10.0],
                                  "platform.observer_bandwidth": 30.0})
     ctl.config = replace(PRACTICAL, platform=faster)
     assert ctl.pcfg.kp == (10.0, 10.0, 10.0) and ctl._obs.bandwidth == 30.0
-    assert ctl.estimates()["mass_hat"] == 17.0 and np.all(ctl._int.value == 1e-4)
+    assert ctl.estimates()["mass_hat"] == 17.0 and ctl._int.value == (1e-4, 1e-4, 1e-4)
     assert ctl.config.soft_start_time_s == 4.0  # the law's own minimum, as at the start
 
 

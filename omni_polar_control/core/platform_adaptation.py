@@ -29,6 +29,10 @@ Safeguards, each from the configuration (`PlatformLawConfig`): a dead zone
 only quantisation noise, the estimates stay), sigma-modification
 ``- leakage (p^ - p_nominal)`` (0 by default) and projection on a box
 (clipping after the step; flags which estimates sit at a bound).
+
+`ParameterEstimator.update` runs once a period on plain Python floats (the
+estimates are a list of 4): on a 3x4 regressor numpy's per-call cost is
+several times the arithmetic.
 """
 
 import math
@@ -69,22 +73,28 @@ class ParameterEstimator:
         self.dead_zone = float(dead_zone)
         self.leakage = float(leakage)
         self.active = np.array(active, dtype=bool)
+        # The same as floats for `update`: the scales of the active estimates (0 = frozen).
+        self._lo = self.low.tolist()
+        self._hi = self.high.tolist()
+        self._active = [1.0 if a else 0.0 for a in self.active.tolist()]
+        self._scale = self.scale.tolist()
+        self._scale_active = [s * a for s, a in zip(self._scale, self._active)]
         if self.value is not None:
-            self.value = np.clip(self.value, self.low, self.high)
+            self.value = [_clip(v, lo, hi) for v, lo, hi in zip(self.value, self._lo, self._hi)]
 
     def reset(self):
-        """Back to the nominal values."""
-        self.value = self.nominal.copy()
-        self.at_bound = np.zeros(4, dtype=bool)
+        """Back to the nominal values (``value``: a list of 4 floats, `ESTIMATE_NAMES` order)."""
+        self.value = self.nominal.tolist()
+        self.at_bound = [False] * 4
 
     def update(self, regressor, error, dt):
         """Advance the estimates over ``dt`` [s].
 
         Parameters
         ----------
-        regressor : numpy.ndarray, shape (3, 4)
-            ``Y``: the torque of each wheel per unit of each parameter.
-        error : numpy.ndarray, shape (3,)
+        regressor : sequence of 3 sequences of 4 float
+            ``Y`` (shape (3, 4)): the torque of each wheel per unit of each parameter.
+        error : sequence of 3 float
             ``e`` [N·m]: the torque the model lacks.
         dt : float
 
@@ -95,19 +105,31 @@ class ParameterEstimator:
         """
         if self.rate <= 0.0 or dt <= 0.0:
             return False
-        e_norm = math.sqrt(float(error @ error))
-        step = np.zeros(4)
+        e0, e1, e2 = error
+        e_norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        step = [0.0] * 4
         if e_norm > self.dead_zone:
-            ys = regressor * (self.scale * self.active)
+            sa = self._scale_active
+            ys = [[y * s for y, s in zip(row, sa)] for row in regressor]
             shrink = 1.0 - self.dead_zone / e_norm
-            denom = self.excitation ** 2 + float(np.sum(ys * ys))
-            step = (self.rate * dt * shrink / denom) * self.scale * (ys.T @ error)
+            denom = self.excitation ** 2 + sum(y * y for row in ys for y in row)
+            k = self.rate * dt * shrink / denom
+            # (Y S)^T e, one entry per parameter.
+            yte = [y0 * e0 + y1 * e1 + y2 * e2 for y0, y1, y2 in zip(*ys)]
+            step = [k * s * g for s, g in zip(self._scale, yte)]
         if self.leakage > 0.0:
-            step -= self.leakage * dt * (self.value - self.nominal) * self.active
-        new = self.value + step
-        clipped = np.clip(new, self.low, self.high)
-        self.at_bound = (clipped <= self.low) | (clipped >= self.high)
-        if not np.all(np.isfinite(clipped)):
+            k_leak = self.leakage * dt
+            step = [st - k_leak * (v - n) * a for st, v, n, a in
+                    zip(step, self.value, self.nominal.tolist(), self._active)]
+        clipped = [_clip(v + st, lo, hi) for v, st, lo, hi in
+                   zip(self.value, step, self._lo, self._hi)]
+        self.at_bound = [c <= lo or c >= hi for c, lo, hi in zip(clipped, self._lo, self._hi)]
+        if not all(math.isfinite(c) for c in clipped):
             return False  # keep the last finite estimates
         self.value = clipped
-        return bool(np.any(self.at_bound & self.active))
+        return any(b and a for b, a in zip(self.at_bound, self._active))
+
+
+def _clip(x, low, high):
+    """Return ``x`` clipped to ``[low, high]`` (nan stays nan, as `numpy.clip`)."""
+    return low if x < low else (high if x > high else x)

@@ -22,11 +22,13 @@ means the same on every component.
   in a fraction of a second instead of holding just under it; and it counts
   as inside again only under `HOLD_REENTRY` of the tolerance, so it is pushed
   clear of the boundary rather than left on it.
+
+Everything here is per component on plain Python floats (the integral is a
+tuple of 3): it runs once a period on 3-vectors, where numpy's per-call cost
+is several times the arithmetic.
 """
 
 import math
-
-import numpy as np
 
 #: [s] over which the hold tolerance grows once the reference stands still.
 HOLD_RAMP_S = 0.5
@@ -35,8 +37,12 @@ HOLD_REENTRY = 0.7
 
 
 def soft_threshold(x, width):
-    """Return ``sign(x) max(|x| - width, 0)`` elementwise (``width`` >= 0, broadcast)."""
-    return np.sign(x) * np.maximum(np.abs(x) - width, 0.0)
+    """Return ``sign(x) max(|x| - width, 0)`` of one float (``width`` >= 0)."""
+    if x > width:
+        return x - width
+    if x < -width:
+        return x + width
+    return 0.0 if x == x else x  # nan stays nan
 
 
 class PoseIntegral:
@@ -66,15 +72,15 @@ class PoseIntegral:
         self.r_min = float(r_min)
 
     def reset(self):
-        """Zero the integral; not holding."""
-        self.value = np.zeros(3)
-        self._inside = np.zeros(3, dtype=bool)
+        """Zero the integral (``value``: 3 floats [m·s, rad·s, rad·s]); not holding."""
+        self.value = (0.0, 0.0, 0.0)
+        self._inside = (False, False, False)
         self.rest_time = 0.0
         self.hold = 0.0
 
     def rim(self, r):
         """Return the factors ``(1, r, L)`` that turn ``Z_e`` into rim lengths (r >= r_min)."""
-        return np.array((1.0, max(float(r), self.r_min, 1e-3), self.wheel_base))
+        return 1.0, max(float(r), self.r_min, 1e-3), self.wheel_base
 
     def start_period(self, at_rest, dt):
         """Note whether the reference stands still; return the hold tolerance [m] now."""
@@ -83,13 +89,14 @@ class PoseIntegral:
         return self.hold
 
     def feedback_error(self, e, r):
-        """Return the pose error the law feeds back: ``e`` less the hold tolerance."""
+        """Return the pose error the law feeds back: ``e`` (3 floats) less the hold tolerance."""
         if self.hold <= 0.0:
             return e
-        return soft_threshold(e, self.hold / self.rim(r))
+        hold = self.hold
+        return tuple(soft_threshold(x, hold / k) for x, k in zip(e, self.rim(r)))
 
     def advance(self, e, r, dt):
-        """Integrate ``e`` (the raw pose error) over ``dt`` [s]; call only when no limit acted."""
+        """Integrate ``e`` (the raw pose error, 3 floats) over ``dt`` [s] when no limit acted."""
         rim = self.rim(r)
         if self.hold > 0.0:
             # Outside the tolerance the whole error integrates: a robot stopped just past
@@ -98,14 +105,21 @@ class PoseIntegral:
             # With hysteresis (in below HOLD_REENTRY of it, out above it): an error that
             # sits at the tolerance, jittering by the prediction's noise, would neither
             # decay nor grow the integral.
-            tol = self.hold / rim
-            inside = np.where(self._inside, np.abs(e) <= tol, np.abs(e) < HOLD_REENTRY * tol)
+            tol = [self.hold / k for k in rim]
+            inside = tuple(abs(x) <= t if was else abs(x) < HOLD_REENTRY * t
+                           for x, t, was in zip(e, tol, self._inside))
             self._inside = inside
-            value = np.where(inside, self.value, self.value + dt * e)
-            if self.leak_s > 0.0:
-                value = np.where(inside, value * math.exp(-dt / self.leak_s), value)
+            decay = math.exp(-dt / self.leak_s) if self.leak_s > 0.0 else 1.0
+            value = [(v * decay if self.leak_s > 0.0 else v) if ins else v + dt * x
+                     for v, x, ins in zip(self.value, e, inside)]
         else:
-            self._inside = np.zeros(3, dtype=bool)
-            value = self.value + dt * soft_threshold(e, self.dead_zone / rim)
-        lim = self.limit / rim
-        self.value = np.clip(value, -lim, lim)
+            self._inside = (False, False, False)
+            value = [v + dt * soft_threshold(x, self.dead_zone / k)
+                     for v, x, k in zip(self.value, e, rim)]
+        limit = self.limit
+        self.value = tuple(_clip(v, -(limit / k), limit / k) for v, k in zip(value, rim))
+
+
+def _clip(x, low, high):
+    """Return ``x`` clipped to ``[low, high]`` (nan stays nan, as `numpy.clip`)."""
+    return low if x < low else (high if x > high else x)

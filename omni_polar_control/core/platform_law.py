@@ -28,6 +28,12 @@ Per period (derivation and measurements in docs/theory.md, "Platform controller"
 While frozen (`ControllerBase.freeze`: the drives are off) the integral and
 the estimates hold, and the observer is told that 0 V acts. The flag
 ``ALPHA_PROJECTED`` says that some physical estimate sat at its box.
+
+The period's work is on tuples of Python floats, with ``M_w^-1`` in closed form
+and kept while the estimates do not change (`platform_model.InputMap.rows`):
+the step runs on the graph's sample-to-voltage path, and numpy's per-call cost
+on 3-vectors is several times the arithmetic (``benchmarks/bench_law.py``
+prints the step's cost). The arrays of the output are built once, at the end.
 """
 
 import collections
@@ -36,15 +42,17 @@ from dataclasses import replace
 
 import numpy as np
 
-from omni_polar_control.core.kinematics import t_dot, t_inverse, t_inverse_dot, t_matrix
 from omni_polar_control.core.limits import ControllerBase, uniform_factor
 from omni_polar_control.core.platform_adaptation import ParameterEstimator
+from omni_polar_control.core.platform_backstep import PolarFrame, backstep
 from omni_polar_control.core.platform_config import ESTIMATE_NAMES, PlatformLawConfig
 from omni_polar_control.core.platform_integral import PoseIntegral
-from omni_polar_control.core.platform_model import InputMap, smooth_sign
+from omni_polar_control.core.platform_model import InputMap, mat_vec, smooth_sign
 from omni_polar_control.core.platform_observer import WheelObserver, advance_pose, predict
 from omni_polar_control.core.platform_speed import PathSpeed, position_gap
 from omni_polar_control.core.types import ControllerKind, LimitFlags, ReferenceKind
+
+_ZERO3 = (0.0, 0.0, 0.0)
 
 
 def platform_config(config):
@@ -111,7 +119,7 @@ class PlatformController(ControllerBase):
         self._speed.configure(margin_v, config.speed_scale_time_constant,
                               pc.speed_scale_max_decrease, pc.path_error_scale)
         if len(self._sent) != pc.delay_periods + 1:
-            self._sent = collections.deque([np.zeros(3)] * (pc.delay_periods + 1))
+            self._sent = collections.deque([_ZERO3] * (pc.delay_periods + 1))
 
     # --- state ---------------------------------------------------------------------
     def _reset_state(self):
@@ -122,7 +130,8 @@ class PlatformController(ControllerBase):
         self._int.reset()
         self._speed.reset()
         self._obs.reset()
-        self._sent = collections.deque([np.zeros(3)] * (self.pcfg.delay_periods + 1))
+        # The voltages sent [V] (tuples of 3 floats), oldest (the one acting now) first.
+        self._sent = collections.deque([_ZERO3] * (self.pcfg.delay_periods + 1))
 
     def _on_freeze(self):
         self._obs.hold()
@@ -133,7 +142,7 @@ class PlatformController(ControllerBase):
         ``mass_hat`` [kg], ``yaw_inertia_hat`` [kg·m²], ``viscous_hat``
         [N·m·s/rad] and ``coulomb_hat`` [N·m].
         """
-        return dict(zip(ESTIMATE_NAMES, self._est.value.tolist()))
+        return dict(zip(ESTIMATE_NAMES, self._est.value))
 
     def estimate_bounds(self):
         """Return ``{name: (low, high)}``: the projection box of each estimate."""
@@ -142,12 +151,13 @@ class PlatformController(ControllerBase):
     # --- the model -----------------------------------------------------------------
     def _accel(self, omega, volts):
         """Return the model's wheel accelerations [rad/s²] at ``omega`` under ``volts``."""
-        m, i_c, b, tau_c = self._est.value.tolist()
+        m, i_c, b, tau_c = self._est.value
         model = self.pcfg.model
-        tau = (model.drive_gain * volts - (model.emf_damping + b) * omega
-               - tau_c * smooth_sign(omega, self.pcfg.friction_width)
-               - m * self._map.velocity_torque_per_mass(omega))
-        return np.linalg.solve(self._map.matrix(m, i_c), tau)
+        gain, damping = model.drive_gain, model.emf_damping + b
+        tau = tuple(gain * u - damping * w - tau_c * sg - m * h for u, w, sg, h in
+                    zip(volts, omega, smooth_sign(omega, self.pcfg.friction_width),
+                        self._map.velocity_torque_per_mass(omega)))
+        return self._map.solve(tau, m, i_c)
 
     def _learn(self, a_model, dt):
         """Update the estimates from the observer's unexplained acceleration.
@@ -158,14 +168,14 @@ class PlatformController(ControllerBase):
         through the body).
         """
         omega, d = self._obs.omega, self._obs.d
-        if float(np.min(np.abs(omega))) < self.pcfg.adaptation_min_speed:
+        if min(abs(w) for w in omega) < self.pcfg.adaptation_min_speed:
             return False
-        m, i_c, _, _ = self._est.value.tolist()
-        y_m, y_i = self._map.regressors(a_model + d, omega)
-        # Columns: the torque each parameter takes per unit (friction takes it away).
-        regressor = np.column_stack((y_m, y_i, omega,
-                                     smooth_sign(omega, self.pcfg.friction_width)))
-        return self._est.update(regressor, -(self._map.matrix(m, i_c) @ d), dt)
+        m, i_c = self._est.value[0], self._est.value[1]
+        y_m, y_i = self._map.regressors(tuple(a + x for a, x in zip(a_model, d)), omega)
+        # Rows: per wheel the torque each parameter takes per unit (friction takes it away).
+        regressor = tuple(zip(y_m, y_i, omega, smooth_sign(omega, self.pcfg.friction_width)))
+        m_w = self._map.rows(m, i_c)[0]
+        return self._est.update(regressor, tuple(-x for x in mat_vec(m_w, d)), dt)
 
     def _predict(self, z, dt):
         """Return the pose and wheel speeds predicted for when the next voltage acts.
@@ -177,10 +187,12 @@ class PlatformController(ControllerBase):
         lead = self.pcfg.feedforward_lead * dt
         if lead > 0.0:  # into the hold of the voltage being computed: the last one again
             steps.append((pending[-1] if pending else self._sent[0], lead))
-        w, dq = self._obs.omega, self._obs.q - self._obs.q_meas
+        obs = self._obs
+        w = obs.omega
+        dq = tuple(q - qm for q, qm in zip(obs.q, obs.q_meas))
         for u, h in steps:
             w, inc = predict(w, self._accel, [u], h)
-            dq = dq + inc
+            dq = tuple(a + b for a, b in zip(dq, inc))
         return advance_pose(z, self._map.twist(dq)), w, len(pending) * dt + lead
 
     # --- one period ----------------------------------------------------------------
@@ -188,35 +200,39 @@ class PlatformController(ControllerBase):
         cfg = self.config
         frozen = self.frozen
         if frozen:  # the drives are off: 0 V acted and acts
-            self._sent = collections.deque([np.zeros(3)] * len(self._sent))
+            self._sent = collections.deque([_ZERO3] * len(self._sent))
+        z_m = z.tolist()
         a_model = self._accel(self._obs.omega, self._sent[0])
-        self._obs.update(omega, a_model, dt)
+        self._obs.update(omega.tolist(), a_model, dt)
         flags = 0
         if not frozen and dt > 0.0 and self._learn(a_model, dt):
             flags |= LimitFlags.ALPHA_PROJECTED.value
-        z_p, w_p, horizon = self._predict(z, dt)
-        zd, zd1, zd2 = (np.asarray(a, dtype=float) for a in (ref.z_d, ref.z_d_dot, ref.z_d_ddot))
-        zd = zd + horizon * zd1 + 0.5 * horizon * horizon * zd2
-        zd1 = zd1 + horizon * zd2
-        self._int.start_period(not (np.any(zd1) or np.any(zd2)), dt)
-        u, w_star, eta, e, law_flags, s_w = self._law(z_p, w_p, zd, zd1, zd2)
+        z_p, w_p, horizon = self._predict(z_m, dt)
+        zd, zd1, zd2 = (_floats(a) for a in (ref.z_d, ref.z_d_dot, ref.z_d_ddot))
+        half_h2 = 0.5 * horizon * horizon
+        zd = tuple(a + horizon * b + half_h2 * c for a, b, c in zip(zd, zd1, zd2))
+        zd1 = tuple(b + horizon * c for b, c in zip(zd1, zd2))
+        # (x != 0.0 is True for nan, as numpy's any.)
+        self._int.start_period(not any(x != 0.0 for x in zd1 + zd2), dt)
+        u, w_star, eta, e, law_flags, s_w = backstep(self, z_p, w_p, zd, zd1, zd2)
         flags |= law_flags
         u_lim = cfg.voltage_limit_value
-        s_u, peak = uniform_factor(u.tolist(), u_lim)
+        s_u, peak = uniform_factor(u, u_lim)
         if s_u < 1.0:
-            u = u * s_u
+            u = tuple(x * s_u for x in u)
             flags |= LimitFlags.VOLTAGE_SATURATED.value
         path = ref.kind is ReferenceKind.PATH_FOLLOWING
-        if not ref.feasible or (not path and self._feedforward_infeasible(z, ref)):
+        if not ref.feasible or (not path and self._feedforward_infeasible(z_m, ref)):
             flags |= LimitFlags.REFERENCE_INFEASIBLE.value
         speed_scale = self._speed.update(path, peak, s_u, s_w, position_gap(z_p, zd), dt)
-        ok = math.isfinite(float(np.sum(u) + np.sum(w_star) + np.sum(eta) + np.sum(e)))
+        # One test for every number out (nan or inf anywhere makes the sum non-finite).
+        ok = math.isfinite(sum(u) + sum(w_star) + sum(eta) + sum(e))
         if ok and not frozen and s_u == 1.0 and s_w == 1.0:
             self._int.advance(e, z_p[0], dt)
-        self._sent.append(np.zeros(3) if frozen or not ok else u.copy())
+        self._sent.append(_ZERO3 if frozen or not ok else u)
         self._sent.popleft()
-        pose_error = np.asarray(z, dtype=float) - np.asarray(ref.z_d, dtype=float)
-        return u, w_star, eta, pose_error, flags, speed_scale, ok
+        pose_error = z - np.asarray(ref.z_d, dtype=float)
+        return np.array(u), np.array(w_star), np.array(eta), pose_error, flags, speed_scale, ok
 
     def _feedforward_infeasible(self, z, ref):
         """Return True if the reference's feed-forward asks more than the drives give.
@@ -225,55 +241,16 @@ class PlatformController(ControllerBase):
         speed ``U_max g / (d_emf + b^)``.
         """
         geo, model = self.config.geometry, self.pcfg.model
-        t_m = t_matrix(max(float(z[0]), self.config.r_min), float(z[2] - z[1]), geo.L)
-        ff = float(np.max(np.abs(t_m @ np.asarray(ref.z_d_dot, dtype=float)))) / geo.R
-        damping = model.emf_damping + float(self._est.value[2])
+        frame = PolarFrame(max(z[0], self.config.r_min), z[2] - z[1], geo.L)
+        ff = max(abs(x) for x in frame.t(_floats(ref.z_d_dot))) / geo.R
+        damping = model.emf_damping + self._est.value[2]
         steady = (self.config.voltage_limit_value * model.drive_gain / damping
                   if damping > 0.0 else math.inf)
         return ff > min(self.config.omega_star_limit_value, steady)
 
-    def _law(self, z, w, zd, zd1, zd2):
-        """Evaluate the backstepping law at the predicted state.
 
-        Returns ``U`` [V] (before the limit), ``omega*``, ``eta``, the raw pose
-        error ``z - z_d``, the flags and the ``omega*`` limit's factor.
-        """
-        cfg, pc = self.config, self.pcfg
-        big_r, big_l = cfg.geometry.R, cfg.geometry.L
-        r, phi, th = z.tolist()
-        flags = 0
-        rg = r
-        if r < cfg.r_min:
-            rg = cfg.r_min
-            flags |= LimitFlags.SMALL_R_GUARD.value
-        delta = th - phi
-        t_m = t_matrix(rg, delta, big_l)
-        t_i = t_inverse(rg, delta, big_l)
-        kp, ki = np.asarray(pc.kp), np.asarray(pc.ki)
-        e_raw = z - zd
-        e = self._int.feedback_error(e_raw, r)  # less the hold tolerance, holding a pose
-        v = -kp * e - ki * self._int.value + zd1
-        w_star = t_m @ v / big_r
-        s_w, _ = uniform_factor(w_star.tolist(), cfg.omega_star_limit_value)
-        if s_w < 1.0:
-            flags |= LimitFlags.OMEGA_STAR_LIMITED.value
-        z_dot = t_i @ (big_r * w)
-        r_dot = z_dot[0] if r >= cfg.r_min else 0.0  # inside the guard T's r is constant
-        delta_dot = z_dot[2] - z_dot[1]
-        v_dot = s_w * (-kp * (z_dot - zd1) - ki * e + zd2)
-        v = s_w * v
-        w_star = s_w * w_star
-        w_star_dot = (t_dot(rg, delta, r_dot, delta_dot, big_l) @ v + t_m @ v_dot) / big_r
-        w_tilde = w - w_star
-        eta = t_i @ w_tilde
-        inner = (t_inverse_dot(rg, delta, r_dot, delta_dot, big_l) @ w_tilde + big_r * e
-                 + pc.k1 * eta + pc.k2 * np.tanh(eta / pc.robust_width))
-        accel = w_star_dot - t_m @ inner
-        m, i_c, b, tau_c = self._est.value.tolist()
-        model = pc.model
-        # Coulomb friction is compensated on the reference's own wheel speeds: feedback
-        # (a pose error of a count, the integral) then never flips it, and at rest it is 0.
-        w_ref = s_w * (t_m @ zd1) / big_r
-        tau = (self._map.torque(accel, w, m, i_c) + (model.emf_damping + b) * w_star
-               + tau_c * smooth_sign(w_ref, pc.friction_compensation_width))
-        return tau / model.drive_gain, w_star, eta, e_raw, flags, s_w
+def _floats(v):
+    """Return a 3-vector as a tuple of Python floats (ndarray.tolist is the fast path)."""
+    if isinstance(v, np.ndarray):
+        return tuple(v.tolist())
+    return float(v[0]), float(v[1]), float(v[2])

@@ -29,6 +29,8 @@ wheels' own inertia and the two directions differ by a quarter: no single
 `regressors`. The friction terms are linear in ``b`` and ``tau_c``.
 """
 
+import math
+
 import numpy as np
 
 from omni_polar_control.core.errors import ParameterError
@@ -54,8 +56,40 @@ def body_mass_matrix(mass, yaw_inertia, com_offset=(0.0, 0.0)):
                      [-m * ry, m * rx, float(yaw_inertia) + m * (rx * rx + ry * ry)]])
 
 
+def _rows(a):
+    """Return a 3x3 array as a tuple of three row tuples of Python floats."""
+    return tuple(tuple(row) for row in np.asarray(a, dtype=float).tolist())
+
+
+def mat_vec(rows, v):
+    """Return ``A v`` for ``A`` as three row tuples and ``v`` a 3-sequence of floats."""
+    v0, v1, v2 = v
+    return tuple(a0 * v0 + a1 * v1 + a2 * v2 for a0, a1, a2 in rows)
+
+
+def inverse_3x3(rows):
+    """Return the inverse of a 3x3 matrix given as row tuples, in closed form (row tuples).
+
+    The adjugate over the determinant: for the well-conditioned ``M_w`` (eigenvalues
+    within a factor of 2) as accurate as an LU solve, and a tenth of the cost of
+    `numpy.linalg.solve` on 3x3 in CPython. A singular matrix gives inf or nan
+    entries (or raises ZeroDivisionError), which the controller turns into 0 V.
+    """
+    (a, b, c), (d, e, f), (g, h, i) = rows
+    c00, c01, c02 = e * i - f * h, f * g - d * i, d * h - e * g  # cofactors of row 0
+    inv_det = 1.0 / (a * c00 + b * c01 + c * c02)
+    return ((c00 * inv_det, (c * h - b * i) * inv_det, (b * f - c * e) * inv_det),
+            (c01 * inv_det, (a * i - c * g) * inv_det, (c * d - a * f) * inv_det),
+            (c02 * inv_det, (b * g - a * h) * inv_det, (a * e - b * d) * inv_det))
+
+
 class InputMap:
     """``M_w`` and ``h`` of a platform for any body mass and yaw inertia.
+
+    The 3-vectors of the methods used on every control period (`twist`,
+    `velocity_torque_per_mass`, `regressors`, `torque`, `solve`) are tuples of
+    Python floats: on 3-vectors numpy's per-call cost is several times the
+    arithmetic (the platform controller calls them a dozen times a period).
 
     Parameters
     ----------
@@ -73,64 +107,105 @@ class InputMap:
         self.model = model
         self.geometry = geometry
         big_r = geometry.R
-        self._pinv = p_inverse(0.0, geometry.L)              # nu = R P0^-1 omega
-        self._pinv_t = self._pinv.T
+        pinv = p_inverse(0.0, geometry.L)                    # nu = R P0^-1 omega
+        self._pinv = _rows(pinv)
+        self._pinv_t = _rows(pinv.T)
         rx, ry = (float(v) for v in model.com_offset)
         self._rho = (rx, ry)
         # M_w = J I + m R² P0^-T A P0^-1 + I_c R² P0^-T e3 e3^T P0^-1, A = M_b(m=1, I_c=0).
         a_unit = body_mass_matrix(1.0, 0.0, model.com_offset)
-        self._m_mass = big_r * big_r * self._pinv_t @ a_unit @ self._pinv
+        self._m_mass = _rows(big_r * big_r * pinv.T @ a_unit @ pinv)
         e3 = np.zeros((3, 3))
         e3[2, 2] = 1.0
-        self._m_yaw = big_r * big_r * self._pinv_t @ e3 @ self._pinv
+        self._m_yaw = _rows(big_r * big_r * pinv.T @ e3 @ pinv)
+        # M_w and its inverse for the last (m, I_c) asked: the estimates change at most once
+        # a period, and the model is evaluated three times a period with the same ones.
+        self._cached = (None, None, None)
 
-    def matrix(self, mass=None, yaw_inertia=None):
-        """Return ``M_w`` [kg·m²], shape (3, 3) (None = the model's value)."""
+    def _mass_inertia(self, mass, yaw_inertia):
         m = self.model.body_mass if mass is None else float(mass)
         i_c = self.model.yaw_inertia if yaw_inertia is None else float(yaw_inertia)
-        return self.model.wheel_inertia * np.eye(3) + m * self._m_mass + i_c * self._m_yaw
+        return m, i_c
 
-    def twist(self, omega):
-        """Return the body twist ``nu = R P0^-1 omega`` [m/s, m/s, rad/s], shape (3,)."""
-        return self.geometry.R * (self._pinv @ np.asarray(omega, dtype=float))
-
-    def velocity_torque_per_mass(self, omega):
-        """Return ``h / m`` [N·m/kg]: the velocity-product torque of a unit body mass, (3,).
-
-        ``c / m = r (-(v + r rho_x), u - r rho_y, rho_x u + rho_y v)``; ``nu . c = 0``.
-        """
-        u, v, r = self.twist(omega).tolist()
-        rx, ry = self._rho
-        c = np.array([-r * (v + r * rx), r * (u - r * ry), r * (rx * u + ry * v)])
-        return self.geometry.R * (self._pinv_t @ c)
-
-    def regressors(self, accel, omega):
-        """Return ``(Y_m, Y_I)``, each shape (3,): ``M_w a + h = J a + m Y_m + I_c Y_I``.
+    def rows(self, mass=None, yaw_inertia=None):
+        """Return ``M_w`` [kg·m²] as three row tuples, and its inverse [1/(kg·m²)].
 
         Parameters
         ----------
-        accel : array_like, shape (3,)
+        mass, yaw_inertia : float or None
+            ``m`` [kg], ``I_c`` [kg·m²] (None = the model's value).
+
+        Returns
+        -------
+        m_w, m_w_inverse : tuple of 3 tuple of 3 float
+        """
+        key = self._mass_inertia(mass, yaw_inertia)
+        if key != self._cached[0]:
+            m, i_c = key
+            j = self.model.wheel_inertia
+            m_w = tuple(tuple((j if col == row else 0.0) + m * am + i_c * ay
+                              for col, (am, ay) in enumerate(zip(mass_row, yaw_row)))
+                        for row, (mass_row, yaw_row) in enumerate(zip(self._m_mass,
+                                                                      self._m_yaw)))
+            self._cached = (key, m_w, inverse_3x3(m_w))
+        return self._cached[1], self._cached[2]
+
+    def matrix(self, mass=None, yaw_inertia=None):
+        """Return ``M_w`` [kg·m²], shape (3, 3) (None = the model's value)."""
+        return np.array(self.rows(mass, yaw_inertia)[0])
+
+    def solve(self, tau, mass=None, yaw_inertia=None):
+        """Return ``M_w^-1 tau`` [rad/s²]: the wheel accelerations under torques ``tau`` [N·m]."""
+        return mat_vec(self.rows(mass, yaw_inertia)[1], tau)
+
+    def twist(self, omega):
+        """Return the body twist ``nu = R P0^-1 omega`` [m/s, m/s, rad/s], 3 floats."""
+        big_r = self.geometry.R
+        return tuple(big_r * x for x in mat_vec(self._pinv, omega))
+
+    def velocity_torque_per_mass(self, omega):
+        """Return ``h / m`` [N·m/kg]: the velocity-product torque of a unit body mass, 3 floats.
+
+        ``c / m = r (-(v + r rho_x), u - r rho_y, rho_x u + rho_y v)``; ``nu . c = 0``.
+        """
+        u, v, r = self.twist(omega)
+        rx, ry = self._rho
+        c = (-r * (v + r * rx), r * (u - r * ry), r * (rx * u + ry * v))
+        big_r = self.geometry.R
+        return tuple(big_r * x for x in mat_vec(self._pinv_t, c))
+
+    def regressors(self, accel, omega):
+        """Return ``(Y_m, Y_I)``, each 3 floats: ``M_w a + h = J a + m Y_m + I_c Y_I``.
+
+        Parameters
+        ----------
+        accel : sequence of 3 float
             Wheel accelerations [rad/s²].
-        omega : array_like, shape (3,)
+        omega : sequence of 3 float
             Wheel speeds [rad/s].
         """
-        a = np.asarray(accel, dtype=float)
-        return self._m_mass @ a + self.velocity_torque_per_mass(omega), self._m_yaw @ a
+        h = self.velocity_torque_per_mass(omega)
+        y_m = tuple(x + hx for x, hx in zip(mat_vec(self._m_mass, accel), h))
+        return y_m, mat_vec(self._m_yaw, accel)
 
     def torque(self, accel, omega, mass=None, yaw_inertia=None):
-        """Return ``M_w a + h`` [N·m], shape (3,): the wheel torques that give ``accel``."""
-        m = self.model.body_mass if mass is None else float(mass)
-        i_c = self.model.yaw_inertia if yaw_inertia is None else float(yaw_inertia)
+        """Return ``M_w a + h`` [N·m], 3 floats: the wheel torques that give ``accel``."""
+        m, i_c = self._mass_inertia(mass, yaw_inertia)
+        j = self.model.wheel_inertia
         y_m, y_i = self.regressors(accel, omega)
-        return self.model.wheel_inertia * np.asarray(accel, dtype=float) + m * y_m + i_c * y_i
+        return tuple(j * a + m * ym + i_c * yi for a, ym, yi in zip(accel, y_m, y_i))
+
+
+def _sign(v):
+    """Return ``sgn(v)`` as numpy's: 0 at 0, nan for nan."""
+    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else v * 0.0)
 
 
 def smooth_sign(x, width):
-    """Return ``tanh(x / width)`` (``sgn(x)`` for ``width = 0``), elementwise."""
-    x = np.asarray(x, dtype=float)
+    """Return ``tanh(x_i / width)`` (``sgn(x_i)`` for ``width = 0``) of a 3-sequence, 3 floats."""
     if width <= 0.0:
-        return np.sign(x)
-    return np.tanh(x / width)
+        return tuple(_sign(v) for v in x)
+    return tuple(math.tanh(v / width) for v in x)
 
 
 def modal_inertias(model, geometry):
@@ -150,4 +225,4 @@ def free_wheel_equivalent(model):
 
 
 __all__ = ["InputMap", "PlatformModel", "PlatformParams", "body_mass_matrix",
-           "free_wheel_equivalent", "modal_inertias", "smooth_sign"]
+           "free_wheel_equivalent", "inverse_3x3", "mat_vec", "modal_inertias", "smooth_sign"]

@@ -24,6 +24,9 @@ the adaptation learns from (`omni_polar_control.core.platform_adaptation`).
 `predict` carries the estimate over the command delay with the voltages
 already sent (known) and the same model: the law then acts on the state the
 robot will be in when its voltage starts to act.
+
+The per-period work is on tuples of Python floats (the observer's state too):
+numpy's per-call cost on 3-vectors is several times the arithmetic.
 """
 
 import math
@@ -52,6 +55,9 @@ def observer_gains(bandwidth, dt):
     return phi @ np.linalg.solve(obs, np.array([0.0, 0.0, 1.0]))
 
 
+_ZERO3 = (0.0, 0.0, 0.0)
+
+
 class WheelObserver:
     """Angle-based estimate of the three wheel speeds (see the module docstring).
 
@@ -72,18 +78,22 @@ class WheelObserver:
         self.bandwidth = float(bandwidth)
         self._dt = None
 
-    def reset(self, omega=(0.0, 0.0, 0.0)):
-        """Start again: measured angle 0, speeds ``omega``, no model error."""
-        self.q_meas = np.zeros(3)
-        self.q = np.zeros(3)
-        self.omega = np.array(omega, dtype=float)
-        self.d = np.zeros(3)
+    def reset(self, omega=_ZERO3):
+        """Start again: measured angle 0, speeds ``omega``, no model error.
+
+        The state (``q_meas``, ``q`` [rad], ``omega`` [rad/s], ``d`` [rad/s²]) is
+        kept as tuples of 3 floats.
+        """
+        self.q_meas = _ZERO3
+        self.q = _ZERO3
+        self.omega = tuple(float(v) for v in omega)
+        self.d = _ZERO3
         self.started = False
 
     def _gains(self, dt):
         if dt != self._dt:
             self._dt = dt
-            self._k = observer_gains(self.bandwidth, dt)
+            self._k = tuple(observer_gains(self.bandwidth, dt).tolist())
         return self._k
 
     def update(self, omega_meas, accel, dt):
@@ -91,40 +101,41 @@ class WheelObserver:
 
         Parameters
         ----------
-        omega_meas : numpy.ndarray, shape (3,)
+        omega_meas : sequence of 3 float
             Count difference over the period divided by ``dt`` [rad/s] (what the
             hardware reports); summed back into the counted angle.
-        accel : numpy.ndarray, shape (3,)
+        accel : sequence of 3 float
             The model's acceleration over the period [rad/s²] (from the voltage applied).
         dt : float
             Period [s]; 0 only corrects nothing.
 
         Returns
         -------
-        numpy.ndarray, shape (3,)
+        tuple of 3 float
             The innovation ``q_m - q-`` [rad].
         """
         if not self.started:
             # First reading: no period behind it; the counted angle starts here.
             self.started = True
-            self.omega = np.array(omega_meas, dtype=float)
-            return np.zeros(3)
+            self.omega = tuple(float(v) for v in omega_meas)
+            return _ZERO3
         if dt <= 0.0:
-            return np.zeros(3)
-        self.q_meas = self.q_meas + np.asarray(omega_meas, dtype=float) * dt
-        acc = accel + self.d
-        q_pred = self.q + dt * self.omega + 0.5 * dt * dt * acc
-        w_pred = self.omega + dt * acc
-        innov = self.q_meas - q_pred
-        k0, k1, k2 = self._gains(dt).tolist()
-        self.q = q_pred + k0 * innov
-        self.omega = w_pred + k1 * innov
-        self.d = self.d + k2 * innov
+            return _ZERO3
+        self.q_meas = tuple(q + w * dt for q, w in zip(self.q_meas, omega_meas))
+        acc = tuple(a + d for a, d in zip(accel, self.d))
+        half_dt2 = 0.5 * dt * dt
+        q_pred = tuple(q + dt * w + half_dt2 * a for q, w, a in zip(self.q, self.omega, acc))
+        w_pred = tuple(w + dt * a for w, a in zip(self.omega, acc))
+        innov = tuple(qm - qp for qm, qp in zip(self.q_meas, q_pred))
+        k0, k1, k2 = self._gains(dt)
+        self.q = tuple(q + k0 * i for q, i in zip(q_pred, innov))
+        self.omega = tuple(w + k1 * i for w, i in zip(w_pred, innov))
+        self.d = tuple(d + k2 * i for d, i in zip(self.d, innov))
         return innov
 
     def hold(self):
         """Forget the model error (the drives were off: what it learnt no longer holds)."""
-        self.d = np.zeros(3)
+        self.d = _ZERO3
 
 
 def predict(omega, accel_of, voltages, dt):
@@ -132,28 +143,29 @@ def predict(omega, accel_of, voltages, dt):
 
     Parameters
     ----------
-    omega : numpy.ndarray, shape (3,)
+    omega : sequence of 3 float
         Estimated speeds now [rad/s].
     accel_of : callable
-        ``accel_of(omega, U) -> numpy.ndarray (3,)`` [rad/s²], the model.
-    voltages : sequence of numpy.ndarray (3,)
-        The voltages that act over the coming periods, oldest first.
+        ``accel_of(omega, U) -> 3 floats`` [rad/s²], the model.
+    voltages : sequence of 3-sequences of float
+        The voltages [V] that act over the coming periods, oldest first.
     dt : float
         Period [s].
 
     Returns
     -------
-    omega_end : numpy.ndarray, shape (3,)
+    omega_end : tuple of 3 float
         Speeds after ``len(voltages)`` periods.
-    angle : numpy.ndarray, shape (3,)
+    angle : tuple of 3 float
         Wheel-angle increments over them [rad] (trapezoidal per period, exact for
         constant accelerations).
     """
-    w = np.asarray(omega, dtype=float)
-    angle = np.zeros(3)
+    w = tuple(omega)
+    angle = _ZERO3
+    half_dt = 0.5 * dt
     for u in voltages:
-        w_next = w + dt * accel_of(w, u)
-        angle = angle + 0.5 * dt * (w + w_next)
+        w_next = tuple(x + dt * a for x, a in zip(w, accel_of(w, u)))
+        angle = tuple(q + half_dt * (x + y) for q, x, y in zip(angle, w, w_next))
         w = w_next
     return w, angle
 
@@ -168,6 +180,11 @@ def advance_pose(z, body_displacement):
     body_displacement : sequence of 3 float
         ``(dx, dy, dtheta)`` in ``base_link`` [m, m, rad] (``R P0^-1 dq`` of the
         wheel-angle increments), applied at the mid heading.
+
+    Returns
+    -------
+    tuple of 3 float
+        ``[r, phi, theta]`` [m, rad, rad].
     """
     r, phi, th = (float(v) for v in z)
     bx, by, dth = (float(v) for v in body_displacement)
@@ -180,4 +197,4 @@ def advance_pose(z, body_displacement):
     if r_new > 1e-9:
         a = math.atan2(y, x)
         phi_new = a + 2.0 * math.pi * round((phi - a) / (2.0 * math.pi))
-    return np.array((r_new, phi_new, th + dth))
+    return r_new, phi_new, th + dth
