@@ -74,6 +74,7 @@ class ParameterEstimator:
         self.leakage = float(leakage)
         self.active = np.array(active, dtype=bool)
         # The same as floats for `update`: the scales of the active estimates (0 = frozen).
+        self._nominal = self.nominal.tolist()
         self._lo = self.low.tolist()
         self._hi = self.high.tolist()
         self._active = [1.0 if a else 0.0 for a in self.active.tolist()]
@@ -107,28 +108,40 @@ class ParameterEstimator:
             return False
         e0, e1, e2 = error
         e_norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-        step = [0.0] * 4
         if e_norm > self.dead_zone:
-            sa = self._scale_active
-            ys = [[y * s for y, s in zip(row, sa)] for row in regressor]
+            # Y S column by column (S the scales of the active estimates), written out: a
+            # 3x4 product in comprehensions costs several times its arithmetic.
+            (y00, y01, y02, y03), (y10, y11, y12, y13), (y20, y21, y22, y23) = regressor
+            s0, s1, s2, s3 = self._scale_active
+            y00, y10, y20 = y00 * s0, y10 * s0, y20 * s0
+            y01, y11, y21 = y01 * s1, y11 * s1, y21 * s1
+            y02, y12, y22 = y02 * s2, y12 * s2, y22 * s2
+            y03, y13, y23 = y03 * s3, y13 * s3, y23 * s3
             shrink = 1.0 - self.dead_zone / e_norm
-            denom = self.excitation ** 2 + sum(y * y for row in ys for y in row)
+            denom = self.excitation ** 2 + (
+                y00 * y00 + y01 * y01 + y02 * y02 + y03 * y03
+                + y10 * y10 + y11 * y11 + y12 * y12 + y13 * y13
+                + y20 * y20 + y21 * y21 + y22 * y22 + y23 * y23)
             k = self.rate * dt * shrink / denom
-            # (Y S)^T e, one entry per parameter.
-            yte = [y0 * e0 + y1 * e1 + y2 * e2 for y0, y1, y2 in zip(*ys)]
-            step = [k * s * g for s, g in zip(self._scale, yte)]
+            # S (Y S)^T e, one entry per parameter.
+            c0, c1, c2, c3 = self._scale
+            step = [k * c0 * (y00 * e0 + y10 * e1 + y20 * e2),
+                    k * c1 * (y01 * e0 + y11 * e1 + y21 * e2),
+                    k * c2 * (y02 * e0 + y12 * e1 + y22 * e2),
+                    k * c3 * (y03 * e0 + y13 * e1 + y23 * e2)]
+        else:
+            step = [0.0, 0.0, 0.0, 0.0]
         if self.leakage > 0.0:
             k_leak = self.leakage * dt
             step = [st - k_leak * (v - n) * a for st, v, n, a in
-                    zip(step, self.value, self.nominal.tolist(), self._active)]
+                    zip(step, self.value, self._nominal, self._active)]
         clipped = [_clip(v + st, lo, hi) for v, st, lo, hi in
                    zip(self.value, step, self._lo, self._hi)]
         self.at_bound = [c <= lo or c >= hi for c, lo, hi in zip(clipped, self._lo, self._hi)]
-        if not all(math.isfinite(c) for c in clipped):
-            return False  # keep the last finite estimates
+        if not math.isfinite(clipped[0] + clipped[1] + clipped[2] + clipped[3]):
+            return False  # keep the last finite estimates (a nan or inf makes the sum one)
         self.value = clipped
         return any(b and a for b, a in zip(self.at_bound, self._active))
-
 
 def _clip(x, low, high):
     """Return ``x`` clipped to ``[low, high]`` (nan stays nan, as `numpy.clip`)."""

@@ -44,8 +44,11 @@ class PolarFrame:
 
     def t(self, x):
         """Return ``T x``: ``s x0 + r c x1 + L x2``."""
-        x0, rx1, lx2 = x[0], self.r * x[1], self.big_l * x[2]
-        return tuple(si * x0 + ci * rx1 + lx2 for si, ci in zip(self.s, self.c))
+        s0, s1, s2 = self.s
+        c0, c1, c2 = self.c
+        x0, x1, x2 = x
+        rx1, lx2 = self.r * x1, self.big_l * x2
+        return s0 * x0 + c0 * rx1 + lx2, s1 * x0 + c1 * rx1 + lx2, s2 * x0 + c2 * rx1 + lx2
 
     def t_inv(self, x):
         """Return ``T^-1 x``: ``((2/3) s.x, (2/(3 r)) c.x, sum(x) / (3L))``."""
@@ -58,9 +61,11 @@ class PolarFrame:
 
     def t_dot(self, r_dot, delta_dot, x):
         """Return ``T' x``; ``T'`` has the columns ``-c delta'``, ``r' c + r s delta'``, 0."""
+        s0, s1, s2 = self.s
+        c0, c1, c2 = self.c
         g0 = -delta_dot * x[0] + r_dot * x[1]
         g1 = self.r * delta_dot * x[1]
-        return tuple(ci * g0 + si * g1 for si, ci in zip(self.s, self.c))
+        return c0 * g0 + s0 * g1, c1 * g0 + s1 * g1, c2 * g0 + s2 * g1
 
     def t_inv_dot(self, r_dot, delta_dot, x):
         """Return ``(T^-1)' x``; rows ``-(2/3) c delta'``, ``a c + b s``, 0.
@@ -108,39 +113,51 @@ def backstep(ctl, z, w, zd, zd1, zd2):
         rg = cfg.r_min
         flags |= LimitFlags.SMALL_R_GUARD.value
     frame = PolarFrame(rg, th - phi, cfg.geometry.L)
-    kp, ki = pc.kp, pc.ki
-    e_raw = (r - zd[0], phi - zd[1], th - zd[2])
-    e = ctl._int.feedback_error(e_raw, r)  # less the hold tolerance, holding a pose
-    v = tuple(-kpi * ei - kii * ii + di
-              for kpi, kii, ei, ii, di in zip(kp, ki, e, ctl._int.value, zd1))
-    w_star = tuple(x / big_r for x in frame.t(v))
+    (kp0, kp1, kp2), (ki0, ki1, ki2) = pc.kp, pc.ki
+    rd, phid, thd = zd
+    e_raw = (r - rd, phi - phid, th - thd)
+    e0, e1, e2 = ctl._int.feedback_error(e_raw, r)  # less the hold tolerance, holding
+    n0, n1, n2 = ctl._int.value
+    f0, f1, f2 = zd1
+    g0, g1, g2 = zd2
+    # Written out per component: generators would cost more than the arithmetic here.
+    v = (-kp0 * e0 - ki0 * n0 + f0, -kp1 * e1 - ki1 * n1 + f1, -kp2 * e2 - ki2 * n2 + f2)
+    t0, t1, t2 = frame.t(v)
+    w_star = (t0 / big_r, t1 / big_r, t2 / big_r)
     s_w, _ = uniform_factor(w_star, cfg.omega_star_limit_value)
     if s_w < 1.0:
         flags |= LimitFlags.OMEGA_STAR_LIMITED.value
-    z_dot = frame.t_inv(tuple(big_r * x for x in w))
-    r_dot = z_dot[0] if r >= cfg.r_min else 0.0  # inside the guard T's r is constant
-    delta_dot = z_dot[2] - z_dot[1]
-    v_dot = tuple(s_w * (-kpi * (zi - di) - kii * ei + ddi)
-                  for kpi, kii, zi, di, ei, ddi in zip(kp, ki, z_dot, zd1, e, zd2))
-    v = tuple(s_w * x for x in v)
-    w_star = tuple(s_w * x for x in w_star)
-    w_star_dot = tuple((a + b) / big_r for a, b in
-                       zip(frame.t_dot(r_dot, delta_dot, v), frame.t(v_dot)))
-    w_tilde = tuple(a - b for a, b in zip(w, w_star))
-    eta = frame.t_inv(w_tilde)
+    w0, w1, w2 = w
+    r_dot, phi_dot, th_dot = frame.t_inv((big_r * w0, big_r * w1, big_r * w2))
+    delta_dot = th_dot - phi_dot
+    rg_dot = r_dot if r >= cfg.r_min else 0.0  # inside the guard T's r is constant
+    v_dot = (s_w * (-kp0 * (r_dot - f0) - ki0 * e0 + g0),
+             s_w * (-kp1 * (phi_dot - f1) - ki1 * e1 + g1),
+             s_w * (-kp2 * (th_dot - f2) - ki2 * e2 + g2))
+    v = (s_w * v[0], s_w * v[1], s_w * v[2])
+    ws0, ws1, ws2 = s_w * w_star[0], s_w * w_star[1], s_w * w_star[2]
+    a0, a1, a2 = frame.t_dot(rg_dot, delta_dot, v)
+    b0, b1, b2 = frame.t(v_dot)
+    w_tilde = (w0 - ws0, w1 - ws1, w2 - ws2)
+    h0, h1, h2 = frame.t_inv(w_tilde)  # eta
     k1, k2 = pc.k1, pc.k2
-    robust = smooth_sign(eta, pc.robust_width)  # tanh(eta / w)
-    inner = tuple(a + big_r * ei + k1 * ni + k2 * ri for a, ei, ni, ri in
-                  zip(frame.t_inv_dot(r_dot, delta_dot, w_tilde), e, eta, robust))
-    accel = tuple(a - b for a, b in zip(w_star_dot, frame.t(inner)))
+    q0, q1, q2 = smooth_sign((h0, h1, h2), pc.robust_width)  # tanh(eta / w)
+    m0, m1, m2 = frame.t_inv_dot(rg_dot, delta_dot, w_tilde)
+    c0, c1, c2 = frame.t((m0 + big_r * e0 + k1 * h0 + k2 * q0,
+                          m1 + big_r * e1 + k1 * h1 + k2 * q1,
+                          m2 + big_r * e2 + k1 * h2 + k2 * q2))
+    # a = omega*' - T [(T^-1)' omega~ + R Z_e + k1 eta + k2 tanh(eta / w)]
+    accel = ((a0 + b0) / big_r - c0, (a1 + b1) / big_r - c1, (a2 + b2) / big_r - c2)
     m, i_c, b, tau_c = ctl._est.value
     model = pc.model
     # Coulomb friction is compensated on the reference's own wheel speeds: feedback
     # (a pose error of a count, the integral) then never flips it, and at rest it is 0.
-    w_ref = tuple(s_w * x / big_r for x in frame.t(zd1))
-    coulomb = smooth_sign(w_ref, pc.friction_compensation_width)
+    d0, d1, d2 = frame.t(zd1)
+    cs0, cs1, cs2 = smooth_sign((s_w * d0 / big_r, s_w * d1 / big_r, s_w * d2 / big_r),
+                                pc.friction_compensation_width)
     damping = model.emf_damping + b
     gain = model.drive_gain
-    u = tuple((tq + damping * ws + tau_c * cs) / gain for tq, ws, cs in
-              zip(ctl._map.torque(accel, w, m, i_c), w_star, coulomb))
-    return u, w_star, eta, e_raw, flags, s_w
+    tq0, tq1, tq2 = ctl._map.torque(accel, w, m, i_c)
+    u = ((tq0 + damping * ws0 + tau_c * cs0) / gain, (tq1 + damping * ws1 + tau_c * cs1) / gain,
+         (tq2 + damping * ws2 + tau_c * cs2) / gain)
+    return u, (ws0, ws1, ws2), (h0, h1, h2), e_raw, flags, s_w

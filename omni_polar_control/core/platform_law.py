@@ -154,9 +154,14 @@ class PlatformController(ControllerBase):
         m, i_c, b, tau_c = self._est.value
         model = self.pcfg.model
         gain, damping = model.drive_gain, model.emf_damping + b
-        tau = tuple(gain * u - damping * w - tau_c * sg - m * h for u, w, sg, h in
-                    zip(volts, omega, smooth_sign(omega, self.pcfg.friction_width),
-                        self._map.velocity_torque_per_mass(omega)))
+        u0, u1, u2 = volts
+        w0, w1, w2 = omega
+        s0, s1, s2 = smooth_sign(omega, self.pcfg.friction_width)
+        h0, h1, h2 = self._map.velocity_torque_per_mass(omega)
+        # Written out: this runs three times a period (the observer and the two predictions).
+        tau = (gain * u0 - damping * w0 - tau_c * s0 - m * h0,
+               gain * u1 - damping * w1 - tau_c * s1 - m * h1,
+               gain * u2 - damping * w2 - tau_c * s2 - m * h2)
         return self._map.solve(tau, m, i_c)
 
     def _learn(self, a_model, dt):
@@ -171,11 +176,12 @@ class PlatformController(ControllerBase):
         if min(abs(w) for w in omega) < self.pcfg.adaptation_min_speed:
             return False
         m, i_c = self._est.value[0], self._est.value[1]
-        y_m, y_i = self._map.regressors(tuple(a + x for a, x in zip(a_model, d)), omega)
+        accel = (a_model[0] + d[0], a_model[1] + d[1], a_model[2] + d[2])
+        y_m, y_i = self._map.regressors(accel, omega)
         # Rows: per wheel the torque each parameter takes per unit (friction takes it away).
         regressor = tuple(zip(y_m, y_i, omega, smooth_sign(omega, self.pcfg.friction_width)))
-        m_w = self._map.rows(m, i_c)[0]
-        return self._est.update(regressor, tuple(-x for x in mat_vec(m_w, d)), dt)
+        t0, t1, t2 = mat_vec(self._map.rows(m, i_c)[0], d)
+        return self._est.update(regressor, (-t0, -t1, -t2), dt)
 
     def _predict(self, z, dt):
         """Return the pose and wheel speeds predicted for when the next voltage acts.
@@ -189,10 +195,11 @@ class PlatformController(ControllerBase):
             steps.append((pending[-1] if pending else self._sent[0], lead))
         obs = self._obs
         w = obs.omega
-        dq = tuple(q - qm for q, qm in zip(obs.q, obs.q_meas))
+        (q0, q1, q2), (m0, m1, m2) = obs.q, obs.q_meas
+        dq = (q0 - m0, q1 - m1, q2 - m2)
         for u, h in steps:
-            w, inc = predict(w, self._accel, [u], h)
-            dq = tuple(a + b for a, b in zip(dq, inc))
+            w, (i0, i1, i2) = predict(w, self._accel, [u], h)
+            dq = (dq[0] + i0, dq[1] + i1, dq[2] + i2)
         return advance_pose(z, self._map.twist(dq)), w, len(pending) * dt + lead
 
     # --- one period ----------------------------------------------------------------
@@ -208,18 +215,21 @@ class PlatformController(ControllerBase):
         if not frozen and dt > 0.0 and self._learn(a_model, dt):
             flags |= LimitFlags.ALPHA_PROJECTED.value
         z_p, w_p, horizon = self._predict(z_m, dt)
-        zd, zd1, zd2 = (_floats(a) for a in (ref.z_d, ref.z_d_dot, ref.z_d_ddot))
+        (p0, p1, p2), (v0, v1, v2) = _floats(ref.z_d), _floats(ref.z_d_dot)
+        zd2 = a0, a1, a2 = _floats(ref.z_d_ddot)
+        # The reference carried over the horizon, to second order.
         half_h2 = 0.5 * horizon * horizon
-        zd = tuple(a + horizon * b + half_h2 * c for a, b, c in zip(zd, zd1, zd2))
-        zd1 = tuple(b + horizon * c for b, c in zip(zd1, zd2))
-        # (x != 0.0 is True for nan, as numpy's any.)
+        zd = (p0 + horizon * v0 + half_h2 * a0, p1 + horizon * v1 + half_h2 * a1,
+              p2 + horizon * v2 + half_h2 * a2)
+        zd1 = (v0 + horizon * a0, v1 + horizon * a1, v2 + horizon * a2)
+        # At rest when no rate is nonzero (x != 0.0 is True for nan, as numpy's any).
         self._int.start_period(not any(x != 0.0 for x in zd1 + zd2), dt)
         u, w_star, eta, e, law_flags, s_w = backstep(self, z_p, w_p, zd, zd1, zd2)
         flags |= law_flags
         u_lim = cfg.voltage_limit_value
         s_u, peak = uniform_factor(u, u_lim)
         if s_u < 1.0:
-            u = tuple(x * s_u for x in u)
+            u = (u[0] * s_u, u[1] * s_u, u[2] * s_u)
             flags |= LimitFlags.VOLTAGE_SATURATED.value
         path = ref.kind is ReferenceKind.PATH_FOLLOWING
         if not ref.feasible or (not path and self._feedforward_infeasible(z_m, ref)):

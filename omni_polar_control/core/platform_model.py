@@ -63,8 +63,11 @@ def _rows(a):
 
 def mat_vec(rows, v):
     """Return ``A v`` for ``A`` as three row tuples and ``v`` a 3-sequence of floats."""
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = rows
     v0, v1, v2 = v
-    return tuple(a0 * v0 + a1 * v1 + a2 * v2 for a0, a1, a2 in rows)
+    # Written out: a generator per product would cost more than the arithmetic.
+    return (a0 * v0 + a1 * v1 + a2 * v2, b0 * v0 + b1 * v1 + b2 * v2,
+            c0 * v0 + c1 * v1 + c2 * v2)
 
 
 def inverse_3x3(rows):
@@ -143,10 +146,12 @@ class InputMap:
         if key != self._cached[0]:
             m, i_c = key
             j = self.model.wheel_inertia
-            m_w = tuple(tuple((j if col == row else 0.0) + m * am + i_c * ay
-                              for col, (am, ay) in enumerate(zip(mass_row, yaw_row)))
-                        for row, (mass_row, yaw_row) in enumerate(zip(self._m_mass,
-                                                                      self._m_yaw)))
+            (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = self._m_mass
+            (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = self._m_yaw
+            # J I + m A_m + I_c A_y, entry by entry (the numpy sum's order).
+            m_w = ((j + m * a00 + i_c * b00, m * a01 + i_c * b01, m * a02 + i_c * b02),
+                   (m * a10 + i_c * b10, j + m * a11 + i_c * b11, m * a12 + i_c * b12),
+                   (m * a20 + i_c * b20, m * a21 + i_c * b21, j + m * a22 + i_c * b22))
             self._cached = (key, m_w, inverse_3x3(m_w))
         return self._cached[1], self._cached[2]
 
@@ -161,7 +166,8 @@ class InputMap:
     def twist(self, omega):
         """Return the body twist ``nu = R P0^-1 omega`` [m/s, m/s, rad/s], 3 floats."""
         big_r = self.geometry.R
-        return tuple(big_r * x for x in mat_vec(self._pinv, omega))
+        n0, n1, n2 = mat_vec(self._pinv, omega)
+        return big_r * n0, big_r * n1, big_r * n2
 
     def velocity_torque_per_mass(self, omega):
         """Return ``h / m`` [N·m/kg]: the velocity-product torque of a unit body mass, 3 floats.
@@ -172,7 +178,8 @@ class InputMap:
         rx, ry = self._rho
         c = (-r * (v + r * rx), r * (u - r * ry), r * (rx * u + ry * v))
         big_r = self.geometry.R
-        return tuple(big_r * x for x in mat_vec(self._pinv_t, c))
+        h0, h1, h2 = mat_vec(self._pinv_t, c)
+        return big_r * h0, big_r * h1, big_r * h2
 
     def regressors(self, accel, omega):
         """Return ``(Y_m, Y_I)``, each 3 floats: ``M_w a + h = J a + m Y_m + I_c Y_I``.
@@ -184,16 +191,18 @@ class InputMap:
         omega : sequence of 3 float
             Wheel speeds [rad/s].
         """
-        h = self.velocity_torque_per_mass(omega)
-        y_m = tuple(x + hx for x, hx in zip(mat_vec(self._m_mass, accel), h))
-        return y_m, mat_vec(self._m_yaw, accel)
+        h0, h1, h2 = self.velocity_torque_per_mass(omega)
+        a0, a1, a2 = mat_vec(self._m_mass, accel)
+        return (a0 + h0, a1 + h1, a2 + h2), mat_vec(self._m_yaw, accel)
 
     def torque(self, accel, omega, mass=None, yaw_inertia=None):
         """Return ``M_w a + h`` [N·m], 3 floats: the wheel torques that give ``accel``."""
         m, i_c = self._mass_inertia(mass, yaw_inertia)
         j = self.model.wheel_inertia
-        y_m, y_i = self.regressors(accel, omega)
-        return tuple(j * a + m * ym + i_c * yi for a, ym, yi in zip(accel, y_m, y_i))
+        (m0, m1, m2), (i0, i1, i2) = self.regressors(accel, omega)
+        a0, a1, a2 = accel
+        return (j * a0 + m * m0 + i_c * i0, j * a1 + m * m1 + i_c * i1,
+                j * a2 + m * m2 + i_c * i2)
 
 
 def _sign(v):
@@ -203,9 +212,11 @@ def _sign(v):
 
 def smooth_sign(x, width):
     """Return ``tanh(x_i / width)`` (``sgn(x_i)`` for ``width = 0``) of a 3-sequence, 3 floats."""
+    x0, x1, x2 = x
     if width <= 0.0:
-        return tuple(_sign(v) for v in x)
-    return tuple(math.tanh(v / width) for v in x)
+        return _sign(x0), _sign(x1), _sign(x2)
+    tanh = math.tanh
+    return tanh(x0 / width), tanh(x1 / width), tanh(x2 / width)
 
 
 def modal_inertias(model, geometry):

@@ -121,17 +121,26 @@ class WheelObserver:
             return _ZERO3
         if dt <= 0.0:
             return _ZERO3
-        self.q_meas = tuple(q + w * dt for q, w in zip(self.q_meas, omega_meas))
-        acc = tuple(a + d for a, d in zip(accel, self.d))
+        # Per wheel, written out (generators would cost more than the arithmetic here).
+        w0, w1, w2 = omega_meas
+        qm0, qm1, qm2 = self.q_meas
+        qm0, qm1, qm2 = qm0 + w0 * dt, qm1 + w1 * dt, qm2 + w2 * dt
+        self.q_meas = (qm0, qm1, qm2)
+        a0, a1, a2 = accel
+        d0, d1, d2 = self.d
+        a0, a1, a2 = a0 + d0, a1 + d1, a2 + d2
+        q0, q1, q2 = self.q
+        v0, v1, v2 = self.omega
         half_dt2 = 0.5 * dt * dt
-        q_pred = tuple(q + dt * w + half_dt2 * a for q, w, a in zip(self.q, self.omega, acc))
-        w_pred = tuple(w + dt * a for w, a in zip(self.omega, acc))
-        innov = tuple(qm - qp for qm, qp in zip(self.q_meas, q_pred))
+        # The prediction q-, and the innovation q_m - q-.
+        p0, p1, p2 = (q0 + dt * v0 + half_dt2 * a0, q1 + dt * v1 + half_dt2 * a1,
+                      q2 + dt * v2 + half_dt2 * a2)
+        i0, i1, i2 = qm0 - p0, qm1 - p1, qm2 - p2
         k0, k1, k2 = self._gains(dt)
-        self.q = tuple(q + k0 * i for q, i in zip(q_pred, innov))
-        self.omega = tuple(w + k1 * i for w, i in zip(w_pred, innov))
-        self.d = tuple(d + k2 * i for d, i in zip(self.d, innov))
-        return innov
+        self.q = (p0 + k0 * i0, p1 + k0 * i1, p2 + k0 * i2)
+        self.omega = (v0 + dt * a0 + k1 * i0, v1 + dt * a1 + k1 * i1, v2 + dt * a2 + k1 * i2)
+        self.d = (d0 + k2 * i0, d1 + k2 * i1, d2 + k2 * i2)
+        return i0, i1, i2
 
     def hold(self):
         """Forget the model error (the drives were off: what it learnt no longer holds)."""
@@ -160,14 +169,15 @@ def predict(omega, accel_of, voltages, dt):
         Wheel-angle increments over them [rad] (trapezoidal per period, exact for
         constant accelerations).
     """
-    w = tuple(omega)
-    angle = _ZERO3
+    w0, w1, w2 = omega
+    q0 = q1 = q2 = 0.0
     half_dt = 0.5 * dt
     for u in voltages:
-        w_next = tuple(x + dt * a for x, a in zip(w, accel_of(w, u)))
-        angle = tuple(q + half_dt * (x + y) for q, x, y in zip(angle, w, w_next))
-        w = w_next
-    return w, angle
+        a0, a1, a2 = accel_of((w0, w1, w2), u)
+        n0, n1, n2 = w0 + dt * a0, w1 + dt * a1, w2 + dt * a2
+        q0, q1, q2 = q0 + half_dt * (w0 + n0), q1 + half_dt * (w1 + n1), q2 + half_dt * (w2 + n2)
+        w0, w1, w2 = n0, n1, n2
+    return (w0, w1, w2), (q0, q1, q2)
 
 
 def advance_pose(z, body_displacement):
