@@ -13,9 +13,13 @@ Run: ``python benchmarks/bench_law.py [--doc LABEL]``. Prints microseconds per c
   the realistic mix of its branches (learning, holding, limits).
 
 ``--doc LABEL`` also writes the step costs into section `SECTION` of
-docs/results.md as the row ``LABEL`` (e.g. ``before`` and ``after`` a change,
-each run on its own code): the rows of other labels already there are kept, so
-one section holds both. Without it, it only prints.
+docs/results.md as the row ``LABEL`` (e.g. ``before`` and ``after`` a change):
+the rows of other labels, or of another Python, already there are kept, so one
+section holds both. The code measured is the ``omni_polar_control`` that is
+imported, and its row names that checkout's commit: with ``PYTHONPATH``
+pointing at a checkout of the commit before a change this script measures
+that code and writes into this repository's results. Without ``--doc`` it only
+prints.
 """
 
 import argparse
@@ -23,6 +27,7 @@ import datetime
 import math
 import os
 import pathlib
+import platform
 import subprocess
 import sys
 import time
@@ -30,6 +35,7 @@ import timeit
 
 import numpy as np
 
+import omni_polar_control
 from omni_polar_control.core import kinematics as km
 from omni_polar_control.core import law
 from omni_polar_control.core.controllers import (
@@ -123,12 +129,17 @@ def recorded_run_us(repeat=3):
 
 
 def _commit():
-    """Return the short commit of the code measured ("+" if the work tree differs), or "?"."""
+    """Return the short commit of the code measured ("+" if its package differs), or "?".
+
+    The checkout is the one the imported ``omni_polar_control`` comes from; only the
+    package counts as the code (the results file this script writes does not).
+    """
+    package = pathlib.Path(omni_polar_control.__file__).resolve().parent
     try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, check=True,
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=package, check=True,
                               capture_output=True, text=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               cwd=REPO, check=True, capture_output=True, text=True).stdout
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "."],
+                               cwd=package, check=True, capture_output=True, text=True).stdout
         return head + ("+" if dirty.strip() else "")
     except (OSError, subprocess.CalledProcessError):
         return "?"
@@ -136,29 +147,47 @@ def _commit():
 
 def _row(label, steps_us, run_us):
     adaptive = steps_us[ControllerKind.ADAPTIVE]
-    platform = steps_us[ControllerKind.PLATFORM]
+    plat = steps_us[ControllerKind.PLATFORM]
     load = os.getloadavg()[0]
     day = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d")
-    return (f"| {label} | {_commit()} | {day} | {adaptive:.1f} | "
-            f"{steps_us[ControllerKind.CARTESIAN_PI]:.1f} | {platform:.1f} | "
-            f"{platform / adaptive:.2f} | {run_us:.1f} | {load:.2f} |")
+    return (f"| {label} | {_commit()} | {platform.python_version()} | {day} | {adaptive:.1f} | "
+            f"{steps_us[ControllerKind.CARTESIAN_PI]:.1f} | {plat:.1f} | "
+            f"{plat / adaptive:.2f} | {run_us:.1f} | {load:.2f} |")
 
 
-HEAD = ("| code | commit | date | adaptive step [us] | cartesian_pi step [us] "
+HEAD = ("| code | commit | python | date | adaptive step [us] | cartesian_pi step [us] "
         "| platform step [us] | platform / adaptive | platform, recorded run [us/step] "
         "| load avg |")
 
 
+def _key(row):
+    cells = [c.strip() for c in row.split("|")]
+    return cells[1], cells[3]
+
+
+def _order(row):
+    """Order rows by Python, then before ahead of after (other labels last, by name)."""
+    label, python = _key(row)
+    rank = {"before": 0, "after": 1}.get(label, 2)
+    return tuple(int(p) for p in python.split(".") if p.isdigit()), rank, label
+
+
 def write_doc(label, row):
-    """Put ``row`` into section `SECTION` of docs/results.md, keeping other labels' rows."""
+    """Put ``row`` into section `SECTION` of docs/results.md, keeping other labels' rows.
+
+    A row is known by its label and its Python (the first and third cells); rows
+    of an older layout (without the Python) are dropped.
+    """
     sys.path.insert(0, str(REPO))
     from tools.results_doc import get_section, write_section
 
     path = REPO / "docs" / "results.md"
     old = get_section(path.read_text(encoding="utf-8"), SECTION) if path.exists() else None
+    key = _key(row)
+    width = row.count("|")
     rows = [ln for ln in (old or "").splitlines()
             if ln.startswith("| ") and not ln.startswith(("| code ", "|---"))
-            and ln.split("|")[1].strip() != label]
+            and ln.count("|") == width and _key(ln) != key]
     text = "\n".join([
         "## Cost of one control step", "",
         "Written by `benchmarks/bench_law.py --doc LABEL` (do not edit by hand; run it "
@@ -167,7 +196,7 @@ def write_doc(label, row):
         "the recorded inputs of a closed-loop `ellipse-robot` run on `rigid_body` "
         "(quantized encoders, one-sample delay; best of 3 replays). The step runs on the "
         "graph's sample-to-voltage path. Figures from runs under the heavy-run lock.", "",
-        HEAD, "|---|---|---|---|---|---|---|---|---|", *rows, row])
+        HEAD, "|---" * (width - 1) + "|", *sorted(rows + [row], key=_order)])
     return write_section(path, SECTION, text)
 
 
