@@ -29,6 +29,10 @@ Safeguards, each from the configuration (`PlatformLawConfig`): a dead zone
 only quantisation noise, the estimates stay), sigma-modification
 ``- leakage (p^ - p_nominal)`` (0 by default) and projection on a box
 (clipping after the step; flags which estimates sit at a bound).
+
+`ParameterEstimator.update` runs once a period on plain Python floats (the
+estimates are a list of 4): on a 3x4 regressor numpy's per-call cost is
+several times the arithmetic.
 """
 
 import math
@@ -69,22 +73,29 @@ class ParameterEstimator:
         self.dead_zone = float(dead_zone)
         self.leakage = float(leakage)
         self.active = np.array(active, dtype=bool)
+        # The same as floats for `update`: the scales of the active estimates (0 = frozen).
+        self._nominal = self.nominal.tolist()
+        self._lo = self.low.tolist()
+        self._hi = self.high.tolist()
+        self._active = [1.0 if a else 0.0 for a in self.active.tolist()]
+        self._scale = self.scale.tolist()
+        self._scale_active = [s * a for s, a in zip(self._scale, self._active)]
         if self.value is not None:
-            self.value = np.clip(self.value, self.low, self.high)
+            self.value = [_clip(v, lo, hi) for v, lo, hi in zip(self.value, self._lo, self._hi)]
 
     def reset(self):
-        """Back to the nominal values."""
-        self.value = self.nominal.copy()
-        self.at_bound = np.zeros(4, dtype=bool)
+        """Back to the nominal values (``value``: a list of 4 floats, `ESTIMATE_NAMES` order)."""
+        self.value = self.nominal.tolist()
+        self.at_bound = [False] * 4
 
     def update(self, regressor, error, dt):
         """Advance the estimates over ``dt`` [s].
 
         Parameters
         ----------
-        regressor : numpy.ndarray, shape (3, 4)
-            ``Y``: the torque of each wheel per unit of each parameter.
-        error : numpy.ndarray, shape (3,)
+        regressor : sequence of 3 sequences of 4 float
+            ``Y`` (shape (3, 4)): the torque of each wheel per unit of each parameter.
+        error : sequence of 3 float
             ``e`` [N·m]: the torque the model lacks.
         dt : float
 
@@ -95,19 +106,43 @@ class ParameterEstimator:
         """
         if self.rate <= 0.0 or dt <= 0.0:
             return False
-        e_norm = math.sqrt(float(error @ error))
-        step = np.zeros(4)
+        e0, e1, e2 = error
+        e_norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         if e_norm > self.dead_zone:
-            ys = regressor * (self.scale * self.active)
+            # Y S column by column (S the scales of the active estimates), written out: a
+            # 3x4 product in comprehensions costs several times its arithmetic.
+            (y00, y01, y02, y03), (y10, y11, y12, y13), (y20, y21, y22, y23) = regressor
+            s0, s1, s2, s3 = self._scale_active
+            y00, y10, y20 = y00 * s0, y10 * s0, y20 * s0
+            y01, y11, y21 = y01 * s1, y11 * s1, y21 * s1
+            y02, y12, y22 = y02 * s2, y12 * s2, y22 * s2
+            y03, y13, y23 = y03 * s3, y13 * s3, y23 * s3
             shrink = 1.0 - self.dead_zone / e_norm
-            denom = self.excitation ** 2 + float(np.sum(ys * ys))
-            step = (self.rate * dt * shrink / denom) * self.scale * (ys.T @ error)
+            denom = self.excitation ** 2 + (
+                y00 * y00 + y01 * y01 + y02 * y02 + y03 * y03
+                + y10 * y10 + y11 * y11 + y12 * y12 + y13 * y13
+                + y20 * y20 + y21 * y21 + y22 * y22 + y23 * y23)
+            k = self.rate * dt * shrink / denom
+            # S (Y S)^T e, one entry per parameter.
+            c0, c1, c2, c3 = self._scale
+            step = [k * c0 * (y00 * e0 + y10 * e1 + y20 * e2),
+                    k * c1 * (y01 * e0 + y11 * e1 + y21 * e2),
+                    k * c2 * (y02 * e0 + y12 * e1 + y22 * e2),
+                    k * c3 * (y03 * e0 + y13 * e1 + y23 * e2)]
+        else:
+            step = [0.0, 0.0, 0.0, 0.0]
         if self.leakage > 0.0:
-            step -= self.leakage * dt * (self.value - self.nominal) * self.active
-        new = self.value + step
-        clipped = np.clip(new, self.low, self.high)
-        self.at_bound = (clipped <= self.low) | (clipped >= self.high)
-        if not np.all(np.isfinite(clipped)):
-            return False  # keep the last finite estimates
+            k_leak = self.leakage * dt
+            step = [st - k_leak * (v - n) * a for st, v, n, a in
+                    zip(step, self.value, self._nominal, self._active)]
+        clipped = [_clip(v + st, lo, hi) for v, st, lo, hi in
+                   zip(self.value, step, self._lo, self._hi)]
+        self.at_bound = [c <= lo or c >= hi for c, lo, hi in zip(clipped, self._lo, self._hi)]
+        if not math.isfinite(clipped[0] + clipped[1] + clipped[2] + clipped[3]):
+            return False  # keep the last finite estimates (a nan or inf makes the sum one)
         self.value = clipped
-        return bool(np.any(self.at_bound & self.active))
+        return any(b and a for b, a in zip(self.at_bound, self._active))
+
+def _clip(x, low, high):
+    """Return ``x`` clipped to ``[low, high]`` (nan stays nan, as `numpy.clip`)."""
+    return low if x < low else (high if x > high else x)
