@@ -14,6 +14,8 @@ PACKAGE = "omni_polar"
 EXECUTABLES = {
     "hardware_node": "omni_polar_hw.hardware_node:main",
     "odometry_node": "omni_polar_control.nodes.odometry_node:main",
+    # bringup's hardware process: hardware_node and odometry_node, one executor.
+    "hardware_odometry": "omni_polar_control.cli.hardware_process:main",
     "trajectory_node": "omni_polar_control.nodes.trajectory_node:main",
     "controller_node": "omni_polar_control.nodes.controller_node:main",
     "bringup": "omni_polar_control.cli.bringup:main",

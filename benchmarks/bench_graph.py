@@ -6,8 +6,10 @@ Run from the repository root in the built environment::
     python benchmarks/bench_graph.py --seconds 10 --rates 100        # a quick look
 
 One ``bringup --sim`` run per case, one after another: hardware and controller
-node at the same rate (100 and 200 Hz), the graph as separate processes and
-with ``--single-process``, the ``sim`` backend and the ``serial`` backend
+node at the same rate (100 and 200 Hz), the graph as bringup runs it
+(``multi``: three processes, the odometry in the hardware's), with
+``--separate-odometry`` (``four``: every node a process, one DDS hop more)
+and with ``--single-process`` (``single``), the ``sim`` backend and the ``serial`` backend
 against `omni_polar_hw.emulation.board.BoardEmulator` on a pseudo-terminal
 (in a process of its own, so this script's listener never holds its GIL; it
 answers at once, with no line-rate delay;
@@ -114,8 +116,10 @@ def bringup_cmd(case, seconds, wlog, port):
         cmd += ["-p", "hardware_node:backend:=serial", "-p", f"hardware_node:serial.port:={port}",
                 "-p", "trajectory_node:scenario:=''", "-p", "trajectory_node:mode:=regulation",
                 "-p", "trajectory_node:goal:=[0.01, 0.0, 0.0]"]
-    if case["single"]:
+    if case["graph"] == "single":
         cmd.append("--single-process")
+    elif case["graph"] == "four":
+        cmd.append("--separate-odometry")
     return cmd
 
 
@@ -212,7 +216,9 @@ def doc_section(results, args, load):
         f"{os.cpu_count()} cores, {args.seconds:.0f} s runs (window: 2 s after RUNNING "
         f"to 1 s before the stop), load average {load[0]:.2f} before and {load[1]:.2f} "
         "after (other work shares these machines). Hardware and controller node at the "
-        "rate shown; `sync` on both. The serial backend talks to the emulated board on a "
+        "rate shown; `sync` on both. Graph `multi`: bringup's three processes (the odometry "
+        "in the hardware's); `four`: `--separate-odometry`; `single`: `--single-process`. "
+        "The serial backend talks to the emulated board on a "
         "pseudo-terminal (no line-rate delay) and regulates at the start pose. Latency: "
         "the hardware node's `answer_latency` (counter read to the DAC write of the first "
         "command answering that reading); log check: the write log's time of that write "
@@ -227,7 +233,9 @@ def main(argv=None):
     p.add_argument("--backends", nargs="+", default=["sim", "serial"],
                    choices=["sim", "serial"])
     p.add_argument("--graphs", nargs="+", default=["multi", "single"],
-                   choices=["multi", "single"])
+                   choices=["multi", "four", "single"],
+                   help="multi: bringup's three processes; four: --separate-odometry; "
+                        "single: --single-process")
     p.add_argument("--modes", nargs="+", default=["free_running", "sample_triggered"],
                    choices=["free_running", "sample_triggered"])
     p.add_argument("--executor", default="events", choices=["events", "single_threaded"],
@@ -237,7 +245,7 @@ def main(argv=None):
     if args.seconds < 6:
         p.error("--seconds must be >= 6 (2 s settle + 1 s tail + a window)")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    cases = [{"backend": b, "graph": g, "single": g == "single", "rate": r, "sync": s,
+    cases = [{"backend": b, "graph": g, "rate": r, "sync": s,
               "executor": args.executor}
              for b in args.backends for g in args.graphs for r in args.rates
              for s in args.modes]

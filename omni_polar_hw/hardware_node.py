@@ -80,8 +80,12 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._last_cmd = None      # the DacCommand last written
         self._last_state = None    # the WheelState last published (for the last word)
         self._realtime_done = False
-        # bringup --single-process: called with each published wheel state (direct calls).
+        # Direct calls in one process, each called with every wheel state: state_sinks
+        # before the topic is published (bringup --single-process: the whole path),
+        # published_sinks right after it (bringup's hardware process: the odometry, whose
+        # pose the remote controller pairs with this wheel state, so both go out first).
         self.state_sinks = []
+        self.published_sinks = []
         self._WheelState = WheelState
         self._Odometry = Odometry
         self.pub_state = self.create_publisher(WheelState, "wheel_states", qos_profile_sensor_data)
@@ -208,6 +212,8 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             for sink in self.state_sinks:
                 sink(msg)
             self.pub_state.publish(msg)
+            for sink in self.published_sinks:
+                sink(msg)
         except Exception as e:  # never in the way of the 0 V that follows
             self.get_logger().error(f"could not publish the last wheel state: {e!r}")
 
@@ -300,6 +306,8 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             sink(msg)
         self.pub_state.publish(msg)
         self._last_state = msg
+        for sink in self.published_sinks:
+            sink(msg)
         if self.pub_pose is not None:
             pose = self.backend.true_pose()
             if pose is not None:
@@ -339,18 +347,34 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             self._fault(Fault.BACKEND, f"exception writing a command: {e!r}")
 
 
-def main(args=None):
-    """Run the node; return the process exit code (0, or 1 after a fault)."""
+def main(args=None, companions=None):
+    """Run the node; return the process exit code (0, or 1 after a fault).
+
+    Parameters
+    ----------
+    args : list of str, optional
+        The process's arguments (rclpy's ``--ros-args`` among them).
+    companions : callable, optional
+        Called with the hardware node once it exists; returns more nodes to
+        spin in this process's executor (bringup's hardware process hosts the
+        odometry this way). They are destroyed before the hardware node, after
+        its last write (0 V). A failure to make them is a failure of this
+        process: 0 V, exit code 1.
+    """
     stop = init(args)
     node = None
+    others = []
     code = 0
     try:
         node = HardwareNode()
+        if companions is not None:
+            others = list(companions(node))
         if node.auto_activate:
             if node.trigger_configure() != OK or node.trigger_activate() != OK:
                 node.exit_code = 1  # standalone and not running: say so
         executor = make_executor(node.get_parameter("executor").value)
-        executor.add_node(node)
+        for n in (node, *others):
+            executor.add_node(n)
         while not stop and rclpy.ok() and node.exit_code is None:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -362,6 +386,8 @@ def main(args=None):
         if node is not None:
             node.stop_outputs()  # the last write is 0 V, whatever happened
             code = code or (node.exit_code or 0)
+            for other in others:
+                other.destroy_node()
             node.destroy_node()
         try_shutdown()
     return code

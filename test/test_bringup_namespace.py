@@ -9,6 +9,7 @@ import yaml
 from omni_polar_control.cli.bringup_args import (
     FRAME_PARAMS,
     NODES,
+    PROCESSES,
     child_param_args,
     namespaced_params,
     node_overrides,
@@ -101,3 +102,26 @@ def test_overrides_come_last_in_the_nodes_own_section(params, tmp_path):
     cmd = child_param_args(args, "hardware_node", tmp_path)
     assert cmd[:4] == ["--params-file", str(params[0]), "--params-file", str(params[1])]
     assert "-p" in cmd
+
+
+def test_one_process_of_two_nodes_gets_the_overrides_of_both(params, tmp_path):
+    # bringup's hardware process hosts hardware_node and odometry_node: each node's own
+    # overrides, and only its own, reach it (qualified by node, or in its section).
+    nodes = PROCESSES["hardware_odometry"]
+    assert set(nodes) == {"hardware_node", "odometry_node"}
+    assert sorted(n for ns in PROCESSES.values() for n in ns) == sorted(NODES)
+    args, _ = parse_args(["--sim", "--params", *map(str, params),
+                          "-p", "odometry_node:slip_fraction:=0.02"])
+    cmd = child_param_args(args, nodes, tmp_path)
+    items = [cmd[i + 1] for i, a in enumerate(cmd) if a == "-p"]
+    assert "hardware_node:auto_activate:=false" in items
+    assert "odometry_node:slip_fraction:=0.02" in items
+    assert all(i.split(":")[0] in nodes for i in items), items
+    args, _ = parse_args(["--sim", "--params", *map(str, params), "--namespace", "r1",
+                          "-p", "odometry_node:slip_fraction:=0.02"])
+    cmd = child_param_args(args, nodes, tmp_path)
+    last = [yaml.safe_load(open(cmd[i + 1]).read()) for i, a in enumerate(cmd)
+            if a == "--params-file"][-2:]
+    assert last[0]["/r1/hardware_node"]["ros__parameters"]["auto_activate"] is False
+    assert last[1]["/r1/odometry_node"]["ros__parameters"] == {
+        "odom_frame": "r1/odom", "base_frame": "r1/base_link", "slip_fraction": 0.02}

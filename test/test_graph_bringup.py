@@ -72,7 +72,9 @@ def _start_bringup(tmp_path, domain):
 
     assert wait_for(driving, 40.0), (tmp_path / "bringup.log").read_text()
     kids = children_of(proc.pid)
-    assert len(kids) == 4, kids
+    # Three processes: the odometry runs in the hardware's (cli/hardware_process.py).
+    assert len(kids) == 3, kids
+    assert sum("hardware_odometry" in cmd for cmd in kids.values()) == 1, kids
     return proc, listener, kids
 
 
@@ -113,6 +115,24 @@ def test_child_death_is_reported_and_graph_stopped(tmp_path):
         stop(proc)
 
 
+def test_hardware_process_death_takes_the_odometry_and_stops_the_graph(tmp_path):
+    # One process hosts both nodes: killed, both go (no pose without counters), bringup
+    # names both and stops the rest. Its last write is whatever it was driving: a killed
+    # hardware process writes nothing more (the board's own watchdog is the guard there).
+    proc, listener, kids = _start_bringup(tmp_path, 45)
+    try:
+        victim = next(p for p, cmd in kids.items() if "hardware_odometry" in cmd)
+        os.kill(victim, signal.SIGKILL)
+        assert proc.wait(30) == 1
+        log = (tmp_path / "bringup.log").read_text()
+        assert "hardware_odometry (hardware_node, odometry_node) died" in log, log
+        time.sleep(0.2)
+        assert not [p for p in kids if alive(p)], "children left behind"
+    finally:
+        listener.close()
+        stop(proc)
+
+
 def test_bad_arguments_are_refused_with_the_name():
     out = subprocess.run([str(executable("bringup")), "--sim", "--duration", "-1"],
                          capture_output=True, text=True, timeout=60)
@@ -120,3 +140,6 @@ def test_bad_arguments_are_refused_with_the_name():
     out = subprocess.run([str(executable("bringup")), "--sim", "-p", "nobody:x:=1"],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "--param must be NODE:NAME:=VALUE" in out.stderr
+    out = subprocess.run([str(executable("bringup")), "--sim", "--single-process",
+                          "--separate-odometry"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "--separate-odometry" in out.stderr

@@ -8,6 +8,12 @@ import pathlib
 import re
 
 NODES = ("hardware_node", "odometry_node", "trajectory_node", "controller_node")
+#: bringup's child processes (multi-process graph): executable -> the nodes it hosts.
+#: The odometry shares the hardware's process (`omni_polar_control.cli.hardware_process`):
+#: one DDS hop less on the sample path. ``--separate-odometry`` gives `SEPARATE` instead.
+PROCESSES = {"hardware_odometry": ("hardware_node", "odometry_node"),
+             "trajectory_node": ("trajectory_node",), "controller_node": ("controller_node",)}
+SEPARATE = {name: (name,) for name in NODES}
 #: Each node's frame-id parameters and their frames (REP-105); ``--namespace NAME``
 #: prefixes them (``NAME/odom``), so two robots' frames do not collide.
 FRAME_PARAMS = {
@@ -35,7 +41,8 @@ def executable(name):
     return [str(path)]
 
 
-DESCRIPTION = "start the robot's four nodes without ros2 launch, and stop them safely"
+DESCRIPTION = ("start the robot's four nodes (three processes) without ros2 launch, and stop "
+               "them safely")
 
 
 def parse_args(argv):
@@ -63,6 +70,9 @@ def parse_args(argv):
                    help="seconds between status lines [s]; 0 = none")
     p.add_argument("--single-process", action="store_true",
                    help="all nodes in one executor in this process")
+    p.add_argument("--separate-odometry", action="store_true",
+                   help="odometry_node in a process of its own (four processes; by default it "
+                        "shares the hardware node's: one DDS hop less per sample)")
     p.add_argument("--startup-timeout", type=float, default=30.0,
                    help="give up if the graph is not up within this time [s]")
     p.add_argument("--namespace", default="", metavar="NAME",
@@ -78,6 +88,8 @@ def parse_args(argv):
                         ("--startup-timeout", args.startup_timeout)):
         if not value >= 0:
             p.error(f"{name} must be >= 0 s, got {value}")
+    if args.separate_odometry and args.single_process:
+        p.error("--separate-odometry is for the multi-process graph, not --single-process")
     if not args.params:
         args.params = default_params(share_dir() / "config", args.sim)
     for path in args.params:
@@ -220,9 +232,22 @@ def overrides_file(args, node, out_dir):
     return path
 
 
-def child_param_args(args, node, out_dir):
-    """Return the params arguments of child ``node``: files, then bringup's overrides."""
+def processes(args):
+    """Return bringup's child processes for ``args``: `PROCESSES` or `SEPARATE`."""
+    return SEPARATE if getattr(args, "separate_odometry", False) else PROCESSES
+
+
+def child_param_args(args, nodes, out_dir):
+    """Return the params arguments of a child hosting ``nodes``: files, then overrides.
+
+    ``nodes`` is a node name or a tuple of them (one process, several nodes:
+    each override is qualified by its node, or sits in its node's section).
+    """
+    nodes = (nodes,) if isinstance(nodes, str) else tuple(nodes)
     if not getattr(args, "namespace", ""):
-        return [*params_file_args(args.params), *override_args(args, node)]
+        return [*params_file_args(args.params),
+                *(a for node in nodes for a in override_args(args, node))]
     files = namespaced_params(args.params, args.namespace, out_dir)
-    return [*params_file_args(files), "--params-file", str(overrides_file(args, node, out_dir))]
+    return [*params_file_args(files),
+            *(a for node in nodes
+              for a in ("--params-file", str(overrides_file(args, node, out_dir))))]

@@ -14,7 +14,7 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
-from omni_polar_control.cli.bringup_args import NODES, child_param_args, executable
+from omni_polar_control.cli.bringup_args import child_param_args, executable, processes
 from omni_polar_control.cli.processes import spawn, stop_process
 from omni_polar_control.cli.recorder import TOPICS
 from omni_polar_control.cli.service_calls import CallBudget, ServiceCaller
@@ -59,12 +59,19 @@ class Monitor(Node):
 
 
 class Graph:
-    """The children, their order, and the safe stop."""
+    """The children, their order, and the safe stop.
+
+    The children are `bringup_args.processes`: by default three, the odometry
+    in the hardware's (`omni_polar_control.cli.hardware_process`). ``procs`` is
+    keyed by executable; the one hosting ``hardware_node`` is stopped last.
+    """
 
     def __init__(self, args, ros_args):
         self.args = args
         self.ros_args = ros_args
         self.procs = {}
+        self.hosts = dict(processes(args))  # executable -> the nodes it runs
+        self.hw_name = next(n for n, nodes in self.hosts.items() if "hardware_node" in nodes)
         self.monitor = None
         self.died = None
         self.t_running = None
@@ -75,8 +82,8 @@ class Graph:
         a = self.args
         # Namespaced params files and overrides go here (bringup_args.child_param_args).
         self._tmp = tempfile.mkdtemp(prefix="bringup_params_")
-        for name in NODES:
-            cmd = executable(name) + ["--ros-args", *child_param_args(a, name, self._tmp),
+        for name, nodes in self.hosts.items():
+            cmd = executable(name) + ["--ros-args", *child_param_args(a, nodes, self._tmp),
                                       *self.ros_args]
             self.procs[name] = spawn(cmd)
         if a.record is not None:
@@ -98,6 +105,9 @@ class Graph:
         for name, proc in self.procs.items():
             code = proc.poll()
             if code is not None:
+                nodes = self.hosts.get(name, ())
+                if nodes != (name,) and nodes:  # say which nodes went with it
+                    name = f"{name} ({', '.join(nodes)})"
                 self.died = (name, code)
                 print(f"bringup: {name} died (exit code {code}); stopping the graph",
                       file=sys.stderr, flush=True)
@@ -193,15 +203,19 @@ class Graph:
 
     # ------------------------------------------------------------------- stop
     def shutdown(self):
-        """Safe order: 0 V first (deactivate), then the others, hardware last."""
-        hw = self.procs.get("hardware_node")
+        """Safe order: 0 V first (deactivate), then the others, hardware last.
+
+        The hardware's process goes last with whatever it hosts (the odometry,
+        by default): nothing downstream of it is left running without it.
+        """
+        hw = self.procs.get(self.hw_name)
         if self.monitor is not None and hw is not None and hw.poll() is None:
             # Two tries of 2 s: the stop must not hang, and the hardware's own command
             # timeout gives 0 V anyway when the controller goes.
             self._lifecycle(Transition.TRANSITION_DEACTIVATE, "deactivate",
                             CallBudget(tries=2, timeout_s=2.0, ready_timeout_s=2.0))
         for name in ("controller_node", "trajectory_node", "odometry_node", "recorder"):
-            if name in self.procs:
+            if name in self.procs and name != self.hw_name:
                 stop_process(self.procs[name])
         if hw is not None:
             stop_process(hw)
