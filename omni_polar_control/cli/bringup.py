@@ -1,6 +1,10 @@
 """bringup: start the robot's four nodes without ``ros2 launch``, and stop them safely.
 
-Order: hardware_node (configured, motors at 0 V) → odometry_node,
+Three processes (`omni_polar_control.cli.bringup_args.PROCESSES`):
+``hardware_odometry`` (hardware_node and odometry_node, the odometry fed by a
+direct call: `omni_polar_control.cli.hardware_process`), trajectory_node,
+controller_node; ``--separate-odometry`` gives odometry_node a process of its
+own (four). Order: the hardware's process (configured, motors at 0 V) →
 trajectory_node → controller_node → (recorder) → wait until every node is
 up → activate the hardware → wait until wheel_states, polar_pose and
 controller_state flow → start the reference. A one-line status is printed
@@ -8,9 +12,10 @@ every ``--status-period`` seconds.
 
 Stop (Ctrl-C, SIGTERM, ``--duration`` elapsed, or a child dying): the
 hardware is deactivated first (0 V at once, bypassing the slew limit), then
-controller, trajectory, odometry and the recorder get SIGINT, the hardware
-node last; anything still alive after a grace period is killed with its
-process group. If a child died, bringup names it and exits 1.
+controller, trajectory (odometry, when apart) and the recorder get SIGINT,
+the hardware's process (with the odometry it hosts) last; anything still
+alive after a grace period is killed with its process group. If a child
+died, bringup names it (and the nodes it hosted) and exits 1.
 
 ``--single-process`` runs all four nodes in one executor in this process
 (lowest latency; no DDS hop between processes). ``--namespace NAME`` runs
