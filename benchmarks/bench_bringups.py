@@ -5,10 +5,11 @@ Run from the repository root in the built environment::
     source tools/env.sh; python benchmarks/bench_bringups.py            # 20 runs, 2 busy loops
     python benchmarks/bench_bringups.py --runs 5 --busy 0 --no-doc       # a quick look
 
-Each run is ``bringup --sim --duration 5`` (the demo graph: four node processes
-plus bringup's own monitor), started the moment the previous one has gone,
-with ``--busy`` busy-loop processes (default 2: one per core of a 2-core
-machine) running through all the runs. A run is *clean* when:
+Each run is ``bringup --sim --duration 5`` (the demo graph: three node
+processes, the odometry in the hardware's, plus bringup's own monitor),
+started the moment the previous one has gone, with ``--busy`` busy-loop
+processes (default 2: one per core of a 2-core machine) running through all
+the runs. A run is *clean* when:
 
 - bringup printed ``bringup: running`` (every lifecycle transition and the
   trajectory's ``start`` answered);

@@ -1,7 +1,7 @@
 """The graph waits through a hold and resumes without a lurch (sim backend, robot ellipse).
 
-One graph (four processes, ``config/sim.yaml``) runs three holds in turn
-(`benchmarks.recovery_runs`): an e-stop (cleared, then ``~/start``), the
+One graph (the four node executables as four processes, ``config/sim.yaml``)
+runs three holds in turn (`benchmarks.recovery_runs`): an e-stop (cleared, then ``~/start``), the
 controller process stopped (SIGSTOP / SIGCONT) and the trajectory process
 stopped, each for ``HOLD`` s. After each: the robot's true speed from the
 release to 3 s after the resume stays within 1.5x the path speed (it lurched

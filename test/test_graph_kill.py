@@ -1,5 +1,10 @@
 """The four nodes as separate processes on the sim backend; SIGKILL one of them.
 
+Each node started alone, as ``ros2 run`` (or ``bringup --separate-odometry``)
+does: so the odometry can die by itself here. Under bringup's default the
+odometry lives in the hardware's process and dies only with it
+(test_graph_bringup.py: bringup names both and stops the graph).
+
 Judged by message stamps (every node stamps with the same system clock):
 - controller killed → the hardware applies 0 V within command_timeout_s
   (0.2 s) + one cycle (10 ms) of the last command's stamp;

@@ -1,7 +1,8 @@
 """The sample-triggered graph on the sim backend, recorded: one clock, and the simulator agrees.
 
-One ``bringup --sim --record`` run (four processes, defaults: sample-triggered,
-100 Hz) of the robot ellipse; the bag is read back as ``bag_report`` does.
+One ``bringup --sim --record`` run (three processes, the odometry in the
+hardware's; defaults: sample-triggered, 100 Hz) of the robot ellipse; the bag
+is read back as ``bag_report`` does.
 
 - The law runs once per hardware reading: each command answers a reading
   (``reading_cycle``), no reading twice, and nearly every reading of the
