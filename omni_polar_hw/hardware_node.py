@@ -37,7 +37,12 @@ from rclpy.qos import qos_profile_sensor_data
 from omni_polar_control.core.errors import OmniPolarError
 from omni_polar_control.nodes import realtime
 from omni_polar_control.nodes.ros_params import check_update
-from omni_polar_control.nodes.ros_shutdown import init, make_executor, try_shutdown
+from omni_polar_control.nodes.ros_shutdown import (
+    freeze_startup_objects,
+    init,
+    make_executor,
+    try_shutdown,
+)
 from omni_polar_hw import hw_messages
 from omni_polar_hw.backends.base import BackendError
 from omni_polar_hw.encoders import EncoderDecoder, EncoderFault
@@ -375,6 +380,7 @@ def main(args=None, companions=None):
         executor = make_executor(node.get_parameter("executor").value)
         for n in (node, *others):
             executor.add_node(n)
+        freeze_startup_objects()
         while not stop and rclpy.ok() and node.exit_code is None:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -253,6 +253,8 @@ class SlewLimiter:
             self.value = target.copy()
         else:
             d = self.rate * max(float(dt), 0.0)
-            # minimum/maximum: np.clip's result at a third of its cost on 3 values.
-            self.value = self.value + np.minimum(np.maximum(target - self.value, -d), d)
+            # Plain floats: on 3 values numpy's calls cost more than the arithmetic (the
+            # same IEEE operations, NaN propagating alike).
+            self.value = np.array([v + min(max(t - v, -d), d) for t, v in
+                                   zip(target.reshape(-1).tolist(), self.value.tolist())])
         return self.value.copy()

@@ -24,7 +24,12 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import TransitionCallbackReturn
 
-from omni_polar_control.nodes.ros_shutdown import init, make_executor, try_shutdown
+from omni_polar_control.nodes.ros_shutdown import (
+    freeze_startup_objects,
+    init,
+    make_executor,
+    try_shutdown,
+)
 
 
 def run_single(args, ros_args):
@@ -68,6 +73,7 @@ def run_single(args, ros_args):
             if transition() != TransitionCallbackReturn.SUCCESS:
                 raise RuntimeError(f"hardware_node {name} failed (see its log above)")
         nodes[2].start()
+        freeze_startup_objects()
         t0 = time.monotonic()
         print("bringup: running (single process)", flush=True)
         while rclpy.ok() and not stop:

@@ -15,6 +15,7 @@ when something else shut the context down between its check and its call
 exactly that as done.
 """
 
+import gc
 import signal
 
 import rclpy
@@ -73,6 +74,23 @@ def make_executor(kind="single_threaded"):
     return SingleThreadedExecutor()
 
 
+def freeze_startup_objects():
+    """Collect once, then keep every object alive now out of later garbage collections.
+
+    Called once before a node's loop. The imports and the node (numpy, sympy,
+    rclpy, the law) leave hundreds of thousands of long-lived objects, and a
+    full collection walks all of them: the one at this call takes ~30 ms in
+    the single process. Python runs such a collection by itself now and then,
+    and one landing on the sample path would miss samples. ``gc.freeze``
+    moves them to a generation that is never collected, so later collections
+    walk only what the loop allocated since (the young ones, measured: ~30 us,
+    a few in 10 s). Nothing leaks: frozen objects are still freed by
+    reference counting.
+    """
+    gc.collect()
+    gc.freeze()
+
+
 def spin(node, stop, timeout_sec=0.1, executor="single_threaded"):
     """Spin ``node`` until ``stop`` is set or the context ends.
 
@@ -82,6 +100,7 @@ def spin(node, stop, timeout_sec=0.1, executor="single_threaded"):
     """
     executor = make_executor(executor)
     executor.add_node(node)
+    freeze_startup_objects()
     try:
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=timeout_sec)
