@@ -85,12 +85,15 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._last_cmd = None      # the DacCommand last written
         self._last_state = None    # the WheelState last published (for the last word)
         self._realtime_done = False
-        # Direct calls in one process, each called with every wheel state: state_sinks
-        # before the topic is published (bringup --single-process: the whole path),
-        # published_sinks right after it (bringup's hardware process: the odometry, whose
-        # pose the remote controller pairs with this wheel state, so both go out first).
+        # Direct calls in one process, each called with every wheel state before the topic
+        # is published (bringup --single-process: the whole path; bringup's hardware
+        # process: the odometry, so its pose goes out first).
         self.state_sinks = []
-        self.published_sinks = []
+        # With defer_monitoring, what is only for monitoring (sim/true_pose, and whatever
+        # the sinks hand to `later`) waits until this cycle's answer is written or the next
+        # cycle begins: meanwhile the core is free for the controller (two cores).
+        self.defer_monitoring = False
+        self._later = []
         self._WheelState = WheelState
         self._Odometry = Odometry
         self.pub_state = self.create_publisher(WheelState, "wheel_states", qos_profile_sensor_data)
@@ -217,8 +220,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             for sink in self.state_sinks:
                 sink(msg)
             self.pub_state.publish(msg)
-            for sink in self.published_sinks:
-                sink(msg)
+            self.run_later()
         except Exception as e:  # never in the way of the 0 V that follows
             self.get_logger().error(f"could not publish the last wheel state: {e!r}")
 
@@ -280,6 +282,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             self._fault(Fault.BACKEND, f"exception in the loop: {e!r}")
 
     def _cycle_inner(self):
+        self.run_later()  # no answer came: the last cycle's monitoring goes out now
         now = time.monotonic()
         dt, extra = self._stats.tick(now, self._period)
         raw = self.backend.read_counts()
@@ -311,14 +314,25 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             sink(msg)
         self.pub_state.publish(msg)
         self._last_state = msg
-        for sink in self.published_sinks:
-            sink(msg)
         if self.pub_pose is not None:
             pose = self.backend.true_pose()
-            if pose is not None:
-                self.pub_pose.publish(hw_messages.fill_true_pose(
-                    self._Odometry(), stamp, pose, getattr(self.backend, "body_velocity", None),
-                    self._odom_frame, self._frame))
+            if pose is not None:  # pose and twist of the read instant, published maybe later
+                vel = getattr(self.backend, "body_velocity", None)
+                vel = None if vel is None else tuple(float(v) for v in vel)
+                self.later(lambda: self.pub_pose.publish(hw_messages.fill_true_pose(
+                    self._Odometry(), stamp, pose, vel, self._odom_frame, self._frame)))
+
+    def later(self, fn):
+        """Run ``fn`` (monitoring work) now, or with ``defer_monitoring`` after the answer."""
+        if self.defer_monitoring:
+            self._later.append(fn)
+        else:
+            fn()
+
+    def run_later(self):
+        """Run the monitoring work `later` kept back, oldest first."""
+        while self._later:
+            self._later.pop(0)()
 
     # -- inputs ------------------------------------------------------------------
     def on_command(self, msg):
@@ -341,10 +355,10 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
                     "(/diagnostics: command_stamp_gap_s)")
         cmd = self._writes.on_command(list(msg.voltage), msg.reading_cycle, time.monotonic(),
                                       age)
-        if cmd is None:
-            return
         try:
-            self._write(cmd)
+            if cmd is not None:
+                self._write(cmd)
+            self.run_later()  # the answer is out (or was not taken): monitoring may go
         except BackendError as e:
             self._stats.counts["backend_errors"] += 1
             self._fault(Fault.BACKEND, f"backend error: {e}")

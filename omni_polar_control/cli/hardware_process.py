@@ -2,9 +2,9 @@
 
 bringup (multi-process) runs this instead of ``hardware_node`` and
 ``odometry_node`` apart: the odometry gets each wheel state by a direct call
-(`link_odometry`), right after the hardware node has published it, so the
-sample path crosses DDS twice (``polar_pose`` and ``wheel_states`` to the
-controller, its command back) instead of three times. Each DDS hop costs
+(`link_odometry`) inside the hardware's cycle, so the sample path crosses DDS
+twice (``polar_pose`` and ``wheel_states`` to the controller, its command
+back) instead of three times. Each DDS hop costs
 about 0.5 ms of executor wake and delivery on these 2-core machines, and one
 process less wakes per sample (docs/results.md, graph-latency). The odometry
 still publishes ``polar_pose``, ``odom`` and ``/tf`` and serves
@@ -23,18 +23,25 @@ import sys
 def link_odometry(hw, odometry):
     """Feed ``odometry`` each wheel state of ``hw`` by a direct call, not the topic.
 
+    The odometry runs in the hardware's cycle before ``wheel_states`` is
+    published, so ``polar_pose`` and ``wheel_states`` (the pair the controller
+    steps on) are the cycle's first two messages; its ``odom`` and ``/tf``,
+    and the hardware's ``sim/true_pose``, go out once the command answering
+    that reading is written, or at the next cycle if none came
+    (``defer_monitoring``): until then the second core is the controller's.
+
     Parameters
     ----------
     hw : omni_polar_hw.hardware_node.HardwareNode
-        The hardware node; its ``published_sinks`` run right after each
-        ``wheel_states`` publish (and for the last one at deactivation).
     odometry : omni_polar_control.nodes.odometry_node.OdometryNode
         Its ``wheel_states`` subscription is removed, so no reading is
         integrated twice.
     """
     odometry.destroy_subscription(odometry.sub_wheels)
     odometry.sub_wheels = None
-    hw.published_sinks.append(odometry.on_wheels)
+    hw.state_sinks.append(odometry.on_wheels)
+    hw.defer_monitoring = True
+    odometry.later = hw.later
 
 
 def _odometry_beside(hw):

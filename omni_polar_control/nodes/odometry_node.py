@@ -62,6 +62,10 @@ def make_broadcaster(node):
     return TransformBroadcaster(node)
 
 
+def _now(fn):
+    fn()
+
+
 class OdometryNode(Node):
     """Dead reckoning node (see module doc)."""
 
@@ -84,6 +88,9 @@ class OdometryNode(Node):
         self.corrections = 0
         self._last_stamp = None
         self.pose_sinks = []  # bringup --single-process: called with each pose published
+        # How odom and /tf go out after the pose: at once; in bringup's hardware process the
+        # hardware node's `later`, once the command answering this sample is written.
+        self.later = _now
         self.pose_pub = self.create_publisher(PolarPose, "polar_pose", 10)
         self.odom_pub = self.create_publisher(Odometry, "odom", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -112,6 +119,13 @@ class OdometryNode(Node):
         for sink in self.pose_sinks:  # the sample goes on first; monitoring follows
             sink(polar)
         self.pose_pub.publish(polar)
+        self.later(lambda: self._publish_odom(t, pose))
+
+    def _publish_odom(self, t, pose):
+        """Publish ``odom`` and the TF of one pose (monitoring: after the sample's pose).
+
+        Run before the next wheel state is integrated, so the twist is this one's.
+        """
         self.odom_pub.publish(conv.odometry_msg(t, pose, self.odo.world_twist(),
                                                 self.odo.twist_body, self.odo.covariance,
                                                 self.odom_frame, self.base_frame))

@@ -1,0 +1,83 @@
+"""bringup's hardware process in this process: hardware and odometry node, linked (no DDS needed).
+
+`link_odometry` feeds the odometry each wheel state by a direct call inside
+the hardware cycle, before ``wheel_states`` goes out; the monitoring work
+(``odom``, ``sim/true_pose``) waits until the command answering that reading
+is written, or until the next cycle when none came. The cycles are called
+by hand (no executor), so the order of events is exact.
+"""
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def pair():
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from omni_polar_control.cli.hardware_process import link_odometry
+    from omni_polar_control.nodes.odometry_node import OdometryNode
+    from omni_polar_hw.hardware_node import OK, HardwareNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=59)
+    hw = HardwareNode(context=ctx, parameter_overrides=[Parameter("backend", value="sim")])
+    odo = OdometryNode(context=ctx, parameter_overrides=[Parameter("publish_tf", value=False)])
+    link_odometry(hw, odo)
+    events = []
+    hw.pub_state.publish = lambda m: events.append(("wheel_states", m.cycle))
+    odo.pose_pub.publish = lambda m: events.append(("polar_pose", m.cycle))
+    odo.odom_pub.publish = lambda m: events.append(("odom", None))
+    write = hw._write
+
+    def logged_write(cmd):
+        events.append(("write", list(cmd.volts)))
+        write(cmd)
+
+    hw._write = logged_write
+    assert hw.trigger_configure() == OK and hw.trigger_activate() == OK
+    hw.pub_pose.publish = lambda m: events.append(("true_pose", None))
+    # Reading 1 answered: a fresh command stands, so the next cycles write nothing
+    # themselves (before any command each cycle writes a 0 V stop).
+    hw._cycle()
+    hw.on_command(command(1, [0.5, 0.5, 0.5]))
+    events.clear()
+    yield hw, odo, events
+    hw.trigger_deactivate()
+    odo.destroy_node()
+    hw.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+
+
+def command(cycle, volts):
+    from omni_polar_msgs.msg import WheelVoltages
+
+    return WheelVoltages(voltage=volts, reading_cycle=cycle)
+
+
+def test_pose_first_then_wheel_states_and_monitoring_after_the_answer(pair):
+    hw, odo, events = pair
+    assert odo.sub_wheels is None  # no second integration from the topic
+    hw._cycle()
+    # The pair the controller steps on is out; nothing for monitoring yet.
+    assert events == [("polar_pose", 2), ("wheel_states", 2)]
+    hw.on_command(command(2, [1.0, -1.0, 0.5]))
+    # The answer is written first, then what waited (odometry's odom, the sim's true pose).
+    assert [e[0] for e in events[2:]] == ["write", "odom", "true_pose"]
+    assert events[2][1] == pytest.approx([1.0, -1.0, 0.5], abs=0.01)
+
+
+def test_without_an_answer_the_next_cycle_sends_the_monitoring_first(pair):
+    hw, _, events = pair
+    hw._cycle()
+    hw._cycle()  # the controller never answered reading 2
+    assert [e[0] for e in events] == ["polar_pose", "wheel_states", "odom", "true_pose",
+                                      "polar_pose", "wheel_states"]
+    # A stale command (answering an older reading than the one before the newest) is not
+    # written, and the monitoring still goes out.
+    hw._cycle()
+    del events[:]
+    hw.on_command(command(2, [2.0, 2.0, 2.0]))
+    assert [e[0] for e in events] == ["odom", "true_pose"]
