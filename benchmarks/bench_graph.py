@@ -107,8 +107,6 @@ def start_board():
 def bringup_cmd(case, seconds, wlog, port):
     rate = case["rate"]
     cmd = ["--sim", "--duration", str(seconds), "--status-period", "0"]
-    if case.get("dma_latency", -1) >= 0:  # one request holds for the whole machine
-        cmd += ["-p", f"hardware_node:cpu_dma_latency_us:={case['dma_latency']}"]
     for node in ("hardware_node", "controller_node"):
         cmd += ["-p", f"{node}:rate_hz:={rate}", "-p", f"{node}:sync:={case['sync']}"]
     cmd += ["-p", f"hardware_node:write_log_path:={wlog}"]
@@ -212,17 +210,13 @@ def table(results):
 
 def doc_section(results, args, load):
     return "\n".join([
-        "## Graph latency: counter read to DAC write"
-        + (f" (cpu_dma_latency_us {args.dma_latency_us})" if args.dma_latency_us >= 0 else ""),
+        "## Graph latency: counter read to DAC write",
         "",
         "Written by `benchmarks/bench_graph.py` (do not edit by hand; run it again). "
         f"{os.cpu_count()} cores, {args.seconds:.0f} s runs (window: 2 s after RUNNING "
         f"to 1 s before the stop), load average {load[0]:.2f} before and {load[1]:.2f} "
         "after (other work shares these machines). Hardware and controller node at the "
-        "rate shown; `sync` on both. "
-        + (f"`hardware_node:cpu_dma_latency_us:={args.dma_latency_us}` (the CPUs held out of "
-           "deep idle for the run). " if args.dma_latency_us >= 0 else "")
-        + "Graph `multi`: bringup's three processes (the odometry "
+        "rate shown; `sync` on both. Graph `multi`: bringup's three processes (the odometry "
         "in the hardware's); `four`: `--separate-odometry`; `single`: `--single-process`. "
         "The serial backend talks to the emulated board on a "
         "pseudo-terminal (no line-rate delay) and regulates at the start pose. Latency: "
@@ -246,18 +240,13 @@ def main(argv=None):
                    choices=["free_running", "sample_triggered"])
     p.add_argument("--executor", default="events", choices=["events", "single_threaded"],
                    help="the executor parameter of hardware, odometry and controller node")
-    p.add_argument("--dma-latency-us", type=int, default=-1,
-                   help="the hardware node's cpu_dma_latency_us (-1: off, the default; 0: "
-                        "the CPUs poll when idle; needs write access to /dev/cpu_dma_latency)")
-    p.add_argument("--section", default="graph-latency",
-                   help="the section of docs/results.md to write")
     p.add_argument("--no-doc", action="store_true", help="do not write docs/results.md")
     args = p.parse_args(argv)
     if args.seconds < 6:
         p.error("--seconds must be >= 6 (2 s settle + 1 s tail + a window)")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     cases = [{"backend": b, "graph": g, "rate": r, "sync": s,
-              "executor": args.executor, "dma_latency": args.dma_latency_us}
+              "executor": args.executor}
              for b in args.backends for g in args.graphs for r in args.rates
              for s in args.modes]
     load0 = os.getloadavg()[0]
@@ -275,9 +264,9 @@ def main(argv=None):
     if not args.no_doc:
         from tools.results_doc import write_section
 
-        path = write_section(REPO / "docs" / "results.md", args.section,
+        path = write_section(REPO / "docs" / "results.md", "graph-latency",
                              doc_section(results, args, load))
-        print(f"\nwrote section {args.section} of {path}")
+        print(f"\nwrote section graph-latency of {path}")
     return 0
 
 

@@ -80,35 +80,7 @@ def test_the_hardware_node_offers_the_options_off_by_default():
     from omni_polar_hw.node_config import DEFAULTS, build
 
     assert {n: DEFAULTS[n] for n in realtime.NAMES} == {
-        "realtime_priority": 0, "cpu_affinity": "", "lock_memory": False,
-        "cpu_dma_latency_us": -1}
+        "realtime_priority": 0, "cpu_affinity": "", "lock_memory": False}
     assert build({"realtime_priority": 20}).realtime["realtime_priority"] == 20
     with pytest.raises(ParameterError, match="realtime_priority"):
         build({"realtime_priority": 100})
-
-
-DMA_CHILD = r"""
-import os, sys
-if os.access("/dev/cpu_dma_latency", os.W_OK):
-    sys.exit(3)  # could be granted: do not hold a machine-wide request from a test
-from omni_polar_control.nodes import realtime
-try:
-    print("applied: " + ", ".join(realtime.apply({"cpu_dma_latency_us": 0})))
-except realtime.RealtimeError as e:
-    print(e)
-"""
-
-
-def test_cpu_dma_latency_refused_names_the_device():
-    # As another user (root may write the device): the request is refused, clearly.
-    cmd = [sys.executable, "-c", DMA_CHILD]
-    if os.geteuid() == 0:
-        setpriv = shutil.which("setpriv")
-        assert setpriv, "running as root: setpriv (util-linux) is needed to drop root"
-        cmd = [setpriv, "--reuid=65534", "--regid=65534", "--clear-groups", *cmd]
-    env = {**os.environ, "PYTHONPATH": f"{REPO}:{os.environ.get('PYTHONPATH', '')}"}
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=60, env=env)
-    assert out.returncode == 0, (out.returncode, out.stdout, out.stderr)
-    line = out.stdout.strip().splitlines()[-1]
-    assert line.startswith("cpu_dma_latency_us=0 was refused"), line
-    assert "/dev/cpu_dma_latency" in line

@@ -16,20 +16,10 @@ one process):
   ctypes, so no page of the process is swapped out under the loop. Python
   still allocates as it runs; locking keeps those pages resident too.
 
-- ``cpu_dma_latency_us`` (-1 = off, 0-10000): a PM QoS request through
-  ``/dev/cpu_dma_latency``, held while the process lives: the CPUs take no
-  idle state whose wake-up is slower than this (0: they poll instead of
-  halting). A sample chain that sleeps between samples otherwise starts each
-  one on a CPU waking from deep idle (on a virtual machine: a halted vCPU the
-  host must schedule again); the cost is power, not CPU time (an idle CPU
-  polls, a runnable task still gets it at once). It holds for the whole
-  machine while held; it needs write access to the device (root, or a udev
-  rule).
-
-A fifth row, ``executor`` ("events", default, or "single_threaded"), picks
+A fourth row, ``executor`` ("events", default, or "single_threaded"), picks
 the executor of the node's loop (`omni_polar_control.nodes.ros_shutdown.make_executor`).
 
-Each of the four is applied once at start, before the loop, to every thread the process
+Each of the three is applied once at start, before the loop, to every thread the process
 has then (the executor's and the DDS middleware's; threads started later
 inherit it); a refusal raises
 `RealtimeError` naming the parameter and what to change (``ulimit -r``,
@@ -41,7 +31,6 @@ import ctypes
 import ctypes.util
 import errno
 import os
-import struct
 import threading
 
 from omni_polar_control.core.errors import ParameterError
@@ -55,17 +44,12 @@ REALTIME = (
           "-", read_only=True),
     Param("lock_memory", False, "mlockall: keep every page of the process in RAM "
           "(needs ulimit -l or CAP_IPC_LOCK)", "-", read_only=True),
-    Param("cpu_dma_latency_us", -1, "hold /dev/cpu_dma_latency at this wake-up latency "
-          "while the process runs (0: CPUs poll when idle); -1 = off (needs write access "
-          "to the device)", "us", -1, 10000, True),
     Param("executor", "events", "events: rclpy's EventsExecutor (about 0.3 ms less per "
           "message); single_threaded: the SingleThreadedExecutor", "-", read_only=True,
           choices=("events", "single_threaded")),
 )
 #: The rows `apply` acts on (``executor`` is the node's main loop's choice).
-NAMES = ("realtime_priority", "cpu_affinity", "lock_memory", "cpu_dma_latency_us")
-#: The open PM QoS request (`apply`): the kernel drops it when the file is closed.
-_DMA_LATENCY = []
+NAMES = ("realtime_priority", "cpu_affinity", "lock_memory")
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
 
@@ -149,18 +133,6 @@ def apply(values):
                                 "limit (ulimit -l unlimited, or memlock in "
                                 "/etc/security/limits.conf) or grant CAP_IPC_LOCK")
         done.append("memory locked")
-    dma = int(values.get("cpu_dma_latency_us", -1))
-    if dma >= 0:
-        try:
-            fd = os.open("/dev/cpu_dma_latency", os.O_WRONLY)
-            os.write(fd, struct.pack("i", dma))  # the kernel reads a native s32
-        except OSError as e:
-            raise RealtimeError("cpu_dma_latency_us", dma,
-                                f"was refused ({e.strerror}): it needs write access to "
-                                "/dev/cpu_dma_latency (root, or a udev rule giving your group "
-                                "rw on it)") from None
-        _DMA_LATENCY.append(fd)  # held until the process ends
-        done.append(f"cpu_dma_latency {dma} us")
     prio = int(values.get("realtime_priority", 0))
     if prio:
         try:
