@@ -58,6 +58,7 @@ class DeadReckoning:
         self.slip_fraction = require_range("slip_fraction", slip_fraction, 0.0)
         # Body twist from wheel increments: a constant matrix (see module doc).
         self._body_from_wheels = p_inverse(0.0, self.geometry.L) * self.geometry.R
+        self._wheels_rows = self._body_from_wheels.tolist()
         self._last_angles = None
         self._last_t = None
         self._pending = []  # covariance steps not taken yet: (cos, sin, dx, dy, dq) each
@@ -119,20 +120,27 @@ class DeadReckoning:
         numpy.ndarray, shape (3,)
             The pose ``[x, y, theta]`` [m, m, rad].
         """
-        q = np.array(wheel_angles, dtype=float)  # a copy: callers reuse their arrays
-        if q.shape != (3,) or not np.all(np.isfinite(q)):
+        # Plain floats, once per sample on the way to the pose: numpy's calls on 3 values
+        # cost more than the arithmetic (the matrix product written out).
+        q = np.asarray(wheel_angles, dtype=float)
+        if q.shape != (3,):
+            raise ParameterError("wheel_angles", wheel_angles, "must be 3 finite angles")
+        q = q.tolist()  # a copy: callers reuse their arrays
+        if not all(math.isfinite(v) for v in q):
             raise ParameterError("wheel_angles", wheel_angles, "must be 3 finite angles")
         t = require_finite("t", t)
         if self._last_angles is None:
             self._last_angles, self._last_t = q, t
             return self.pose
-        dq = q - self._last_angles
+        last = self._last_angles
+        dq = [q[0] - last[0], q[1] - last[1], q[2] - last[2]]
         dt = t - self._last_t
         self._last_angles, self._last_t = q, t
-        ds = self._body_from_wheels @ dq          # body displacement [m, m, rad]
+        ds = [m[0] * dq[0] + m[1] * dq[1] + m[2] * dq[2]  # body displacement [m, m, rad]
+              for m in self._wheels_rows]
         self._integrate(ds, dq)
         if dt > 0.0:
-            self.twist_body = ds / dt
+            self.twist_body = np.array([ds[0] / dt, ds[1] / dt, ds[2] / dt])
         return self.pose
 
     def _integrate(self, ds, dq):
@@ -165,7 +173,7 @@ class DeadReckoning:
             f = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
             rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
             g = rot @ self._body_from_wheels
-            q_var = self.count_resolution ** 2 / 6.0 + (self.slip_fraction * dq) ** 2
+            q_var = self.count_resolution ** 2 / 6.0 + (self.slip_fraction * np.asarray(dq)) ** 2
             self._covariance = f @ self._covariance @ f.T + g @ np.diag(q_var) @ g.T
         self._pending.clear()
         return self._covariance
