@@ -205,7 +205,7 @@ class CommandGate:
         n = self.config.frozen_cycles
         level = self.config.frozen_voltage
         # Plain ints and floats: on the sample path numpy's calls on 3 values cost more
-        # than the comparisons (measured ~25 us against ~6 us per cycle).
+        # than the comparisons (measured alone: ~11 us against ~5 us per cycle).
         delta = np.asarray(counts_delta).reshape(3).tolist()
         volts = self._last_volts.tolist()
         run = self._frozen_run
