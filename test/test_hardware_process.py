@@ -23,7 +23,9 @@ def pair():
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=59)
-    hw = HardwareNode(context=ctx, parameter_overrides=[Parameter("backend", value="sim")])
+    # No slew limit: the volts written are the command's (no dependence on the time between).
+    hw = HardwareNode(context=ctx, parameter_overrides=[Parameter("backend", value="sim"),
+                                                        Parameter("slew_rate_v_per_s", value=0.0)])
     odo = OdometryNode(context=ctx, parameter_overrides=[Parameter("publish_tf", value=False)])
     link_odometry(hw, odo)
     events = []
@@ -66,7 +68,7 @@ def test_pose_first_then_wheel_states_and_monitoring_after_the_answer(pair):
     hw.on_command(command(2, [1.0, -1.0, 0.5]))
     # The answer is written first, then what waited (odometry's odom, the sim's true pose).
     assert [e[0] for e in events[2:]] == ["write", "odom", "true_pose"]
-    assert events[2][1] == pytest.approx([1.0, -1.0, 0.5], abs=0.01)
+    assert events[2][1] == pytest.approx([1.0, -1.0, 0.5], abs=0.01)  # this command
 
 
 def test_without_an_answer_the_next_cycle_sends_the_monitoring_first(pair):
