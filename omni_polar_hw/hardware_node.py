@@ -37,7 +37,12 @@ from rclpy.qos import qos_profile_sensor_data
 from omni_polar_control.core.errors import OmniPolarError
 from omni_polar_control.nodes import realtime
 from omni_polar_control.nodes.ros_params import check_update
-from omni_polar_control.nodes.ros_shutdown import init, make_executor, try_shutdown
+from omni_polar_control.nodes.ros_shutdown import (
+    freeze_startup_objects,
+    init,
+    make_executor,
+    try_shutdown,
+)
 from omni_polar_hw import hw_messages
 from omni_polar_hw.backends.base import BackendError
 from omni_polar_hw.encoders import EncoderDecoder, EncoderFault
@@ -80,8 +85,15 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._last_cmd = None      # the DacCommand last written
         self._last_state = None    # the WheelState last published (for the last word)
         self._realtime_done = False
-        # bringup --single-process: called with each published wheel state (direct calls).
+        # Direct calls in one process, each called with every wheel state before the topic
+        # is published (bringup --single-process: the whole path; bringup's hardware
+        # process: the odometry, so its pose goes out first).
         self.state_sinks = []
+        # With defer_monitoring, what is only for monitoring (sim/true_pose, and whatever
+        # the sinks hand to `later`) waits until this cycle's answer is written or the next
+        # cycle begins: meanwhile the core is free for the controller (two cores).
+        self.defer_monitoring = False
+        self._later = []
         self._WheelState = WheelState
         self._Odometry = Odometry
         self.pub_state = self.create_publisher(WheelState, "wheel_states", qos_profile_sensor_data)
@@ -208,6 +220,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             for sink in self.state_sinks:
                 sink(msg)
             self.pub_state.publish(msg)
+            self.run_later()
         except Exception as e:  # never in the way of the 0 V that follows
             self.get_logger().error(f"could not publish the last wheel state: {e!r}")
 
@@ -269,6 +282,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             self._fault(Fault.BACKEND, f"exception in the loop: {e!r}")
 
     def _cycle_inner(self):
+        self.run_later()  # no answer came: the last cycle's monitoring goes out now
         now = time.monotonic()
         dt, extra = self._stats.tick(now, self._period)
         raw = self.backend.read_counts()
@@ -302,10 +316,23 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._last_state = msg
         if self.pub_pose is not None:
             pose = self.backend.true_pose()
-            if pose is not None:
-                self.pub_pose.publish(hw_messages.fill_true_pose(
-                    self._Odometry(), stamp, pose, getattr(self.backend, "body_velocity", None),
-                    self._odom_frame, self._frame))
+            if pose is not None:  # pose and twist of the read instant, published maybe later
+                vel = getattr(self.backend, "body_velocity", None)
+                vel = None if vel is None else tuple(float(v) for v in vel)
+                self.later(lambda: self.pub_pose.publish(hw_messages.fill_true_pose(
+                    self._Odometry(), stamp, pose, vel, self._odom_frame, self._frame)))
+
+    def later(self, fn):
+        """Run ``fn`` (monitoring work) now, or with ``defer_monitoring`` after the answer."""
+        if self.defer_monitoring:
+            self._later.append(fn)
+        else:
+            fn()
+
+    def run_later(self):
+        """Run the monitoring work `later` kept back, oldest first."""
+        while self._later:
+            self._later.pop(0)()
 
     # -- inputs ------------------------------------------------------------------
     def on_command(self, msg):
@@ -328,10 +355,10 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
                     "(/diagnostics: command_stamp_gap_s)")
         cmd = self._writes.on_command(list(msg.voltage), msg.reading_cycle, time.monotonic(),
                                       age)
-        if cmd is None:
-            return
         try:
-            self._write(cmd)
+            if cmd is not None:
+                self._write(cmd)
+            self.run_later()  # the answer is out (or was not taken): monitoring may go
         except BackendError as e:
             self._stats.counts["backend_errors"] += 1
             self._fault(Fault.BACKEND, f"backend error: {e}")
@@ -339,18 +366,35 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             self._fault(Fault.BACKEND, f"exception writing a command: {e!r}")
 
 
-def main(args=None):
-    """Run the node; return the process exit code (0, or 1 after a fault)."""
+def main(args=None, companions=None):
+    """Run the node; return the process exit code (0, or 1 after a fault).
+
+    Parameters
+    ----------
+    args : list of str, optional
+        The process's arguments (rclpy's ``--ros-args`` among them).
+    companions : callable, optional
+        Called with the hardware node once it exists; returns more nodes to
+        spin in this process's executor (bringup's hardware process hosts the
+        odometry this way). They are destroyed before the hardware node, after
+        its last write (0 V). A failure to make them is a failure of this
+        process: 0 V, exit code 1.
+    """
     stop = init(args)
     node = None
+    others = []
     code = 0
     try:
         node = HardwareNode()
+        if companions is not None:
+            others = list(companions(node))
         if node.auto_activate:
             if node.trigger_configure() != OK or node.trigger_activate() != OK:
                 node.exit_code = 1  # standalone and not running: say so
         executor = make_executor(node.get_parameter("executor").value)
-        executor.add_node(node)
+        for n in (node, *others):
+            executor.add_node(n)
+        freeze_startup_objects()
         while not stop and rclpy.ok() and node.exit_code is None:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -362,6 +406,8 @@ def main(args=None):
         if node is not None:
             node.stop_outputs()  # the last write is 0 V, whatever happened
             code = code or (node.exit_code or 0)
+            for other in others:
+                other.destroy_node()
             node.destroy_node()
         try_shutdown()
     return code
