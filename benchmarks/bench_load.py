@@ -5,7 +5,7 @@ Run from the repository root in the built environment::
     source tools/env.sh; python benchmarks/bench_load.py             # 60 s under load
     python benchmarks/bench_load.py --cases idle load --seconds 30   # with an idle row
 
-One ``bringup --sim`` (the demo: the robot ellipse at 100 Hz, three processes)
+One ``bringup --sim`` (the demo: the robot ellipse at 100 Hz, four processes)
 per case. ``load`` adds two busy-loop processes (one per core of a 2-core
 machine) and a monitoring process that subscribes to every topic of the
 graph and formats every message it gets, as ``ros2 topic echo`` on each
@@ -117,8 +117,11 @@ def diag_value(arrays, key, name_part="hardware"):
     return (vals[0], vals[-1]) if vals else (0, 0)
 
 
-def run_case(case, seconds, workdir):
-    """Run one graph under ``case`` ("idle" or "load"); return its counts."""
+def run_case(case, seconds, workdir, controller=None):
+    """Run one graph under ``case`` ("idle" or "load"); return its counts.
+
+    ``controller``: the law the controller node runs (None: the one config/sim.yaml selects).
+    """
     from diagnostic_msgs.msg import DiagnosticArray
 
     from omni_polar_msgs.msg import ControllerState, WheelState
@@ -135,6 +138,8 @@ def run_case(case, seconds, workdir):
                             "/diagnostics": DiagnosticArray})
     cmd = [executable("bringup"), "--sim", "--status-period", "0", "--duration",
            str(SETTLE_S + seconds + 1.0)]
+    if controller is not None:
+        cmd += ["-p", f"controller_node:controller:={controller}"]
     proc = start(cmd, DOMAIN, log_path=workdir / f"bringup_{case}.log")
     load0 = os.getloadavg()[0]
     try:
@@ -168,7 +173,7 @@ def run_case(case, seconds, workdir):
                                 ControllerState.FLAG_INPUT_STALE)
     t0, t1 = diag_value(diags, "timeouts")
     span = states[-1].cycle - states[0].cycle + 1
-    return {"case": case, "stale": stale, "holds": holds,
+    return {"case": case, "controller": controller or "configured", "stale": stale, "holds": holds,
             "missed": wheels[-1].missed_samples - wheels[0].missed_samples,
             "stale_cmds": wheels[-1].stale_commands - wheels[0].stale_commands,
             "ctrl_over": states[-1].overruns - states[0].overruns,
@@ -180,14 +185,16 @@ def run_case(case, seconds, workdir):
 
 
 def table(results):
-    lines = ["| case | stale-input events | hold entries | deadline misses / stale commands "
-             "| controller overruns / hw overrun cycles | command timeouts | hw cycles "
+    lines = ["| case | controller | stale-input events | hold entries "
+             "| deadline misses / stale commands | controller overruns / hw overrun cycles "
+             "| command timeouts | hw cycles "
              "| echoed [msg/s, topics] | controller_state lost | load avg before / after |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         echo = f"{r['echo_rate']:.0f}, {r['echo_topics']}" if r["echo_topics"] else "-"
         lines.append(
-            f"| {r['case']} | {r['stale']} | {r['holds']} | {r['missed']} / {r['stale_cmds']} "
+            f"| {r['case']} | {r['controller']} | {r['stale']} | {r['holds']} "
+            f"| {r['missed']} / {r['stale_cmds']} "
             f"| {r['ctrl_over']} / {r['hw_over']} | {r['timeouts']} | {r['cycles']} | {echo} "
             f"| {r['lost']} | {r['load'][0]:.2f} / {r['load'][1]:.2f} |")
     return "\n".join(lines)
@@ -198,9 +205,8 @@ def doc_section(results, seconds):
         "## The graph under load: stale inputs, holds, deadline misses",
         "",
         "Written by `benchmarks/bench_load.py` (do not edit by hand; run it again). "
-        f"{os.cpu_count()} cores; `bringup --sim` (the robot ellipse, 100 Hz, three "
-        f"processes: the odometry in the hardware's), {seconds:.0f} s window from 2 s after "
-        "RUNNING. `load`: two busy-loop "
+        f"{os.cpu_count()} cores; `bringup --sim` (the robot ellipse, 100 Hz, four "
+        f"processes), {seconds:.0f} s window from 2 s after RUNNING. `load`: two busy-loop "
         "processes and one process subscribed to every topic of the graph, formatting each "
         "message (an echo of everything). Other work shares these machines: the load average "
         "is the whole machine's. Counted from the graph's own topics (see the script's doc). "
@@ -211,6 +217,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=float, default=60.0, help="window of each run [s]")
     p.add_argument("--cases", nargs="+", default=["load"], choices=["idle", "load"])
+    p.add_argument("--controllers", nargs="+", default=[None], metavar="KIND",
+                   help="run each case with each of these laws (default: the configured one)")
     p.add_argument("--no-doc", action="store_true", help="do not write docs/results.md")
     args = p.parse_args(argv)
     if args.seconds < 5:
@@ -218,10 +226,10 @@ def main(argv=None):
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     results = []
     with tempfile.TemporaryDirectory(prefix="bench_load_") as tmp:
-        for case in args.cases:
-            r = run_case(case, args.seconds, pathlib.Path(tmp))
-            print(f"# {case}: {r['cycles']} hardware cycles, {r['stale']} stale-input events, "
-                  f"{r['holds']} hold entries", flush=True)
+        for case, law in ((c, k) for c in args.cases for k in args.controllers):
+            r = run_case(case, args.seconds, pathlib.Path(tmp), law)
+            print(f"# {case}, {r['controller']}: {r['cycles']} hardware cycles, "
+                  f"{r['stale']} stale-input events, {r['holds']} hold entries", flush=True)
             results.append(r)
     print()
     print(table(results))
