@@ -5,7 +5,7 @@ Run from the repository root in the built environment::
     source tools/env.sh; python benchmarks/bench_load.py             # 60 s under load
     python benchmarks/bench_load.py --cases idle load --seconds 30   # with an idle row
 
-One ``bringup --sim`` (the demo: the robot ellipse at 100 Hz, four processes)
+One ``bringup --sim`` (the demo: the robot ellipse at 100 Hz, three processes)
 per case. ``load`` adds two busy-loop processes (one per core of a 2-core
 machine) and a monitoring process that subscribes to every topic of the
 graph and formats every message it gets, as ``ros2 topic echo`` on each
@@ -205,8 +205,9 @@ def doc_section(results, seconds):
         "## The graph under load: stale inputs, holds, deadline misses",
         "",
         "Written by `benchmarks/bench_load.py` (do not edit by hand; run it again). "
-        f"{os.cpu_count()} cores; `bringup --sim` (the robot ellipse, 100 Hz, four "
-        f"processes), {seconds:.0f} s window from 2 s after RUNNING. `load`: two busy-loop "
+        f"{os.cpu_count()} cores; `bringup --sim` (the robot ellipse, 100 Hz, three "
+        f"processes: the odometry in the hardware's), {seconds:.0f} s window from 2 s after "
+        "RUNNING. `load`: two busy-loop "
         "processes and one process subscribed to every topic of the graph, formatting each "
         "message (an echo of everything). Other work shares these machines: the load average "
         "is the whole machine's. Counted from the graph's own topics (see the script's doc). "
