@@ -58,14 +58,18 @@ def bad_cases():
     }
 
 
+def input_publishers(node):
+    """Return the publishers of the controller's three inputs on ``node``, by slot."""
+    return {"pose": node.create_publisher(PolarPose, "polar_pose", 10),
+            "wheels": node.create_publisher(WheelState, "wheel_states", 10),
+            "ref": node.create_publisher(PolarReference, "reference", 10)}
+
+
 class Feeder:
     """Publishes the three inputs at 100 Hz; ``bad`` selects a corrupted one."""
 
     def __init__(self, listener):
-        node = listener.node
-        self.pubs = {"pose": node.create_publisher(PolarPose, "polar_pose", 10),
-                     "wheels": node.create_publisher(WheelState, "wheel_states", 10),
-                     "ref": node.create_publisher(PolarReference, "reference", 10)}
+        self.pubs = input_publishers(listener.node)
         self.bad = None
         self.run = True
         self.thread = threading.Thread(target=self.loop, daemon=True)
@@ -134,9 +138,7 @@ def test_the_law_compares_the_pose_with_the_reference_at_the_pose_stamp(tmp_path
                   "-p", "soft_start_time_s:=0.0", "-p", "sync:=free_running"], DOMAIN + 1,
                  log_path=tmp_path / "controller.log")
     listener = Listener(DOMAIN + 1, {"controller_state": ControllerState})
-    pubs = {"pose": listener.node.create_publisher(PolarPose, "polar_pose", 10),
-            "wheels": listener.node.create_publisher(WheelState, "wheel_states", 10),
-            "ref": listener.node.create_publisher(PolarReference, "reference", 10)}
+    pubs = input_publishers(listener.node)
     run = {"on": True}
 
     def loop():
@@ -184,9 +186,7 @@ def test_a_controller_that_fell_behind_answers_the_newest_pose(tmp_path):
                   "-p", "preset:=practical", "-p", "input_timeout_s:=0.1"], DOMAIN + 2,
                  log_path=tmp_path / "controller.log")
     listener = Listener(DOMAIN + 2, {"wheel_voltage_cmd": WheelVoltages})
-    pubs = {"pose": listener.node.create_publisher(PolarPose, "polar_pose", 10),
-            "wheels": listener.node.create_publisher(WheelState, "wheel_states", 10),
-            "ref": listener.node.create_publisher(PolarReference, "reference", 10)}
+    pubs = input_publishers(listener.node)
     run = {"on": True, "paused": False, "cycle": 0}
     lock = threading.Lock()
 
