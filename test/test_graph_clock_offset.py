@@ -101,13 +101,17 @@ class OffsetGraph:
             m.status == ControllerState.STATUS_RUNNING for m in window)
 
     def stop_for(self, name, seconds):
-        """SIGSTOP the process ``name`` for ``seconds``; return the records before the stop."""
+        """SIGSTOP the process ``name`` for ``seconds``.
+
+        Returns the records heard before the stop and the wall time of the SIGCONT.
+        """
         before = self.listener.get_all()
         pid = self.procs[name].pid
         os.kill(pid, signal.SIGSTOP)
         time.sleep(seconds)
+        t_cont = time.time()
         os.kill(pid, signal.SIGCONT)
-        return before
+        return before, t_cont
 
 
 @pytest.fixture(scope="module")
@@ -139,28 +143,43 @@ def test_ages_hold_with_clocks_apart(graphs, offset):
     assert any(max(abs(v) for v in m.applied_voltage) > 0.05 for _, m in ws), g.logs()
 
     # 2. The reference stops: the controller holds, input_timeout_s after the last one sent.
-    before = g.stop_for("trajectory_node", 0.5)
+    _, t_cont = g.stop_for("trajectory_node", 0.5)
     time.sleep(0.3)  # the hold states are in
-    t_last_ref = _t(before["reference"][-1][1]) - offset           # sent, the one clock
-    holds = [_t(m) + offset for _, m in g.listener.get("controller_state")
-             if m.status == ControllerState.STATUS_HOLD_ZERO and _t(m) + offset > t_last_ref]
-    reasons = {m.hold_reason for _, m in g.listener.get("controller_state")
-               if m.status == ControllerState.STATUS_HOLD_ZERO}
+    # The last reference sent before the SIGCONT, from everything heard by now (the
+    # listener, starved, may hear a message late; at the stop it may not have yet).
+    t_last_ref = max(_t(m) - offset for _, m in g.listener.get("reference")
+                     if _t(m) - offset < t_cont)                   # sent, the one clock
+    states = [(_t(m) + offset, m) for _, m in g.listener.get("controller_state")
+              if t_last_ref < _t(m) + offset < t_cont]
+    holds = [t for t, m in states if m.status == ControllerState.STATUS_HOLD_ZERO]
+    reasons = {m.hold_reason for _, m in states if m.status == ControllerState.STATUS_HOLD_ZERO}
     assert holds, g.logs()
     assert ControllerState.HOLD_INPUT_STALE in reasons, reasons
-    delay = holds[0] - t_last_ref
-    # It arrived after it was sent, and the rule is "arrived longer ago than 0.1 s".
-    assert INPUT_TIMEOUT - 1e-3 < delay <= INPUT_TIMEOUT + 0.06, delay
+    # It arrived after it was sent, and the rule is "arrived longer ago than 0.1 s": no hold
+    # before that, and no law step after it until the trajectory is back. (Judged from both
+    # sides, so a controller_state the listener lost cannot pass a late hold.)
+    assert holds[0] - t_last_ref > INPUT_TIMEOUT - 1e-3, holds[0] - t_last_ref
+    late = [t - t_last_ref for t, m in states if m.status == ControllerState.STATUS_RUNNING
+            and t - t_last_ref > INPUT_TIMEOUT + 0.06]
+    assert not late, late
     assert wait_for(lambda: g.running_for(0.5), 15.0), g.logs()
 
     # 3. The commands stop: the hardware writes 0 V command_timeout_s after the last one.
-    before = g.stop_for("controller_node", 0.5)
+    _, t_cont = g.stop_for("controller_node", 0.5)
     time.sleep(0.3)
-    t_last_cmd = _t(before["wheel_voltage_cmd"][-1][1]) + offset  # sent, the one clock
-    timed_out = [(_t(m) - offset, m) for _, m in g.listener.get("wheel_states")
-                 if m.faults & WheelState.FAULT_COMMAND_TIMEOUT and _t(m) - offset > t_last_cmd]
+    t_last_cmd = max(_t(m) + offset for _, m in g.listener.get("wheel_voltage_cmd")
+                     if _t(m) + offset < t_cont)                   # sent, the one clock
+    after = [(_t(m) - offset, m) for _, m in g.listener.get("wheel_states")
+             if t_last_cmd < _t(m) - offset < t_cont]
+    timed_out = [(t, m) for t, m in after if m.faults & WheelState.FAULT_COMMAND_TIMEOUT]
     assert timed_out, g.logs()
     t_zero, first = timed_out[0]
     assert list(first.applied_voltage) == [0.0, 0.0, 0.0], first
-    assert COMMAND_TIMEOUT - 0.01 < t_zero - t_last_cmd <= COMMAND_TIMEOUT + 0.05, \
-        t_zero - t_last_cmd
+    # Not before command_timeout_s, and from one cycle + 40 ms after it every state heard
+    # (best effort: the listener may miss some) shows the timeout and 0 V.
+    assert t_zero - t_last_cmd > COMMAND_TIMEOUT - 0.01, t_zero - t_last_cmd
+    late = [(round(t - t_last_cmd, 3), m.faults) for t, m in after
+            if t - t_last_cmd > COMMAND_TIMEOUT + 0.05
+            and not (m.faults & WheelState.FAULT_COMMAND_TIMEOUT
+                     and list(m.applied_voltage) == [0.0, 0.0, 0.0])]
+    assert not late, late
