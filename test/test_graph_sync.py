@@ -14,11 +14,12 @@ is read back as ``bag_report`` does.
   law is no comparison) and its preset, the plant the sim backend builds from
   config/platform.yaml and config/sim.yaml (`omni_polar_hw.node_config.build`),
   24000-count encoders, a 14-bit DAC over +-24 V and the 2 s start ramp; the
-  error after 3 s (the ramp done) over what the graph ran. (Measured here with
-  the platform law: 4.11 mm offline, the graph 3.99 mm; most of it is the
-  law's soft start, which lasts 4 s. With the adaptive law: 1.08 mm offline,
-  the graph 1.08 mm, and 1.34 mm on a machine at load 5 that made it miss a
-  hundred samples.)
+  error from 6 s after the law first ran (the platform law's 3.9 s soft start
+  over) to the end. (Over 3-8 s, inside that soft start, the platform law gave
+  4.11 mm offline and 3.99 mm in the graph, but once 0.39 mm in a graph whose
+  start took 2.4 s: how the blend began decided it, not the tracking. With the
+  adaptive law: 1.08 mm offline, the graph 1.08 mm, and 1.34 mm on a machine at
+  load 5 that made it miss a hundred samples.)
 """
 
 import subprocess
@@ -30,7 +31,7 @@ from rosproc import REPO, executable, ros_env
 
 pytestmark = pytest.mark.graph
 DOMAIN = 51
-DURATION_S, SETTLE_S = 8.0, 3.0
+DURATION_S, SETTLE_S = 12.0, 6.0
 
 
 def test_one_law_step_per_reading_and_the_offline_run_agrees(tmp_path):
