@@ -100,6 +100,16 @@ class OffsetGraph:
         return _t(states[0][1]) < t_end - seconds and all(
             m.status == ControllerState.STATUS_RUNNING for m in window)
 
+    def heard_past(self, t_wall, *topics):
+        """Wait until each ``(topic, shift)`` was heard stamped (+ shift) 0.2 s past ``t_wall``.
+
+        A starved listener hears messages late: judge a stop only from a complete record.
+        """
+        def caught_up():
+            return all(any(_t(m) + shift > t_wall + 0.2 for _, m in self.listener.get(topic))
+                       for topic, shift in topics)
+        assert wait_for(caught_up, 15.0), self.logs()
+
     def stop_for(self, name, seconds):
         """SIGSTOP the process ``name`` for ``seconds``.
 
@@ -144,7 +154,7 @@ def test_ages_hold_with_clocks_apart(graphs, offset):
 
     # 2. The reference stops: the controller holds, input_timeout_s after the last one sent.
     _, t_cont = g.stop_for("trajectory_node", 0.5)
-    time.sleep(0.3)  # the hold states are in
+    g.heard_past(t_cont, ("reference", -offset), ("controller_state", offset))
     # The last reference sent before the SIGCONT, from everything heard by now (the
     # listener, starved, may hear a message late; at the stop it may not have yet).
     t_last_ref = max(_t(m) - offset for _, m in g.listener.get("reference")
@@ -166,7 +176,7 @@ def test_ages_hold_with_clocks_apart(graphs, offset):
 
     # 3. The commands stop: the hardware writes 0 V command_timeout_s after the last one.
     _, t_cont = g.stop_for("controller_node", 0.5)
-    time.sleep(0.3)
+    g.heard_past(t_cont, ("wheel_voltage_cmd", offset), ("wheel_states", -offset))
     t_last_cmd = max(_t(m) + offset for _, m in g.listener.get("wheel_voltage_cmd")
                      if _t(m) + offset < t_cont)                   # sent, the one clock
     after = [(_t(m) - offset, m) for _, m in g.listener.get("wheel_states")
