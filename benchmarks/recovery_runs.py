@@ -12,7 +12,9 @@ trajectory
     SIGSTOP of the trajectory process, hold, SIGCONT.
 
 Each case returns a dict: ``path_speed`` (the reference's largest Cartesian
-speed over the 3 s before the fault [m/s]), ``peak_speed`` (the robot's true
+speed over the 3 s before the fault and from the release to 3 s after the
+resume [m/s]: the ellipse's path speed varies 0.042-0.060 m/s, and a fault on
+its slow part resumes toward its fast one), ``peak_speed`` (the robot's true
 speed, ``sim/true_pose`` differenced over 50 ms, largest from the release to
 3 s after the resume [m/s]), ``peak_u`` (largest |U| commanded in that
 window [V]), ``estimate_change`` (largest relative change of any estimate across the
@@ -166,8 +168,9 @@ def figures(recs, t_fault, t_release, t_resume, window_s):
     from omni_polar_msgs.msg import ControllerState
 
     refs = [m for t, m in recs["reference"] if t_fault - 3.0 <= t < t_fault]
-    path_speed = max((math.hypot(m.z_d_dot[0], m.z_d[0] * m.z_d_dot[1]) for m in refs),
-                     default=math.nan)
+    resumed = [m for t, m in recs["reference"] if t_release <= t <= t_resume + 3.0]
+    path_speed = max((math.hypot(m.z_d_dot[0], m.z_d[0] * m.z_d_dot[1])
+                      for m in refs + resumed), default=math.nan)
     poses = [(t, _stamp(m), m.pose.pose.position.x, m.pose.pose.position.y)
              for t, m in recs["sim/true_pose"]]
     peak_speed = 0.0

@@ -283,11 +283,14 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
 
     def _cycle_inner(self):
         self.run_later()  # no answer came: the last cycle's monitoring goes out now
-        now = time.monotonic()
+        # The reading is stamped as it begins: the counters latch then (the sim backend
+        # steps its plant to that instant, then computes). Stamped after the read, a
+        # preemption inside it on a loaded machine made the stamp ms late for the pose:
+        # the law carried its reference past the robot (0.26 mm spikes in a 0.04 mm RMS).
+        now = t_read = time.monotonic()
+        stamp = self.get_clock().now() + self._stamp_offset
         dt, extra = self._stats.tick(now, self._period)
         raw = self.backend.read_counts()
-        t_read = time.monotonic()
-        stamp = self.get_clock().now() + self._stamp_offset
         reading = self.decoder.update(raw, dt)
         if reading.faults & EncoderFault.JUMP:
             self._stats.counts["jumps"] += 1

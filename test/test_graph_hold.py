@@ -4,8 +4,10 @@ One graph (the four node executables as four processes, ``config/sim.yaml``)
 runs three holds in turn (`benchmarks.recovery_runs`): an e-stop (cleared, then ``~/start``), the
 controller process stopped (SIGSTOP / SIGCONT) and the trajectory process
 stopped, each for ``HOLD`` s. After each: the robot's true speed from the
-release to 3 s after the resume stays within 1.5x the path speed (it lurched
-at 3-4.5x when the reference ran on through the hold), |U| within 12 V (the
+release to 3 s after the resume stays within 1.5x the path speed (the
+reference's largest, before the fault and after the resume: the ellipse's
+varies 1.4x along it; it lurched at 3-4.5x when the reference ran on through
+the hold), |U| within 12 V (the
 saturation is 24 V), every estimate within 2 % of its value before the fault
 (frozen through the hold), and the position error is back under 2 mm
 within 10 s. The benchmark runs the same with 5 s holds.

@@ -7,9 +7,10 @@ is read back as ``bag_report`` does.
 - The law runs once per hardware reading: each command answers a reading
   (``reading_cycle``), no reading twice, and nearly every reading of the
   window got its own command.
-- The offline simulator, given the latency the hardware node measured as its
-  sub-sample delay (``SimOptions.delay_s``), matches the graph's
-  ``rms_position_error_measured_m`` within 1.5x. Both run the same scenario,
+- The offline simulator, given the graph's timing as the hardware node
+  measured it, reading by reading (``SimOptions.latency_trace_s`` and
+  ``interval_trace_s``: late answers, missed samples and stalls), matches the
+  graph's ``rms_position_error_measured_m`` within 1.5x. Both run the same scenario,
   the law config/sim.yaml selects (read from it: an offline run of another
   law is no comparison) and its preset, the plant the sim backend builds from
   config/platform.yaml and config/sim.yaml (`omni_polar_hw.node_config.build`),
@@ -19,7 +20,9 @@ is read back as ``bag_report`` does.
   4.11 mm offline and 3.99 mm in the graph, but once 0.39 mm in a graph whose
   start took 2.4 s: how the blend began decided it, not the tracking. With the
   adaptive law: 1.08 mm offline, the graph 1.08 mm, and 1.34 mm on a machine at
-  load 5 that made it miss a hundred samples.)
+  load 5 that made it miss a hundred samples. Given only the p50 latency as one
+  delay, the platform law offline gave 0.033 mm against the graph's 0.069 mm on a
+  CI machine whose answers took 7.2 ms at p50 and 25 ms at p99.)
 """
 
 import subprocess
@@ -61,7 +64,6 @@ def test_one_law_step_per_reading_and_the_offline_run_agrees(tmp_path):
     run = run_from_bag(bag, SETTLE_S, data=data)
     clock = sample_clock(data)
     assert clock["latency_samples"] > 100, clock  # the hardware measured its answers
-    delay = clock["latency_p50_ms"] * 1e-3
     sc = SCENARIOS["ellipse-robot"].with_changes(duration_s=float(run.t[-1]),
                                                  settle_time_s=SETTLE_S)
     cfg = REPO / "config"
@@ -72,7 +74,9 @@ def test_one_law_step_per_reading_and_the_offline_run_agrees(tmp_path):
     kind, preset = ControllerKind(law["controller"]), Preset[law["preset"].upper()]
     plant = build(values).sim  # what the graph's sim backend ran
     opts = SimOptions(real_encoders=True, dac_bits=14, dac_range_v=24.0, start_ramp_s=2.0,
-                      plant_kind=plant.plant_kind, platform=plant.platform, delay_s=delay,
+                      plant_kind=plant.plant_kind, platform=plant.platform,
+                      latency_trace_s=clock["latency_trace_s"],
+                      interval_trace_s=clock["interval_trace_s"],
                       friction=Friction.COULOMB if plant.plant_kind is PlantKind.EQ11
                       and plant.coulomb_friction else Friction.CONSTANT)
     offline = simulate(sc, kind, ControllerConfig.preset(preset), opts)
@@ -80,4 +84,5 @@ def test_one_law_step_per_reading_and_the_offline_run_agrees(tmp_path):
     offline_m = offline.metrics["rms_position_error_measured_m"]
     assert graph_m > 0 and offline_m > 0
     ratio = graph_m / offline_m
-    assert 1 / 1.5 <= ratio <= 1.5, (graph_m, offline_m, clock)
+    figures = {k: v for k, v in clock.items() if not k.endswith(("_s", "_trace_s"))}
+    assert 1 / 1.5 <= ratio <= 1.5, (graph_m, offline_m, figures)

@@ -223,11 +223,18 @@ def test_bag_report_takes_the_latency_and_counts_from_the_wheel_states(tmp_path)
     from omni_polar_control.cli.report import sample_clock
     from omni_polar_control.sim.run_files import write_latency_histogram
 
-    # 101 wheel states: latencies 1.00, 1.01, ... 2.00 ms, one NaN (a missed sample),
-    # missed / stale counters from 3 / 1 to 5 / 1, one cycle flagged FAULT_OVERRUN (64).
+    # 101 wheel states (cycles 1..101, each reporting its own reading's answer, 10 ms
+    # apart but for a 15 ms stall before cycle 81): latencies 1.00, 1.01, ... 2.00 ms, one
+    # NaN (a missed sample: none answered), missed / stale counters from 3 / 1 to 5 / 1,
+    # one cycle flagged FAULT_OVERRUN (64).
+    def stamp(i):
+        t = 0.01 * i + (0.015 if i >= 80 else 0.0)
+        return SimpleNamespace(stamp=SimpleNamespace(sec=int(t), nanosec=round(t % 1 * 1e9)))
+
     msgs = [SimpleNamespace(answer_latency=(1.0 + 0.01 * i) * 1e-3, missed_samples=3,
-                            stale_commands=1, faults=0) for i in range(101)]
-    msgs[50].answer_latency = math.nan
+                            stale_commands=1, faults=0, cycle=i + 1, answered_cycle=i + 1,
+                            header=stamp(i)) for i in range(101)]
+    msgs[50].answer_latency, msgs[50].answered_cycle = math.nan, 0
     msgs[-1].missed_samples, msgs[7].faults = 5, int(Fault.OVERRUN)
     clock = sample_clock({"wheel_states": [(0.0, m) for m in msgs]})
     assert clock["latency_samples"] == 100
@@ -237,6 +244,12 @@ def test_bag_report_takes_the_latency_and_counts_from_the_wheel_states(tmp_path)
     assert clock["latency_p99_ms"] == pytest.approx(1.99)
     assert clock["latency_max_ms"] == pytest.approx(2.0)
     assert (clock["missed_samples"], clock["stale_commands"], clock["overrun_cycles"]) == (2, 0, 1)
+    # The traces for the offline simulator, reading by reading from cycle 1.
+    lat, iv = clock["latency_trace_s"], clock["interval_trace_s"]
+    assert len(lat) == 101 and math.isnan(lat[50])
+    assert lat[:2] == pytest.approx((1.00e-3, 1.01e-3)) and lat[-1] == pytest.approx(2.0e-3)
+    assert len(iv) == 100 and iv[79] == pytest.approx(0.025)
+    assert iv[:79] + iv[80:] == pytest.approx((0.01,) * 99)
     path = write_latency_histogram(clock["latency_s"], tmp_path / "latency.png")
     assert path.stat().st_size > 1000
     assert write_latency_histogram([math.nan], tmp_path / "none.png") is None

@@ -122,6 +122,10 @@ def sample_clock(data):
     -------
     dict
         ``latency_s`` (numpy array of the finite ``answer_latency`` values [s]),
+        ``latency_trace_s`` and ``interval_trace_s`` (tuples, for
+        ``SimOptions``: from the first reading answered on, each reading's
+        answer latency [s], NaN where none was written, and [s] from it to the
+        next reading, by the stamps),
         the keys of `latency_figures`, and ``missed_samples``,
         ``stale_commands``, ``overrun_cycles`` and ``cycles`` over the bag.
     """
@@ -129,12 +133,29 @@ def sample_clock(data):
     lat = np.array([m.answer_latency for m in msgs], dtype=float)
     lat = lat[np.isfinite(lat)]
     first, last = (msgs[0], msgs[-1]) if msgs else (None, None)
-    out = {"latency_s": lat, **latency_figures(lat)}
+    out = {"latency_s": lat, **latency_figures(lat), **_timing_traces(msgs)}
     out["missed_samples"] = int(last.missed_samples - first.missed_samples) if msgs else 0
     out["stale_commands"] = int(last.stale_commands - first.stale_commands) if msgs else 0
     out["overrun_cycles"] = sum(1 for m in msgs if m.faults & Fault.OVERRUN)
     out["cycles"] = len(msgs)
     return out
+
+
+def _timing_traces(msgs):
+    """Per reading from the first answered on: answer latencies and intervals [s]."""
+    answers = {int(m.answered_cycle): float(m.answer_latency) for m in msgs
+               if m.answered_cycle and math.isfinite(m.answer_latency)}
+    stamps = {int(m.cycle): m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs}
+    if not answers:
+        return {"latency_trace_s": (), "interval_trace_s": ()}
+    first = min(answers)
+    cycles = sorted(c for c in stamps if c >= first)
+    intervals = []
+    for a, b in zip(cycles, cycles[1:]):  # a reading missing from the bag: split its gap
+        intervals += [(stamps[b] - stamps[a]) / (b - a)] * (b - a)
+    lat = tuple(answers.get(c, math.nan) for c in range(first, cycles[-1] + 1)) \
+        if cycles else ()
+    return {"latency_trace_s": lat, "interval_trace_s": tuple(intervals)}
 
 
 def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace="", data=None):

@@ -224,7 +224,10 @@ class ControllerNode(Node):
         self.sub_pose = self.create_subscription(PolarPose, "polar_pose", self.on_pose, newest)
         self.sub_wheels = self.create_subscription(WheelState, "wheel_states", self.on_wheels,
                                                    qos_profile_sensor_data)
-        self.create_subscription(PolarReference, "reference", self.on_reference, 10)
+        # The reference too: the newest only. Reliable and ten deep, it was once in a dozen
+        # 3 s stops of this process (SIGSTOP, two busy loops) never taken again by the
+        # EventsExecutor: the law held 0 V for good on a stale reference that kept arriving.
+        self.create_subscription(PolarReference, "reference", self.on_reference, newest)
         if self.sync is SyncMode.SAMPLE_TRIGGERED:
             self.create_timer(fixed["input_timeout_s"] / 4.0, self.watchdog)
         else:

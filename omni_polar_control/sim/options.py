@@ -79,6 +79,18 @@ class SimOptions:
         delay_steps / rate + delay_s``, the previous one holding until then
         (the graph's read→write latency, ``WheelState.answer_latency``, is about
         a millisecond with the sample-triggered nodes).
+    latency_trace_s : tuple of float or None
+        Instead of one delay, the measured latency [s] of each answer, used in
+        order and cyclically (a bag's ``answer_latency`` values; ``inf`` or
+        NaN: never answered), written by the hardware node's answer rule
+        (`omni_polar_control.sim.replayed_timing`). With it, ``delay_steps``
+        and ``delay_s`` stay 0.
+    interval_trace_s : tuple of float or None
+        With ``latency_trace_s``: the measured interval [s] from each reading
+        to the next, in order and cyclically (a bag's ``wheel_states`` stamps
+        differenced), instead of ``1 / rate_hz``: the law's ``dt`` follows it
+        (capped at three periods, as in the controller node) and the voltage
+        holds over a long one, as the DAC held it while the hardware stalled.
     disturbance : Disturbance
     disturbance_value : float or None
         ``f`` [rad/s²]; None = the scenario's.
@@ -117,6 +129,8 @@ class SimOptions:
     plant_voltage_limit: object = FROM_SCENARIO
     delay_steps: int = 0
     delay_s: float = 0.0
+    latency_trace_s: tuple | None = None
+    interval_trace_s: tuple | None = None
     disturbance: Disturbance = Disturbance.CONSTANT
     disturbance_value: float | None = None
     plant: object = None
@@ -156,6 +170,24 @@ class SimOptions:
         if not (isinstance(self.delay_steps, int) and 0 <= self.delay_steps <= 100):
             raise ParameterError("delay_steps", self.delay_steps, "must be an int in [0, 100]")
         require_range("delay_s", self.delay_s, 0.0, 10.0)
+        if self.latency_trace_s is not None:
+            trace = self.latency_trace_s
+            if not isinstance(trace, tuple) or not trace \
+                    or any(not (v >= 0.0) and not math.isnan(v) for v in trace):
+                raise ParameterError("latency_trace_s", trace,
+                                     "must be a non-empty tuple of latencies >= 0 [s] "
+                                     "(inf or NaN: no answer)")
+            if self.delay_steps or self.delay_s:
+                raise ParameterError("latency_trace_s", "(a trace)",
+                                     "replaces delay_steps and delay_s: leave those 0")
+        if self.interval_trace_s is not None:
+            trace = self.interval_trace_s
+            if not isinstance(trace, tuple) or not trace or not all(v > 0.0 for v in trace):
+                raise ParameterError("interval_trace_s", trace,
+                                     "must be a non-empty tuple of intervals > 0 [s]")
+            if self.latency_trace_s is None:
+                raise ParameterError("interval_trace_s", "(a trace)",
+                                     "needs latency_trace_s (the answers of those readings)")
         if not isinstance(self.disturbance, Disturbance):
             raise ParameterError("disturbance", self.disturbance, "must be a Disturbance")
         if self.disturbance_value is not None:

@@ -13,7 +13,8 @@ Realism switches (`SimOptions`, in ``options.py``): quantized encoders (300
 pulses × 4 × gear ratio counts per wheel turn) with dead reckoning of the
 quantized angles, DAC resolution, a plant-side voltage clamp, a command
 delay of whole samples and a fraction of one (the graph's measured
-read-to-write latency: ``SimOptions.delay_s``), constant or bounded-random disturbance, α/β
+read-to-write latency: ``SimOptions.delay_s``) or the measured latency of each answer in
+order (``SimOptions.latency_trace_s``), constant or bounded-random disturbance, α/β
 schedules, and wheel slip (the body moves by a fraction less than the wheels
 turn; the encoders do not see it).
 
@@ -191,6 +192,12 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
     # rest, frac, inside each period: the previous command holds over [t, t + frac).
     whole, frac = opts.delay_split(dt)
     pending = [(0.0, 0.0, 0.0)] * whole
+    replay = None  # or a graph's measured sample instants and answer latencies
+    if opts.latency_trace_s is not None:
+        from omni_polar_control.sim.replayed_timing import ReplayedTiming
+
+        replay = ReplayedTiming(opts.latency_trace_s, dt, opts.interval_trace_s)
+    t_next, step_dt, span = 0.0, dt, dt
     u_held = (0.0, 0.0, 0.0)
     bar = None
     if progress:
@@ -202,7 +209,12 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
     stopped = False
     k = 0
     for k in range(n_steps):
-        t = k * dt
+        if replay is None:
+            t = k * dt
+        else:  # the law's dt from the stamps, capped as the controller node caps it
+            t, span = t_next, replay.interval(k)
+            t_next = t + span
+            step_dt = min(replay.interval(k - 1), 3.0 * dt) if k else dt
         # --- measurement -------------------------------------------------
         rt = math.hypot(x, y)
         if rt > 1e-12:
@@ -212,8 +224,8 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
                 qm = (math.floor(q1 / count_rad + phase) * count_rad,
                       math.floor(q2 / count_rad + phase) * count_rad,
                       math.floor(q3 / count_rad + phase) * count_rad)
-                wm = ((qm[0] - qm_prev[0]) / dt, (qm[1] - qm_prev[1]) / dt,
-                      (qm[2] - qm_prev[2]) / dt) if k else (0.0, 0.0, 0.0)
+                wm = ((qm[0] - qm_prev[0]) / step_dt, (qm[1] - qm_prev[1]) / step_dt,
+                      (qm[2] - qm_prev[2]) / step_dt) if k else (0.0, 0.0, 0.0)
             else:
                 qm = (q1, q2, q3)
                 wm = (w1, w2, w3)
@@ -231,7 +243,7 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
         ref = reference.sample(t)
         if k == 0:
             controller.reset(meas)
-        out = controller.step(meas, ref, dt)
+        out = controller.step(meas, ref, step_dt)
 
         # --- actuation: delay, DAC, plant clamp ----------------------------
         u_cmd = out.voltage
@@ -246,6 +258,10 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
         if u_lim != math.inf:
             u = (min(u_lim, max(-u_lim, u[0])), min(u_lim, max(-u_lim, u[1])),
                  min(u_lim, max(-u_lim, u[2])))
+        if replay is not None:  # logged: what the DAC holds at the period's end
+            replay.offer(k, t, u)
+            segments = replay.segments(k, t)
+            u = segments[-1][0]
         alpha, beta = params_at(t)
         if f_table is not None:
             f = f_table[k]
@@ -260,8 +276,11 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
                     getattr(controller, "last_fault", None) is not None, alpha, beta, *f))
         log_estimates(out.estimates)
 
-        # --- plant over [t, t + dt) ----------------------------------------
-        if frac > 0.0:
+        # --- plant over [t, t + span) --------------------------------------
+        if replay is not None:
+            for u_seg, seconds in segments:
+                plant_step(u_seg, seconds)
+        elif frac > 0.0:
             plant_step(u_held, frac)
             plant_step(u, dt - frac)
             u_held = u
@@ -269,7 +288,7 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
             plant_step(u, dt)
         _, x, y, th, q1, q2, q3, w1, w2, w3 = plant_state()
         if path_following:
-            reference.advance(dt, out.speed_scale)
+            reference.advance(span, out.speed_scale)
         if opts.stop_on_divergence and not (
             abs(x) < POSITION_BOUND_M and abs(y) < POSITION_BOUND_M
             and abs(th) < POSITION_BOUND_M and abs(w1) < OMEGA_BOUND
