@@ -96,11 +96,14 @@ class _Recorder:
         return self._inner.step(measurement, reference, dt)
 
 
-def recorded_run_us(repeat=3):
+def recorded_run_us(repeat=3, jitter=0.0):
     """Return the platform step's cost over a recorded closed-loop run [us/step], and its length.
 
     The run is simulated once with the inputs recorded; each repeat replays them
     through a fresh controller (its resets included) and the best is kept.
+    ``jitter`` (relative standard deviation) varies each step's ``dt`` as the
+    graph's read stamps do (its law takes ``dt`` from them, so what depends on
+    ``dt`` is computed again every step).
     """
     from omni_polar_control.plants.base import PlantKind
     from omni_polar_control.plants.platform import PlatformParams
@@ -114,12 +117,15 @@ def recorded_run_us(repeat=3):
     opts = SimOptions(real_encoders=True, delay_steps=1,
                       platform=PlatformParams(geometry=cfg.geometry))
     simulate(sc, kind, cfg, opts, controller=rec)
-    steps = sum(1 for c in rec.calls if c[1] is not None)
+    rng = np.random.default_rng(0)
+    calls = [(m, r, a if r is None else a * (1.0 + jitter * rng.standard_normal()))
+             for m, r, a in rec.calls]
+    steps = sum(1 for c in calls if c[1] is not None)
     best = math.inf
     for _ in range(repeat):
         ctl = make_controller(kind, cfg)
         start = time.perf_counter()
-        for meas, ref, arg in rec.calls:
+        for meas, ref, arg in calls:
             if ref is None:
                 ctl.reset(meas, arg)
             else:
@@ -145,19 +151,19 @@ def _commit():
         return "?"
 
 
-def _row(label, steps_us, run_us):
+def _row(label, steps_us, run_us, stamped_us):
     adaptive = steps_us[ControllerKind.ADAPTIVE]
     plat = steps_us[ControllerKind.PLATFORM]
     load = os.getloadavg()[0]
     day = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d")
     return (f"| {label} | {_commit()} | {platform.python_version()} | {day} | {adaptive:.1f} | "
             f"{steps_us[ControllerKind.CARTESIAN_PI]:.1f} | {plat:.1f} | "
-            f"{plat / adaptive:.2f} | {run_us:.1f} | {load:.2f} |")
+            f"{plat / adaptive:.2f} | {run_us:.1f} | {load:.2f} | {stamped_us:.1f} |")
 
 
 HEAD = ("| code | commit | python | date | adaptive step [us] | cartesian_pi step [us] "
         "| platform step [us] | platform / adaptive | platform, recorded run [us/step] "
-        "| load avg |")
+        "| load avg | platform, recorded run, dt from stamps [us/step] |")
 
 
 def _key(row):
@@ -185,16 +191,18 @@ def write_doc(label, row):
     old = get_section(path.read_text(encoding="utf-8"), SECTION) if path.exists() else None
     key = _key(row)
     width = row.count("|")
-    rows = [ln for ln in (old or "").splitlines()
-            if ln.startswith("| ") and not ln.startswith(("| code ", "|---"))
-            and ln.count("|") == width and _key(ln) != key]
+    rows = [ln + " – |" if ln.count("|") == width - 1 else ln  # rows before that column
+            for ln in (old or "").splitlines()
+            if ln.startswith("| ") and not ln.startswith(("| code ", "|---"))]
+    rows = [ln for ln in rows if ln.count("|") == width and _key(ln) != key]
     text = "\n".join([
         "## Cost of one control step", "",
         "Written by `benchmarks/bench_law.py --doc LABEL` (do not edit by hand; run it "
         "again on the code of each row). Best of 5 timings of `controller.step` "
         "(practical preset, one fixed input, 100 Hz period), and of the platform law over "
         "the recorded inputs of a closed-loop `ellipse-robot` run on `rigid_body` "
-        "(quantized encoders, one-sample delay; best of 3 replays). The step runs on the "
+        "(quantized encoders, one-sample delay; best of 3 replays), the last column with "
+        "each step's dt varied by 3 % as the graph's read stamps vary it. The step runs on the "
         "graph's sample-to-voltage path. Figures from runs under the heavy-run lock.", "",
         HEAD, "|---" * (width - 1) + "|", *sorted(rows + [row], key=_order)])
     return write_section(path, SECTION, text)
@@ -233,8 +241,10 @@ def main(argv=None):
     run_us, run_steps = recorded_run_us()
     print(f"controller.step PLATFORM over a recorded run ({run_steps} steps): "
           f"{run_us:7.2f} us/step")
+    stamped_us, _ = recorded_run_us(jitter=0.03)
+    print(f"  the same, dt varied by 3 % (the graph's stamps): {stamped_us:7.2f} us/step")
     if cli.doc is not None:
-        print(f"wrote {write_doc(cli.doc, _row(cli.doc, steps_us, run_us))}")
+        print(f"wrote {write_doc(cli.doc, _row(cli.doc, steps_us, run_us, stamped_us))}")
     return 0
 
 

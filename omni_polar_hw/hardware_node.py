@@ -85,10 +85,11 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._last_cmd = None      # the DacCommand last written
         self._last_state = None    # the WheelState last published (for the last word)
         self._realtime_done = False
-        # Direct calls in one process, each called with every wheel state before the topic
-        # is published (bringup --single-process: the whole path; bringup's hardware
-        # process: the odometry, so its pose goes out first).
+        # Direct calls in one process, each called with every wheel state (bringup
+        # --single-process: the whole path, before the topic is published; bringup's
+        # hardware process: the odometry, after it, with publish_state_first).
         self.state_sinks = []
+        self.publish_state_first = False
         # With defer_monitoring, what is only for monitoring (sim/true_pose, and whatever
         # the sinks hand to `later`) waits until this cycle's answer is written or the next
         # cycle begins: meanwhile the core is free for the controller (two cores).
@@ -313,9 +314,12 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             return
         # The sample goes on first (direct calls in one process, else the topic); what is
         # only for monitoring follows.
+        if self.publish_state_first:
+            self.pub_state.publish(msg)
         for sink in self.state_sinks:
             sink(msg)
-        self.pub_state.publish(msg)
+        if not self.publish_state_first:
+            self.pub_state.publish(msg)
         self._last_state = msg
         if self.pub_pose is not None:
             pose = self.backend.true_pose()

@@ -1,7 +1,8 @@
 """bringup's hardware process in this process: hardware and odometry node, linked (no DDS needed).
 
 `link_odometry` feeds the odometry each wheel state by a direct call inside
-the hardware cycle, before ``wheel_states`` goes out; the monitoring work
+the hardware cycle, just after ``wheel_states`` goes out (the controller,
+stepping when the pose comes, has its wheel state by then); the monitoring work
 (``odom``, ``sim/true_pose``) waits until the command answering that reading
 is written, or until the next cycle when none came. The cycles are called
 by hand (no executor), so the order of events is exact.
@@ -59,12 +60,12 @@ def command(cycle, volts):
     return WheelVoltages(voltage=volts, reading_cycle=cycle)
 
 
-def test_pose_first_then_wheel_states_and_monitoring_after_the_answer(pair):
+def test_wheel_states_then_pose_and_monitoring_after_the_answer(pair):
     hw, odo, events = pair
     assert odo.sub_wheels is None  # no second integration from the topic
     hw._cycle()
     # The pair the controller steps on is out; nothing for monitoring yet.
-    assert events == [("polar_pose", 2), ("wheel_states", 2)]
+    assert events == [("wheel_states", 2), ("polar_pose", 2)]
     hw.on_command(command(2, [1.0, -1.0, 0.5]))
     # The answer is written first, then what waited (odometry's odom, the sim's true pose).
     assert [e[0] for e in events[2:]] == ["write", "odom", "true_pose"]
@@ -75,8 +76,8 @@ def test_without_an_answer_the_next_cycle_sends_the_monitoring_first(pair):
     hw, _, events = pair
     hw._cycle()
     hw._cycle()  # the controller never answered reading 2
-    assert [e[0] for e in events] == ["polar_pose", "wheel_states", "odom", "true_pose",
-                                      "polar_pose", "wheel_states"]
+    assert [e[0] for e in events] == ["wheel_states", "polar_pose", "odom", "true_pose",
+                                      "wheel_states", "polar_pose"]
     # A stale command (answering an older reading than the one before the newest) is not
     # written, and the monitoring still goes out.
     hw._cycle()

@@ -23,9 +23,12 @@ import sys
 def link_odometry(hw, odometry):
     """Feed ``odometry`` each wheel state of ``hw`` by a direct call, not the topic.
 
-    The odometry runs in the hardware's cycle before ``wheel_states`` is
-    published, so ``polar_pose`` and ``wheel_states`` (the pair the controller
-    steps on) are the cycle's first two messages; its ``odom`` and ``/tf``,
+    The odometry runs in the hardware's cycle just after ``wheel_states`` is
+    published (``publish_state_first``), so ``wheel_states`` and
+    ``polar_pose`` (the pair the controller steps on) are the cycle's first two
+    messages, in the order the controller can use them: it steps when the pose
+    comes, its wheel state already there (the other way round the wheel state
+    came ~0.3 ms after the pose, and the step waited for it); its ``odom`` and ``/tf``,
     and the hardware's ``sim/true_pose``, go out once the command answering
     that reading is written, or at the next cycle if none came
     (``defer_monitoring``): until then the second core is the controller's.
@@ -40,6 +43,7 @@ def link_odometry(hw, odometry):
     odometry.destroy_subscription(odometry.sub_wheels)
     odometry.sub_wheels = None
     hw.state_sinks.append(odometry.on_wheels)
+    hw.publish_state_first = True
     hw.defer_monitoring = True
     odometry.later = hw.later
 

@@ -14,8 +14,8 @@ the prediction::
 
 and the angle read from the counts corrects it, ``x = x- + K (q_m - q-)``.
 ``K`` puts the three poles of the error dynamics ``(I - K H) F`` at
-``exp(-w_o T)`` (Ackermann's formula on the pair ``(F, H F)``), ``w_o`` the
-observer bandwidth. The quantisation error of ``q_m`` (±half a count) then
+``exp(-w_o T)`` (in closed form, `observer_gains`), ``w_o`` the observer
+bandwidth. The quantisation error of ``q_m`` (±half a count) then
 reaches ``omega`` attenuated: at 20 rad/s a one-count step moves ``omega``
 by about 0.1 counts/period. ``d`` is the observer's estimate of the model's
 error: it keeps ``omega`` unbiased when the model is wrong, and it is what
@@ -37,6 +37,13 @@ import numpy as np
 def observer_gains(bandwidth, dt):
     """Return ``K`` (3,) placing the poles of ``(I - K H) F`` at ``exp(-bandwidth dt)``.
 
+    In closed form: with ``p = exp(-bandwidth dt)``, matching the characteristic
+    polynomial of ``F - K (H F)`` to ``(z - p)^3`` gives ``k_q = 1 - p^3``,
+    ``k_omega = 3 (1 - p)^2 (1 + p) / (2 dt)`` and ``k_d = (1 - p)^3 / dt^2``.
+    The graph's ``dt`` comes from the readings' stamps and differs every step,
+    so the gains are computed every step: the closed form costs about a
+    microsecond where Ackermann's formula in numpy cost 30 µs.
+
     Parameters
     ----------
     bandwidth : float
@@ -44,15 +51,13 @@ def observer_gains(bandwidth, dt):
     dt : float
         Period [s] > 0.
     """
-    f = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-    c = np.array([1.0, dt, 0.5 * dt * dt])        # H F: the angle read after the prediction
+    return np.array(_gains(bandwidth, dt))
+
+
+def _gains(bandwidth, dt):
     p = math.exp(-bandwidth * dt)
-    # phi(F) = (F - p I)^3; K = phi(F) O^-1 e3 with O = [C; C F; C F^2].
-    fp = f - p * np.eye(3)
-    phi = fp @ fp @ fp
-    obs = np.vstack([c, c @ f, c @ f @ f])
-    # The error of x = x- + K (y - H x-) after x- = F x evolves by F - K (H F).
-    return phi @ np.linalg.solve(obs, np.array([0.0, 0.0, 1.0]))
+    q = 1.0 - p
+    return 1.0 - p * p * p, 1.5 * q * q * (1.0 + p) / dt, q * q * q / (dt * dt)
 
 
 _ZERO3 = (0.0, 0.0, 0.0)
@@ -93,7 +98,7 @@ class WheelObserver:
     def _gains(self, dt):
         if dt != self._dt:
             self._dt = dt
-            self._k = tuple(observer_gains(self.bandwidth, dt).tolist())
+            self._k = _gains(self.bandwidth, dt)
         return self._k
 
     def update(self, omega_meas, accel, dt):
