@@ -116,6 +116,8 @@ def bringup_cmd(case, seconds, wlog, port):
         cmd += ["-p", "hardware_node:backend:=serial", "-p", f"hardware_node:serial.port:={port}",
                 "-p", "trajectory_node:scenario:=''", "-p", "trajectory_node:mode:=regulation",
                 "-p", "trajectory_node:goal:=[0.01, 0.0, 0.0]"]
+    if case["wake_us"] >= 0:  # PM QoS, system-wide: one process of the graph asks
+        cmd += ["-p", f"hardware_node:cpu_dma_latency_us:={case['wake_us']}"]
     if case["graph"] == "single":
         cmd.append("--single-process")
     elif case["graph"] == "four":
@@ -128,7 +130,7 @@ def run_case(case, seconds, domain, workdir):
     from omni_polar_msgs.msg import ControllerState, WheelState, WheelVoltages
     from rosproc import Listener, children_of, executable, read_writes, start, stop, wait_for
 
-    tag = "_".join(str(case[k]) for k in ("backend", "graph", "rate", "sync"))
+    tag = "_".join(str(case[k]) for k in ("backend", "graph", "rate", "sync", "wake_us"))
     wlog = workdir / f"writes_{tag}.log"
     board, port = start_board() if case["backend"] == "serial" else (None, None)
     lis = Listener(domain, {"wheel_states": WheelState, "controller_state": ControllerState,
@@ -195,13 +197,17 @@ def log_check(cmds, writes, t_a, t_b):
     return out
 
 
+def _graph(case):
+    return case["graph"] + (f", wake {case['wake_us']} us" if case["wake_us"] >= 0 else "")
+
+
 def table(results):
     lines = ["| backend | graph | rate | sync | latency p50 / p99 [ms] | log check p50 [ms] "
              "| answered [%] | missed [%] / stale | overruns ctrl / hw [%] | CPU [% core] |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         lines.append(
-            f"| {r['backend']} | {r['graph']} | {r['rate']:.0f} Hz | {r['sync']} "
+            f"| {r['backend']} | {_graph(r)} | {r['rate']:.0f} Hz | {r['sync']} "
             f"| {r['lat50'] * 1e3:.2f} / {r['lat99'] * 1e3:.2f} | {r['log50'] * 1e3:.2f} "
             f"| {r['answered']:.1f} | {r['missed']:.2f} / {r['stale']} "
             f"| {r['ctrl_over']:.2f} / {r['hw_over']:.2f} | {r['cpu']:.0f} |")
@@ -209,8 +215,10 @@ def table(results):
 
 
 def doc_section(results, args, load):
+    title = "Graph latency: counter read to DAC write" if args.section == "graph-latency" \
+        else f"Graph latency: counter read to DAC write ({args.section})"
     return "\n".join([
-        "## Graph latency: counter read to DAC write",
+        f"## {title}",
         "",
         "Written by `benchmarks/bench_graph.py` (do not edit by hand; run it again). "
         f"{os.cpu_count()} cores, {args.seconds:.0f} s runs (window: 2 s after RUNNING "
@@ -222,7 +230,10 @@ def doc_section(results, args, load):
         "pseudo-terminal (no line-rate delay) and regulates at the start pose. Latency: "
         "the hardware node's `answer_latency` (counter read to the DAC write of the first "
         "command answering that reading); log check: the write log's time of that write "
-        "minus the command's `reading_stamp`, seen from outside the node. " + TARGETS,
+        "minus the command's `reading_stamp`, seen from outside the node; the read begins "
+        "at the sim's counter latch and half-way through the serial request. `wake N us`: "
+        "`cpu_dma_latency_us` set to N (a PM QoS request: no CPU idles deeper than it wakes "
+        "from in N us). " + TARGETS,
         "", table(results)])
 
 
@@ -240,15 +251,19 @@ def main(argv=None):
                    choices=["free_running", "sample_triggered"])
     p.add_argument("--executor", default="events", choices=["events", "single_threaded"],
                    help="the executor parameter of hardware, odometry and controller node")
+    p.add_argument("--wake-latency", type=int, nargs="+", default=[-1], metavar="US",
+                   help="cpu_dma_latency_us of the hardware node per run (-1: off)")
+    p.add_argument("--section", default="graph-latency",
+                   help="section of docs/results.md to write (default graph-latency)")
     p.add_argument("--no-doc", action="store_true", help="do not write docs/results.md")
     args = p.parse_args(argv)
     if args.seconds < 6:
         p.error("--seconds must be >= 6 (2 s settle + 1 s tail + a window)")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     cases = [{"backend": b, "graph": g, "rate": r, "sync": s,
-              "executor": args.executor}
+              "executor": args.executor, "wake_us": w}
              for b in args.backends for g in args.graphs for r in args.rates
-             for s in args.modes]
+             for s in args.modes for w in args.wake_latency]
     load0 = os.getloadavg()[0]
     results = []
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
@@ -264,9 +279,9 @@ def main(argv=None):
     if not args.no_doc:
         from tools.results_doc import write_section
 
-        path = write_section(REPO / "docs" / "results.md", "graph-latency",
+        path = write_section(REPO / "docs" / "results.md", args.section,
                              doc_section(results, args, load))
-        print(f"\nwrote section graph-latency of {path}")
+        print(f"\nwrote section {args.section} of {path}")
     return 0
 
 

@@ -74,6 +74,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self.exit_code = None
         self.cfg = None
         self.backend = None
+        self._latch = 0.0  # the backend's latch_fraction
         self.gate = None
         self.decoder = None
         self._timer = None
@@ -132,6 +133,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._offset_warned = False
         self._period = 1.0 / self.cfg.rate_hz
         self.backend = make_backend(self.cfg)
+        self._latch = float(getattr(self.backend, "latch_fraction", 0.0))
         try:
             self.backend.open()
         except BackendError as e:
@@ -284,14 +286,19 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
 
     def _cycle_inner(self):
         self.run_later()  # no answer came: the last cycle's monitoring goes out now
-        # The reading is stamped as it begins: the counters latch then (the sim backend
-        # steps its plant to that instant, then computes). Stamped after the read, a
-        # preemption inside it on a loaded machine made the stamp ms late for the pose:
-        # the law carried its reference past the robot (0.26 mm spikes in a 0.04 mm RMS).
+        # The reading is stamped when the counters latch (`Backend.latch_fraction` of the
+        # read in: its start for the sim, which steps its plant to that instant and then
+        # computes). Stamped after the read, a preemption inside it on a loaded machine
+        # made the stamp ms late for the pose: the law carried its reference past the
+        # robot (0.26 mm spikes in a 0.04 mm RMS).
         now = t_read = time.monotonic()
         stamp = self.get_clock().now() + self._stamp_offset
         dt, extra = self._stats.tick(now, self._period)
         raw = self.backend.read_counts()
+        if self._latch:
+            lag = (time.monotonic() - now) * self._latch
+            t_read += lag
+            stamp += Duration(nanoseconds=int(lag * 1e9))
         reading = self.decoder.update(raw, dt)
         if reading.faults & EncoderFault.JUMP:
             self._stats.counts["jumps"] += 1

@@ -80,7 +80,27 @@ def test_the_hardware_node_offers_the_options_off_by_default():
     from omni_polar_hw.node_config import DEFAULTS, build
 
     assert {n: DEFAULTS[n] for n in realtime.NAMES} == {
-        "realtime_priority": 0, "cpu_affinity": "", "lock_memory": False}
+        "realtime_priority": 0, "cpu_affinity": "", "lock_memory": False,
+        "cpu_dma_latency_us": -1}
     assert build({"realtime_priority": 20}).realtime["realtime_priority"] == 20
     with pytest.raises(ParameterError, match="realtime_priority"):
         build({"realtime_priority": 100})
+
+
+def test_the_wake_latency_request_is_written_and_held(tmp_path, monkeypatch):
+    # A plain file stands in for /dev/cpu_dma_latency: the kernel reads one native int32.
+    device = tmp_path / "cpu_dma_latency"
+    device.write_bytes(b"")
+    monkeypatch.setattr(realtime, "PM_QOS_DEVICE", str(device))
+    held = len(realtime._held)
+    assert realtime.apply({"cpu_dma_latency_us": 0}) == ["cpu_dma_latency 0 us"]
+    assert device.read_bytes() == (0).to_bytes(4, sys.byteorder)
+    assert len(realtime._held) == held + 1  # kept open: closing it would withdraw the request
+    os.close(realtime._held.pop())
+    assert realtime.apply({"cpu_dma_latency_us": -1}) == []  # off: nothing opened
+
+
+def test_a_refused_wake_latency_request_names_the_parameter(tmp_path):
+    with pytest.raises(realtime.RealtimeError,
+                       match=r"cpu_dma_latency_us=0 was refused .*No such file.*udev"):
+        realtime.hold_wake_latency(0, device=str(tmp_path / "missing" / "cpu_dma_latency"))

@@ -16,10 +16,18 @@ one process):
   ctypes, so no page of the process is swapped out under the loop. Python
   still allocates as it runs; locking keeps those pages resident too.
 
-A fourth row, ``executor`` ("events", default, or "single_threaded"), picks
+- ``cpu_dma_latency_us`` (-1 = off, 0-10000): a PM QoS request through
+  ``/dev/cpu_dma_latency``, held while the process runs: no CPU sleeps in
+  an idle state it takes longer than that to wake from. Every sample wakes a
+  process on another core, and a core in a deep idle state (or a virtual
+  CPU halted by its hypervisor) wakes late: on a 2-core VM at 100 Hz, 0
+  took the graph's read->write p50 from 3.2-3.5 ms to 2.1-3.0 ms. The
+  request is system-wide, so one process of the graph is enough.
+
+A fifth row, ``executor`` ("events", default, or "single_threaded"), picks
 the executor of the node's loop (`omni_polar_control.nodes.ros_shutdown.make_executor`).
 
-Each of the three is applied once at start, before the loop, to every thread the process
+Each of the four is applied once at start, before the loop, to every thread the process
 has then (the executor's and the DDS middleware's; threads started later
 inherit it); a refusal raises
 `RealtimeError` naming the parameter and what to change (``ulimit -r``,
@@ -31,6 +39,7 @@ import ctypes
 import ctypes.util
 import errno
 import os
+import struct
 import threading
 
 from omni_polar_control.core.errors import ParameterError
@@ -44,12 +53,18 @@ REALTIME = (
           "-", read_only=True),
     Param("lock_memory", False, "mlockall: keep every page of the process in RAM "
           "(needs ulimit -l or CAP_IPC_LOCK)", "-", read_only=True),
+    Param("cpu_dma_latency_us", -1, "PM QoS: CPUs wake from idle within this while the "
+          "process runs (/dev/cpu_dma_latency; 0 = no deep idle states); -1 = off (needs "
+          "write access to /dev/cpu_dma_latency)", "us", -1, 10000, True),
     Param("executor", "events", "events: rclpy's EventsExecutor (about 0.3 ms less per "
           "message); single_threaded: the SingleThreadedExecutor", "-", read_only=True,
           choices=("events", "single_threaded")),
 )
 #: The rows `apply` acts on (``executor`` is the node's main loop's choice).
-NAMES = ("realtime_priority", "cpu_affinity", "lock_memory")
+NAMES = ("realtime_priority", "cpu_affinity", "lock_memory", "cpu_dma_latency_us")
+#: The kernel's PM QoS device for the CPUs' wake-up latency.
+PM_QOS_DEVICE = "/dev/cpu_dma_latency"
+_held = []  # the open PM QoS requests: closing the file would withdraw one
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
 
@@ -133,6 +148,10 @@ def apply(values):
                                 "limit (ulimit -l unlimited, or memlock in "
                                 "/etc/security/limits.conf) or grant CAP_IPC_LOCK")
         done.append("memory locked")
+    wake = int(values.get("cpu_dma_latency_us", -1))
+    if wake >= 0:
+        hold_wake_latency(wake)
+        done.append(f"cpu_dma_latency {wake} us")
     prio = int(values.get("realtime_priority", 0))
     if prio:
         try:
@@ -147,6 +166,28 @@ def apply(values):
                 from None
         done.append(f"SCHED_FIFO priority {prio}")
     return done
+
+
+def hold_wake_latency(microseconds, device=None):
+    """Ask the kernel to keep the CPUs' wake-up latency under ``microseconds`` [us].
+
+    The request holds while this process keeps the device open (until it
+    exits). Raises `RealtimeError` (``cpu_dma_latency_us``) when the device
+    cannot be written.
+    """
+    device = device or PM_QOS_DEVICE
+    try:
+        fd = os.open(device, os.O_WRONLY)
+        try:
+            os.write(fd, struct.pack("i", int(microseconds)))
+        except OSError:
+            os.close(fd)
+            raise
+    except OSError as e:
+        raise RealtimeError("cpu_dma_latency_us", microseconds,
+                            f"was refused ({device}: {e.strerror}): run as root, or give "
+                            "the robot's user write access to it (a udev rule)") from None
+    _held.append(fd)
 
 
 def _threads():

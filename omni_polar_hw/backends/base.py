@@ -51,6 +51,12 @@ class Backend(abc.ABC):
 
     #: Short name used in parameters and diagnostics.
     name = "abstract"
+    #: Where in `read_counts` the counters latch, as a fraction of its duration: the
+    #: reading's stamp and the start of its read->write latency. 0: as it begins (a
+    #: register read whose first access latches; the sim, which steps its plant to that
+    #: instant first); 0.5: a request a board answers (it latches on the request's
+    #: arrival, about half the round trip in).
+    latch_fraction = 0.0
 
     @abc.abstractmethod
     def open(self):

@@ -55,6 +55,7 @@ class SerialBackend(Backend):
     """
 
     name = "serial"
+    latch_fraction = 0.5  # the board latches on the request: half the round trip in
 
     def __init__(self, config, zero):
         self.config = config
