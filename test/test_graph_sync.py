@@ -22,7 +22,9 @@ is read back as ``bag_report`` does.
   adaptive law: 1.08 mm offline, the graph 1.08 mm, and 1.34 mm on a machine at
   load 5 that made it miss a hundred samples. Given only the p50 latency as one
   delay, the platform law offline gave 0.033 mm against the graph's 0.069 mm on a
-  CI machine whose answers took 7.2 ms at p50 and 25 ms at p99.)
+  CI machine whose answers took 7.2 ms at p50 and 25 ms at p99; the cause was
+  the readings' stamps, taken after the sim's plant step (now at the counters'
+  latch), not the delay model.)
 """
 
 import subprocess

@@ -27,9 +27,10 @@ one process):
 A fifth row, ``executor`` ("events", default, or "single_threaded"), picks
 the executor of the node's loop (`omni_polar_control.nodes.ros_shutdown.make_executor`).
 
-Each of the four is applied once at start, before the loop, to every thread the process
-has then (the executor's and the DDS middleware's; threads started later
-inherit it); a refusal raises
+Each of the four is applied once at start, before the loop; the first three
+to every thread the process has then (the executor's and the DDS
+middleware's; threads started later inherit it), the PM QoS request for as
+long as the process lives; a refusal raises
 `RealtimeError` naming the parameter and what to change (``ulimit -r``,
 ``ulimit -l``, ``CAP_SYS_NICE``, ``CAP_IPC_LOCK``): a robot that asked for a
 real-time loop must not silently run without one.

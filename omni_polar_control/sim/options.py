@@ -173,8 +173,8 @@ class SimOptions:
         if self.latency_trace_s is not None:
             trace = self.latency_trace_s
             if not isinstance(trace, tuple) or not trace \
-                    or any(not (v >= 0.0) and not math.isnan(v) for v in trace):
-                raise ParameterError("latency_trace_s", trace,
+                    or not all(_latency_ok(v) for v in trace):
+                raise ParameterError("latency_trace_s", _summary(trace, _latency_ok),
                                      "must be a non-empty tuple of latencies >= 0 [s] "
                                      "(inf or NaN: no answer)")
             if self.delay_steps or self.delay_s:
@@ -183,7 +183,7 @@ class SimOptions:
         if self.interval_trace_s is not None:
             trace = self.interval_trace_s
             if not isinstance(trace, tuple) or not trace or not all(v > 0.0 for v in trace):
-                raise ParameterError("interval_trace_s", trace,
+                raise ParameterError("interval_trace_s", _summary(trace, lambda v: v > 0.0),
                                      "must be a non-empty tuple of intervals > 0 [s]")
             if self.latency_trace_s is None:
                 raise ParameterError("interval_trace_s", "(a trace)",
@@ -229,6 +229,18 @@ class SimPlant:
     params_at: object
     f_constant: tuple
     f_value: float
+
+
+def _latency_ok(v):
+    return v >= 0.0 or math.isnan(v)  # inf and NaN: no answer
+
+
+def _summary(trace, ok):
+    """Return a trace as an error message shows it: type, length, first values not ``ok``."""
+    if not isinstance(trace, (tuple, list)) or not trace:
+        return trace
+    bad = [v for v in trace if not ok(v)][:3]
+    return f"{type(trace).__name__} of {len(trace)} values" + (f", e.g. {bad}" if bad else "")
 
 
 def make_sim_plant(scenario, opts, geometry, initial_pose):
