@@ -229,7 +229,7 @@ def test_a_controller_that_fell_behind_answers_the_newest_pose(tmp_path):
                 os.kill(proc.pid, signal.SIGCONT)
             # The feeder stays paused: nothing newer than the burst can be answered. A
             # starved listener (the full suite, a busy core) heard the answer after 0.3 s.
-            wait_for(lambda: first + 4 in answered_since(first - 1), 3.0)
+            wait_for(lambda f=first: f + 4 in answered_since(f - 1), 3.0)
             time.sleep(0.05)  # an answer to an older one of the burst would be out by now
             burst = answered_since(first - 1)
             assert first + 4 in burst and len(burst) <= 2, (first, sorted(burst))
