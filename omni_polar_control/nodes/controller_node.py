@@ -224,10 +224,11 @@ class ControllerNode(Node):
         self.sub_pose = self.create_subscription(PolarPose, "polar_pose", self.on_pose, newest)
         self.sub_wheels = self.create_subscription(WheelState, "wheel_states", self.on_wheels,
                                                    qos_profile_sensor_data)
-        # The reference too: the newest only. Reliable and ten deep, it was once in a dozen
-        # 3 s stops of this process (SIGSTOP, two busy loops) never taken again by the
-        # EventsExecutor: the law held 0 V for good on a stale reference that kept arriving.
-        self.create_subscription(PolarReference, "reference", self.on_reference, newest)
+        # The reference stays reliable and ten deep. Best-effort and one deep, a CI run saw
+        # 24 V on resuming after a 3 s SIGSTOP of this process and commands for 1 s after
+        # the trajectory node was killed; reliable, it was once in a dozen such stops under
+        # two busy loops never taken again (0 V for good: safe, but the robot stays).
+        self.create_subscription(PolarReference, "reference", self.on_reference, 10)
         if self.sync is SyncMode.SAMPLE_TRIGGERED:
             self.create_timer(fixed["input_timeout_s"] / 4.0, self.watchdog)
         else:
