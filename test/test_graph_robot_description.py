@@ -104,7 +104,10 @@ def test_override_of_l_reaches_controller_odometry_and_plant(tmp_path):
     first, last = both[0], both[-1]
     true_theta = np.unwrap([yaw(truth[t]) for t in both])
     d_theta = true_theta[-1] - true_theta[0]
-    assert d_theta > 1.0, d_theta
+    # The window heard on all three topics: a listener whose polar_pose match came late
+    # (a CI run) had 0.66 rad of the turn. From 0.5 rad an L of 0.23 still shows 0.04 rad
+    # in the odometry's heading, four times the bound below.
+    assert d_theta > 0.5, d_theta
     d_phi = np.subtract(wheels[last].angle, wheels[first].angle).sum()
     plant_l = R * d_phi / (3.0 * d_theta)
     # Quantization: 3 counts of 2 pi / 24000 in 20+ rad of wheel angle: < 1e-4 relative;
