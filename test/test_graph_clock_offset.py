@@ -38,6 +38,7 @@ PARAMS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))
                       "config", "sim.yaml")
 INPUT_TIMEOUT = 0.1    # controller input_timeout_s (config/sim.yaml)
 COMMAND_TIMEOUT = 0.2  # hardware command_timeout_s (config/sim.yaml)
+REF_PERIOD = 0.01      # 1 / trajectory_node rate_hz (config/sim.yaml)
 
 
 def _t(msg):
@@ -167,8 +168,11 @@ def test_ages_hold_with_clocks_apart(graphs, offset):
     assert ControllerState.HOLD_INPUT_STALE in reasons, reasons
     # It arrived after it was sent, and the rule is "arrived longer ago than 0.1 s": no hold
     # before that, and no law step after it until the trajectory is back. (Judged from both
-    # sides, so a controller_state the listener lost cannot pass a late hold.)
-    assert holds[0] - t_last_ref > INPUT_TIMEOUT - 1e-3, holds[0] - t_last_ref
+    # sides, so a controller_state the listener lost cannot pass a late hold.) The last
+    # reference sent may never reach the controller: the trajectory node is stopped right
+    # after it, and a lost sample is not resent by a stopped writer. The hold then counts
+    # from the one before, a reference period earlier (96.7 and 97.2 ms seen in CI runs).
+    assert holds[0] - t_last_ref > INPUT_TIMEOUT - REF_PERIOD - 1e-3, holds[0] - t_last_ref
     late = [t - t_last_ref for t, m in states if m.status == ControllerState.STATUS_RUNNING
             and t - t_last_ref > INPUT_TIMEOUT + 0.06]
     assert not late, late
