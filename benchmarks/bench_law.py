@@ -96,14 +96,14 @@ class _Recorder:
         return self._inner.step(measurement, reference, dt)
 
 
-def recorded_run_us(repeat=3, jitter=0.0):
+def recorded_run_us(jitters=(0.0,), repeat=3):
     """Return the platform step's cost over a recorded closed-loop run [us/step], and its length.
 
     The run is simulated once with the inputs recorded; each repeat replays them
-    through a fresh controller (its resets included) and the best is kept.
-    ``jitter`` (relative standard deviation) varies each step's ``dt`` as the
-    graph's read stamps do (its law takes ``dt`` from them, so what depends on
-    ``dt`` is computed again every step).
+    through a fresh controller (its resets included) and the best is kept, once
+    per entry of ``jitters`` (relative standard deviation by which each step's
+    ``dt`` varies, as the graph's read stamps vary it: its law takes ``dt`` from
+    them, so what depends on ``dt`` is computed again every step).
     """
     from omni_polar_control.plants.base import PlantKind
     from omni_polar_control.plants.platform import PlatformParams
@@ -117,21 +117,24 @@ def recorded_run_us(repeat=3, jitter=0.0):
     opts = SimOptions(real_encoders=True, delay_steps=1,
                       platform=PlatformParams(geometry=cfg.geometry))
     simulate(sc, kind, cfg, opts, controller=rec)
-    rng = np.random.default_rng(0)
-    calls = [(m, r, a if r is None else a * (1.0 + jitter * rng.standard_normal()))
-             for m, r, a in rec.calls]
-    steps = sum(1 for c in calls if c[1] is not None)
-    best = math.inf
-    for _ in range(repeat):
-        ctl = make_controller(kind, cfg)
-        start = time.perf_counter()
-        for meas, ref, arg in calls:
-            if ref is None:
-                ctl.reset(meas, arg)
-            else:
-                ctl.step(meas, ref, arg)
-        best = min(best, time.perf_counter() - start)
-    return best / steps * 1e6, steps
+    steps = sum(1 for c in rec.calls if c[1] is not None)
+    costs = []
+    for jitter in jitters:
+        rng = np.random.default_rng(0)
+        calls = [(m, r, a if r is None else a * (1.0 + jitter * rng.standard_normal()))
+                 for m, r, a in rec.calls]
+        best = math.inf
+        for _ in range(repeat):
+            ctl = make_controller(kind, cfg)
+            start = time.perf_counter()
+            for meas, ref, arg in calls:
+                if ref is None:
+                    ctl.reset(meas, arg)
+                else:
+                    ctl.step(meas, ref, arg)
+            best = min(best, time.perf_counter() - start)
+        costs.append(best / steps * 1e6)
+    return costs, steps
 
 
 def _commit():
@@ -238,10 +241,9 @@ def main(argv=None):
         ratio = steps_us[kind] / steps_us[ControllerKind.ADAPTIVE]
         print(f"controller.step {kind.name:<13}: {steps_us[kind]:7.2f} us/call "
               f"({ratio:.2f} x adaptive)")
-    run_us, run_steps = recorded_run_us()
+    (run_us, stamped_us), run_steps = recorded_run_us(jitters=(0.0, 0.03))
     print(f"controller.step PLATFORM over a recorded run ({run_steps} steps): "
           f"{run_us:7.2f} us/step")
-    stamped_us, _ = recorded_run_us(jitter=0.03)
     print(f"  the same, dt varied by 3 % (the graph's stamps): {stamped_us:7.2f} us/step")
     if cli.doc is not None:
         print(f"wrote {write_doc(cli.doc, _row(cli.doc, steps_us, run_us, stamped_us))}")
