@@ -46,6 +46,7 @@ unless ``--no-doc``.
 
 import argparse
 import bisect
+import contextlib
 import math
 import os
 import pathlib
@@ -135,6 +136,8 @@ def run_case(case, seconds, domain, workdir):
     board, port = start_board() if case["backend"] == "serial" else (None, None)
     lis = Listener(domain, {"wheel_states": WheelState, "controller_state": ControllerState,
                             "wheel_voltage_cmd": WheelVoltages})
+    if os.environ.get("BENCH_NICE", "1") == "1":
+        quiet_listener()
     cmd = [executable("bringup"), *bringup_cmd(case, seconds, wlog, port)]
     proc = start(cmd, domain, log_path=workdir / f"bringup_{tag}.log")
     try:
@@ -176,6 +179,20 @@ def run_case(case, seconds, domain, workdir):
             "ctrl_over": 100.0 * (cs[-1].overruns - cs[0].overruns) / max(1, len(cs)),
             "hw_over": 100.0 * sum(1 for m in ws if m.faults & WheelState.FAULT_OVERRUN)
             / max(1, len(ws)), "heard": len(ws)}
+
+
+def quiet_listener():
+    """Put this process's threads but the main one (the listener's) at nice 19.
+
+    The listener hears each sample's messages at the instants the graph is busy
+    with them; on two cores it would take a core from the path it measures. Nice
+    is per thread on Linux; the main thread, which starts bringup, keeps its own.
+    """
+    main = os.getpid()
+    for tid in os.listdir("/proc/self/task"):
+        if int(tid) != main:
+            with contextlib.suppress(OSError):
+                os.setpriority(os.PRIO_PROCESS, int(tid), 19)
 
 
 def log_check(cmds, writes, t_a, t_b):

@@ -51,6 +51,15 @@ from omni_polar_hw.node_config import PARAMETERS, BackendKind, build, make_backe
 from omni_polar_hw.safety import CommandGate, Fault
 from omni_polar_hw.sample_sync import AnswerTracker, SampledWrites
 
+#: Where between two reads the backend's `Backend.idle` runs, as a fraction of the
+#: period after the read: after the answer has normally been written (about a fifth
+#: of a period in), early enough that the idle work is done before the next read,
+#: late enough that little is left for it (the sim's read integrates a quarter period).
+IDLE_PHASE = 0.75
+#: Above this period the loop is not about latency, and activation would wait too long
+#: to phase the idle call (a quarter period).
+MAX_IDLE_PERIOD_S = 0.05
+
 OK = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
 ERROR = TransitionCallbackReturn.ERROR
@@ -78,6 +87,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self.gate = None
         self.decoder = None
         self._timer = None
+        self._idle_timers = []     # the backend's idle call, phased between reads
         self._estopped = False
         self._log = None
         self._stats = hw_messages.CycleStats()
@@ -163,7 +173,19 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._stats.restart()
         self._writes.restart()
         self.gate.set_active(True)
-        self._timer = self.create_timer(1.0 / self.cfg.rate_hz, self._cycle)
+        if self.backend.uses_idle and self._period <= MAX_IDLE_PERIOD_S:
+            # A timer fires at its creation + k periods, on schedule whatever its callbacks'
+            # delays: the idle timer first, the loop's (1 - IDLE_PHASE) of a period later.
+            idle_timer = self.create_timer(self._period, self._idle)
+            start = time.monotonic()
+            time.sleep((1.0 - IDLE_PHASE) * self._period)
+            self._timer = self.create_timer(self._period, self._cycle)
+            self._idle_timers = [idle_timer]
+            phase = 1.0 - (time.monotonic() - start) / self._period
+            if abs(phase - IDLE_PHASE) > 0.1:  # the sleep overslept (a stall): it still works
+                self.get_logger().info(f"idle call at {phase:.2f} of a period after the reads")
+        else:
+            self._timer = self.create_timer(self._period, self._cycle)
         self.get_logger().info(
             f"active: {self.cfg.backend.value} backend at {self.cfg.rate_hz} Hz, "
             f"{self.cfg.sync.value}")
@@ -199,10 +221,11 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
     def _stop_loop(self):
         if self.gate is not None:
             self.gate.set_active(False)
-        if self._timer is not None:
-            self._timer.cancel()
-            self.destroy_timer(self._timer)
-            self._timer = None
+        for timer in [self._timer, *self._idle_timers]:
+            if timer is not None:
+                timer.cancel()
+                self.destroy_timer(timer)
+        self._timer, self._idle_timers = None, []
 
     def _publish_last(self):
         """Publish one last wheel state: the latched faults, e-stop and ``FAULT_INACTIVE``."""
@@ -335,6 +358,16 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
                 vel = None if vel is None else tuple(float(v) for v in vel)
                 self.later(lambda: self.pub_pose.publish(hw_messages.fill_true_pose(
                     self._Odometry(), stamp, pose, vel, self._odom_frame, self._frame)))
+
+    def _idle(self):
+        """Let the backend work off the sample's path (the sim: its plant to now)."""
+        if self.gate is None or not self.gate.active:
+            return
+        try:
+            self.backend.idle()
+        except BackendError as e:
+            self._stats.counts["backend_errors"] += 1
+            self._fault(Fault.BACKEND, f"backend error: {e}")
 
     def later(self, fn):
         """Run ``fn`` (monitoring work) now, or with ``defer_monitoring`` after the answer."""

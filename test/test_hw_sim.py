@@ -148,3 +148,38 @@ def test_sim_plant_parameter_chooses_the_plant(monkeypatch):
     sim = make_backend(cfg)
     with pytest.raises(BackendError, match="rigid_body"):
         sim.open()
+
+
+def test_idle_moves_the_integration_off_the_read_and_changes_nothing():
+    # The hardware node calls idle() between an answer and the next read. Splitting the
+    # held-voltage integration at another instant is the same ZOH physics: the counts of
+    # a run with idle calls at 0.75 of each period equal those of one without, and the
+    # plant is already at the idle instant before the read that follows.
+    cfg = SimConfig(f=(0.0, 0.0, 0.0), coulomb_friction=False)
+    runs = []
+    for with_idle in (False, True):
+        clk = FakeClock()
+        sim = SimBackend(cfg, STAGE, clock=clk)
+        assert sim.uses_idle
+        sim.open()
+        raws = []
+        for k in range(200):
+            clk.t = k * 0.01
+            raws.append(sim.read_counts())
+            pose = sim.true_pose()  # of the read instant
+            clk.t += 0.002
+            sim.write_outputs(STAGE.encode([6.0 * math.sin(k / 20), 3.0, -4.0]))
+            if with_idle:
+                clk.t = k * 0.01 + 0.0075
+                sim.idle()
+                assert sim.t == pytest.approx(clk.t, abs=1e-12)
+        runs.append((raws, pose))
+    assert runs[0][0] == runs[1][0]
+    assert np.allclose(runs[0][1], runs[1][1], atol=1e-9)
+
+
+def test_idle_is_a_no_op_when_closed():
+    clk = FakeClock()
+    sim = SimBackend(SimConfig(), STAGE, clock=clk)
+    sim.idle()  # before open: nothing to advance, no error
+    assert sim.t == 0.0

@@ -196,6 +196,18 @@ class SimBackend(Backend):
         if dt > 0:
             self.advance(dt)
 
+    uses_idle = True
+
+    def idle(self):
+        """Advance the plant to now with the held voltages (off the sample's path).
+
+        The same integration as the read's, split at another instant: the voltage
+        is held between writes either way, and a write first advances to its own
+        instant with the voltage before it.
+        """
+        if self._open:
+            self._sync()
+
     def read_counts(self):
         """Advance to now and return the quantised counters (uint32, chip signs)."""
         self._sync()
