@@ -36,6 +36,7 @@ from rclpy.qos import qos_profile_sensor_data
 
 from omni_polar_control.core.errors import OmniPolarError
 from omni_polar_control.nodes import realtime
+from omni_polar_control.nodes.conversions import answer_from_msg
 from omni_polar_control.nodes.ros_params import check_update
 from omni_polar_control.nodes.ros_shutdown import (
     freeze_startup_objects,
@@ -384,15 +385,19 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
     # -- inputs ------------------------------------------------------------------
     def on_command(self, msg):
         """Take a ``WheelVoltages``; sample-triggered, write it now if it answers in time."""
+        if self._writes is not None:
+            self.on_answer(answer_from_msg(msg))
+
+    def on_answer(self, answer):
+        """Take a `omni_polar_control.nodes.conversions.Answer` (`on_command`'s, or direct)."""
         if self._writes is None:
             return
         age = None
-        st = msg.header.stamp
-        if self._check_stamp and (st.sec or st.nanosec):
+        if self._check_stamp and answer.stamp_s is not None:
             # Arrival minus stamp: not an age (the stamp is the controller's clock, maybe
             # another host's); the gate ages commands from arrival and refuses only a gap
             # beyond stamp_tolerance_s. A gap beyond the timeout is a clock offset: say so once.
-            age = (self.get_clock().now().nanoseconds - st.sec * 10**9 - st.nanosec) * 1e-9
+            age = self.get_clock().now().nanoseconds * 1e-9 - answer.stamp_s
             if abs(age) > self.cfg.safety.command_timeout_s and not self._offset_warned:
                 self._offset_warned = True
                 self.get_logger().warn(
@@ -400,8 +405,8 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
                     f"controller's host?): ages count from arrival; beyond "
                     f"{self.cfg.safety.stamp_tolerance_s} s they are not taken "
                     "(/diagnostics: command_stamp_gap_s)")
-        cmd = self._writes.on_command(list(msg.voltage), msg.reading_cycle, time.monotonic(),
-                                      age)
+        cmd = self._writes.on_command(list(answer.voltage), answer.reading_cycle,
+                                      time.monotonic(), age)
         try:
             if cmd is not None:
                 self._write(cmd)

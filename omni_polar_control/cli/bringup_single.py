@@ -107,8 +107,8 @@ def link_direct(hw, odometry, controller):
                       (controller, controller.sub_wheels), (hw, hw.sub_cmd)):
         node.destroy_subscription(sub)
     hw.state_sinks += [controller.on_wheels, odometry.on_wheels]
-    odometry.pose_sinks.append(controller.on_pose)
-    controller.command_sinks.append(hw.on_command)
+    odometry.pose_sinks.append(controller.on_pose_sample)
+    controller.command_sinks.append(hw.on_answer)
 
 
 def _param(text):

@@ -212,7 +212,7 @@ class ControllerNode(Node):
         self.sync = SyncMode.parse(fixed["sync"])
         self.clock = SampleClock(self.period)
         self.pairer = SamplePairer()
-        self.command_sinks = []  # bringup --single-process: called with each command
+        self.command_sinks = []  # bringup --single-process: called with each conv.Answer
         self.cmd_pub = self.create_publisher(WheelVoltages, "wheel_voltage_cmd", 10)
         self.state_pub = self.create_publisher(ControllerState, "controller_state", 10)
         # Best-effort, as wheel_states (the publisher stays reliable): a retransmitted pose
@@ -264,13 +264,17 @@ class ControllerNode(Node):
 
     # --------------------------------------------------------------- inputs
     def on_pose(self, msg):
-        """Keep a valid pose (sample-triggered: step on it); 0 V at once for a refused one."""
-        got = conv.polar_pose_from_msg(msg, self.frame)
+        """Keep a valid ``PolarPose`` (sample-triggered: step on it); 0 V for a refused one."""
+        self.on_pose_sample(conv.pose_sample_from_msg(msg))
+
+    def on_pose_sample(self, sample):
+        """`on_pose` of a `conv.PoseSample` (and the direct call in one process)."""
+        got = conv.pose_from_sample(sample, self.frame)
         if self.sync is SyncMode.FREE_RUNNING or got is None:
-            self._pose_reading = (msg.header.stamp, msg.cycle)
+            self._pose_reading = (sample.stamp, sample.cycle)
             self._keep("pose", got)
             return
-        pair = self.pairer.add_pose(msg.cycle, (got, msg))
+        pair = self.pairer.add_pose(sample.cycle, (got, sample))
         if pair is not None:
             self._on_sample(*pair)
 
@@ -356,8 +360,8 @@ class ControllerNode(Node):
 
     def _on_sample(self, pose, wheels):
         """Sample-triggered: one law step on a reading (each reading once)."""
-        got, msg = pose
-        step = self.clock.accept(msg.cycle, got[0])
+        got, sample = pose
+        step = self.clock.accept(sample.cycle, got[0])
         if step is None:
             return  # seen already, or older than one seen
         self.pose, self.wheels = got, wheels
@@ -365,7 +369,7 @@ class ControllerNode(Node):
         self._sample_arrival = self._arrived["pose"] = self._arrived["wheels"] = now
         self._check_offset("pose", got[0])
         self._check_offset("wheels", wheels[0])
-        self._control(self._now(), step.dt, (msg.header.stamp, msg.cycle), step.skipped)
+        self._control(self._now(), step.dt, (sample.stamp, sample.cycle), step.skipped)
         if step.cycle % 500 == 1 and abs(self.clock.rate_error()) > 0.2:  # rate_hz: a check
             self.get_logger().warn(
                 f"rate_hz is {1.0 / self.period:.1f} Hz but the hardware's readings come at "
@@ -419,10 +423,12 @@ class ControllerNode(Node):
             voltage = out.voltage
         stamp, cycle = reading if reading is not None else (None, 0)
         out_t = now + self.values["stamp_offset_s"]  # 0 but in tests of clock offsets
+        if self.command_sinks:  # one process: the hardware writes it now, message after
+            answer = conv.Answer(tuple(voltage), cycle, stamp, out_t)
+            for sink in self.command_sinks:
+                sink(answer)
         cmd = conv.wheel_voltages_msg(out_t, voltage, self.base_frame, reading_stamp=stamp,
                                       reading_cycle=cycle)
-        for sink in self.command_sinks:  # one process: the hardware writes it now
-            sink(cmd)
         self.cmd_pub.publish(cmd)
         if self.excite and out is not None:
             self.excite_pub.publish(conv.wheel_voltages_msg(

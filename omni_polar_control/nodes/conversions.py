@@ -7,6 +7,7 @@ frame): the caller treats that like a missing input (0 V), never like data.
 """
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -59,6 +60,26 @@ def wheel_state_from_msg(msg):
     return stamp_to_seconds(msg.header.stamp), angle, vel, int(msg.faults)
 
 
+class Answer(NamedTuple):
+    """A command as one process hands it to the hardware, before its message is built.
+
+    The fields of ``WheelVoltages`` the hardware acts on (``bringup
+    --single-process``: building the message first cost about 30 us on the path).
+    """
+
+    voltage: tuple          #: (3,) [V]
+    reading_cycle: int      #: cycle of the reading answered (0: none)
+    reading_stamp: object   #: its ``builtin_interfaces/Time`` (None: none)
+    stamp_s: float          #: the command's own stamp [s] (header.stamp)
+
+
+def answer_from_msg(msg):
+    """Return the `Answer` of a ``WheelVoltages`` (stamp_s None for a zero stamp)."""
+    st = msg.header.stamp
+    t = st.sec + st.nanosec * 1e-9 if (st.sec or st.nanosec) else None
+    return Answer(list(msg.voltage), msg.reading_cycle, msg.reading_stamp, t)
+
+
 def wheel_voltages_msg(t, voltage, frame_id="base_link", reading_stamp=None, reading_cycle=0):
     """Return ``omni_polar_msgs/WheelVoltages`` for ``voltage`` (3,) [V] at ``t`` [s].
 
@@ -95,11 +116,42 @@ def polar_pose_msg(t, z, z_dot, xy, frame_id="odom", cycle=0, stamp=None):
 
 def polar_pose_from_msg(msg, frame_id="odom"):
     """Return ``(t, z (3,))`` or None if non-finite, r < 0 or in another frame."""
-    r, phi, theta = msg.r, msg.phi, msg.theta
-    if msg.header.frame_id != frame_id or not _all_finite(
-            (r, phi, theta, msg.r_dot, msg.phi_dot, msg.theta_dot)) or r < 0:
+    return _usable_pose(stamp_to_seconds(msg.header.stamp), (msg.r, msg.phi, msg.theta),
+                        (msg.r_dot, msg.phi_dot, msg.theta_dot), msg.header.frame_id, frame_id)
+
+
+def _usable_pose(t, z, rates, frame, frame_id):
+    r = z[0]
+    if frame != frame_id or not _all_finite((*z, *rates)) or r < 0:
         return None
-    return stamp_to_seconds(msg.header.stamp), np.array([r, phi, theta], dtype=float)
+    return t, np.array(z, dtype=float)
+
+
+class PoseSample(NamedTuple):
+    """A pose as one process hands it on, before its ``PolarPose`` message is built.
+
+    The fields the controller acts on (``bringup --single-process``: building the
+    message and reading it back cost about 25 us on the path).
+    """
+
+    t: float                #: the reading's stamp [s]
+    z: tuple                #: (r, phi, theta) [m, rad, rad]
+    rates: tuple            #: their rates [m/s, rad/s, rad/s]
+    frame_id: str           #: frame of the pose (the odometry's odom_frame)
+    cycle: int              #: the reading's cycle
+    stamp: object           #: the reading's ``builtin_interfaces/Time``
+
+
+def pose_sample_from_msg(msg):
+    """Return the `PoseSample` of a ``PolarPose``."""
+    return PoseSample(stamp_to_seconds(msg.header.stamp), (msg.r, msg.phi, msg.theta),
+                      (msg.r_dot, msg.phi_dot, msg.theta_dot), msg.header.frame_id,
+                      msg.cycle, msg.header.stamp)
+
+
+def pose_from_sample(sample, frame_id="odom"):
+    """`polar_pose_from_msg` of a `PoseSample`: ``(t, z (3,))`` or None."""
+    return _usable_pose(sample.t, sample.z, sample.rates, sample.frame_id, frame_id)
 
 
 def transform_msg(t, pose, frame_id="odom", child_frame_id="base_link"):

@@ -87,7 +87,7 @@ class OdometryNode(Node):
         self.dropped = 0
         self.corrections = 0
         self._last_stamp = None
-        self.pose_sinks = []  # bringup --single-process: called with each pose published
+        self.pose_sinks = []  # bringup --single-process: called with each conv.PoseSample
         # How odom and /tf go out after the pose: at once; in bringup's hardware process the
         # hardware node's `later`, once the command answering this sample is written.
         self.later = _now
@@ -114,11 +114,14 @@ class OdometryNode(Node):
         pose = self.odo.update(angle, t)
         r, phi = self.odo.polar
         rates = self.odo.polar_rates()
-        polar = conv.polar_pose_msg(t, (r, phi, pose[2]), rates, pose[:2], self.odom_frame,
-                                    msg.cycle, msg.header.stamp)
-        for sink in self.pose_sinks:  # the sample goes on first; monitoring follows
-            sink(polar)
-        self.pose_pub.publish(polar)
+        z = (float(r), float(phi), float(pose[2]))
+        if self.pose_sinks:  # the sample goes on first, its message after
+            sample = conv.PoseSample(t, z, tuple(float(v) for v in rates), self.odom_frame,
+                                     msg.cycle, msg.header.stamp)
+            for sink in self.pose_sinks:
+                sink(sample)
+        self.pose_pub.publish(conv.polar_pose_msg(t, z, rates, pose[:2], self.odom_frame,
+                                                  msg.cycle, msg.header.stamp))
         self.later(lambda: self._publish_odom(t, pose))
 
     def _publish_odom(self, t, pose):
