@@ -36,7 +36,11 @@ from rclpy.qos import qos_profile_sensor_data
 
 from omni_polar_control.core.errors import OmniPolarError
 from omni_polar_control.nodes import realtime
-from omni_polar_control.nodes.conversions import answer_from_msg
+from omni_polar_control.nodes.conversions import (
+    WheelSample,
+    answer_from_msg,
+    wheel_sample_from_msg,
+)
 from omni_polar_control.nodes.ros_params import check_update
 from omni_polar_control.nodes.ros_shutdown import (
     freeze_startup_objects,
@@ -97,7 +101,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._last_cmd = None      # the DacCommand last written
         self._last_state = None    # the WheelState last published (for the last word)
         self._realtime_done = False
-        # Direct calls in one process, each called with every wheel state (bringup
+        # Direct calls in one process, each called with every conv.WheelSample (bringup
         # --single-process: the whole path, before the topic is published; bringup's
         # hardware process: the odometry, after it, with publish_state_first).
         self.state_sinks = []
@@ -244,8 +248,9 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         msg.faults = int(msg.faults) | int(faults)
         msg.answered_cycle, msg.answer_latency = 0, float("nan")
         try:
+            sample = wheel_sample_from_msg(msg)
             for sink in self.state_sinks:
-                sink(msg)
+                sink(sample)
             self.pub_state.publish(msg)
             self.run_later()
         except Exception as e:  # never in the way of the 0 V that follows
@@ -334,22 +339,32 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         if out.command is not None:
             self._write(out.command)
         self._stats.counts["cycles"] = cycle
-        msg = hw_messages.fill_wheel_state(
-            self._WheelState(), stamp, self._frame, cycle, reading, self._last_cmd,
-            out.faults | extra, self._writes.tracker)
+        faults = out.faults | extra
+
+        def message():
+            return hw_messages.fill_wheel_state(
+                self._WheelState(), stamp, self._frame, cycle, reading, self._last_cmd,
+                faults, self._writes.tracker)
+
         if frozen.any():
+            msg = self._last_state = message()
             self.pub_state.publish(msg)
-            self._last_state = msg
             wheels = [i + 1 for i in range(3) if frozen[i]]
             self._fault(Fault.COUNTER_FROZEN, f"counter frozen on wheel(s) {wheels}")
             return
-        # The sample goes on first (direct calls in one process, else the topic); what is
-        # only for monitoring follows.
+        # The sample goes on first (direct calls in one process, its message after; else
+        # the topic); what is only for monitoring follows.
+        msg = message() if self.publish_state_first or not self.state_sinks else None
         if self.publish_state_first:
             self.pub_state.publish(msg)
-        for sink in self.state_sinks:
-            sink(msg)
+        if self.state_sinks:
+            st = stamp.to_msg()
+            sample = WheelSample(st.sec + st.nanosec * 1e-9, reading.angle, reading.velocity,
+                                 int(faults), cycle, st)
+            for sink in self.state_sinks:
+                sink(sample)
         if not self.publish_state_first:
+            msg = msg or message()
             self.pub_state.publish(msg)
         self._last_state = msg
         if self.pub_pose is not None:

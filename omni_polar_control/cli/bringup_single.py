@@ -106,7 +106,7 @@ def link_direct(hw, odometry, controller):
     for node, sub in ((odometry, odometry.sub_wheels), (controller, controller.sub_pose),
                       (controller, controller.sub_wheels), (hw, hw.sub_cmd)):
         node.destroy_subscription(sub)
-    hw.state_sinks += [controller.on_wheels, odometry.on_wheels]
+    hw.state_sinks += [controller.on_wheel_sample, odometry.on_wheel_sample]
     odometry.pose_sinks.append(controller.on_pose_sample)
     controller.command_sinks.append(hw.on_answer)
 

@@ -42,7 +42,7 @@ def link_odometry(hw, odometry):
     """
     odometry.destroy_subscription(odometry.sub_wheels)
     odometry.sub_wheels = None
-    hw.state_sinks.append(odometry.on_wheels)
+    hw.state_sinks.append(odometry.on_wheel_sample)
     hw.publish_state_first = True
     hw.defer_monitoring = True
     odometry.later = hw.later

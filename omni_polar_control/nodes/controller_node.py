@@ -280,14 +280,17 @@ class ControllerNode(Node):
 
     def on_wheels(self, msg):
         """Keep valid wheel speeds (sample-triggered: pair them with their pose)."""
-        got = conv.wheel_state_from_msg(msg)
-        item = None if got is None else (got[0], got[2])
-        if got is not None:
-            self._wheel_faults = got[3]
+        self.on_wheel_sample(conv.wheel_sample_from_msg(msg))
+
+    def on_wheel_sample(self, sample):
+        """`on_wheels` of a `conv.WheelSample` (None: unusable; the direct call in one process)."""
+        item = None if sample is None else (sample.t, sample.velocity)
+        if sample is not None:
+            self._wheel_faults = sample.faults
         if self.sync is SyncMode.FREE_RUNNING or item is None:
             self._keep("wheels", item)
             return
-        pair = self.pairer.add_wheels(msg.cycle, item)
+        pair = self.pairer.add_wheels(sample.cycle, item)
         if pair is not None:
             self._on_sample(*pair)
 

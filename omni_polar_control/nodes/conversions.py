@@ -49,6 +49,27 @@ def quaternion_to_yaw(q):
 
 
 # ------------------------------------------------------------------- wheel state
+class WheelSample(NamedTuple):
+    """A wheel state as one process hands it on, before its ``WheelState`` is built.
+
+    The fields the odometry and the controller act on (``bringup
+    --single-process`` and bringup's hardware process).
+    """
+
+    t: float                #: the reading's stamp [s]
+    angle: np.ndarray       #: (3,) wheel angles [rad]
+    velocity: np.ndarray    #: (3,) wheel speeds [rad/s]
+    faults: int             #: ``WheelState.FAULT_*`` bits
+    cycle: int              #: the reading's cycle
+    stamp: object           #: the reading's ``builtin_interfaces/Time``
+
+
+def wheel_sample_from_msg(msg):
+    """Return the `WheelSample` of a ``WheelState``, or None if unusable (as below)."""
+    got = wheel_state_from_msg(msg)
+    return None if got is None else WheelSample(*got, msg.cycle, msg.header.stamp)
+
+
 def wheel_state_from_msg(msg):
     """Return ``(t, angle (3,), velocity (3,), faults)`` or None if unusable."""
     angle = np.array(msg.angle, dtype=float)

@@ -103,25 +103,28 @@ class OdometryNode(Node):
 
     def on_wheels(self, msg):
         """Integrate one wheel state and publish the poses."""
-        got = conv.wheel_state_from_msg(msg)
-        if got is None or (self._last_stamp is not None and got[0] < self._last_stamp):
+        self.on_wheel_sample(conv.wheel_sample_from_msg(msg))
+
+    def on_wheel_sample(self, sample):
+        """`on_wheels` of a `conv.WheelSample` (None: unusable; the direct call in one process)."""
+        if sample is None or (self._last_stamp is not None and sample.t < self._last_stamp):
             self.dropped += 1
             self.get_logger().warn("dropped an unusable wheel state (non-finite or old)",
                                    throttle_duration_sec=1.0)
             return
-        t, angle, _vel, _faults = got
+        t, angle = sample.t, sample.angle
         self._last_stamp = t
         pose = self.odo.update(angle, t)
         r, phi = self.odo.polar
         rates = self.odo.polar_rates()
         z = (float(r), float(phi), float(pose[2]))
         if self.pose_sinks:  # the sample goes on first, its message after
-            sample = conv.PoseSample(t, z, tuple(float(v) for v in rates), self.odom_frame,
-                                     msg.cycle, msg.header.stamp)
+            out = conv.PoseSample(t, z, tuple(float(v) for v in rates), self.odom_frame,
+                                  sample.cycle, sample.stamp)
             for sink in self.pose_sinks:
-                sink(sample)
+                sink(out)
         self.pose_pub.publish(conv.polar_pose_msg(t, z, rates, pose[:2], self.odom_frame,
-                                                  msg.cycle, msg.header.stamp))
+                                                  sample.cycle, sample.stamp))
         self.later(lambda: self._publish_odom(t, pose))
 
     def _publish_odom(self, t, pose):
