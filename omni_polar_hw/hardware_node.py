@@ -57,12 +57,13 @@ from omni_polar_hw.safety import CommandGate, Fault
 from omni_polar_hw.sample_sync import AnswerTracker, SampledWrites
 
 #: Where between two reads the backend's `Backend.idle` runs, as a fraction of the
-#: period after the read: after the answer has normally been written (about a fifth
-#: of a period in), early enough that the idle work is done before the next read,
-#: late enough that little is left for it (the sim's read integrates a quarter period).
-IDLE_PHASE = 0.75
+#: period after the read: after the answer has normally been written (a fifth to a
+#: half of a period in), early enough that the idle work (the sim: about 20 us per ms
+#: of plant) is done before the next read, late enough that little is left for it
+#: (the sim's read integrates 1.5 ms at 100 Hz, 0.75 ms at 200 Hz).
+IDLE_PHASE = 0.85
 #: Above this period the loop is not about latency, and activation would wait too long
-#: to phase the idle call (a quarter period).
+#: to phase the idle call (1 - IDLE_PHASE of a period).
 MAX_IDLE_PERIOD_S = 0.05
 
 OK = TransitionCallbackReturn.SUCCESS

@@ -140,6 +140,11 @@ class OutputStage:
             raise ParameterError("maps", maps, "must have 3 channel maps")
         self.maps = maps
         self.limits = np.array([m.model_limit for m in maps])
+        self._constants = [
+            (m.sign, m.model_limit, m.card_full_scale / m.model_limit,
+             m.mode is OutputMode.BIPOLAR, m.direction_high_is_negative, m.card_min,
+             m.card_max - m.card_min, 1 << m.bits, m.max_code, m.card_full_scale)
+            for m in maps]
 
     def encode(self, volts):
         """Return the `DacCommand` for ``volts`` (shape (3,), model V).
@@ -147,24 +152,26 @@ class OutputStage:
         Values are clamped to each channel's ``model_limit``; a non-finite
         entry becomes 0 V (callers validate first; this is the last line).
         """
-        # Plain floats: on the command path numpy's calls on 3 values cost more than the
-        # arithmetic (the same IEEE operations, so the same codes).
+        # Plain floats and each channel's constants taken once (`_constants`): on the
+        # command path numpy's calls on 3 values and the attribute lookups cost more than
+        # the arithmetic. The same IEEE operations as the ChannelMap methods, the same codes.
         u = np.asarray(volts, dtype=float).reshape(3).tolist()
-        codes, dirs, applied = [], [], np.zeros(3)
-        for i, m in enumerate(self.maps):
-            x = u[i] if math.isfinite(u[i]) else 0.0
-            ui = m.sign * min(max(x, -m.model_limit), m.model_limit)
-            scale = m.card_full_scale / m.model_limit
-            if m.mode is OutputMode.BIPOLAR:
-                code = m.code_of_card_volts(ui * scale)
-                d = False
-            else:
-                code = m.code_of_card_volts(abs(ui) * scale)
-                d = ui != 0 and (ui < 0) == m.direction_high_is_negative
+        codes, dirs, applied = [], [], []
+        for x, (sign, lim, scale, bipolar, neg, low, span, levels, top, full) in zip(
+                u, self._constants):
+            if not math.isfinite(x):
+                x = 0.0
+            ui = sign * min(max(x, -lim), lim)
+            v = ui * scale if bipolar else abs(ui) * scale
+            code = min(max(round((v - low) / span * levels), 0), top)
+            d = not bipolar and ui != 0 and (ui < 0) == neg
+            out = (low + span * code / levels) * lim / full
+            if not bipolar:
+                out = -abs(out) if d == neg else abs(out)
             codes.append(int(code))
             dirs.append(bool(d))
-            applied[i] = self.decode_channel(i, code, d)
-        return DacCommand(tuple(codes), tuple(dirs), applied)
+            applied.append(sign * out)
+        return DacCommand(tuple(codes), tuple(dirs), np.array(applied))
 
     def decode_channel(self, i, code, direction):
         """Return the model voltage [V] that ``code`` and ``direction`` apply on wheel ``i``."""

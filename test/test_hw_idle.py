@@ -1,7 +1,7 @@
-"""The backend's idle call runs between reads, three quarters of a period after one.
+"""The backend's idle call runs between reads, at its phase of the period after one.
 
 The sim backend integrates its plant there, so the read on the sample's path
-integrates only the last quarter period. The hardware node at 50 Hz on the
+integrates only the rest of the period. The hardware node at 50 Hz on the
 sim backend, spun by an executor of its own context for 0.7 s.
 """
 
@@ -65,6 +65,6 @@ def test_idle_runs_once_between_reads_at_its_phase():
     assert len(reads) >= 20  # 35 expected in 0.7 s
     # One idle per read interval, never two (a late one is not made up twice).
     assert max(between) == 1 and sum(between) >= 0.8 * len(between)
-    # At its phase: 0.75 of 20 ms is 15 ms after the read (median; a stall moves a few).
+    # At its phase: 0.85 of 20 ms is 17 ms after the read (median; a stall moves a few).
     phases.sort()
     assert IDLE_PHASE - 0.15 < phases[len(phases) // 2] < IDLE_PHASE + 0.15

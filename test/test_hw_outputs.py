@@ -99,3 +99,41 @@ def test_slew_limit_and_bypass():
     assert s.value.tolist() == [0.0, 0.0, 0.0]
     off = SlewLimiter(0.0)
     assert off.step([24.0, 0, 0], 0.001)[0] == 24.0
+
+
+def _reference_encode(m, x):
+    """One channel by the ChannelMap methods: what `OutputStage.encode` must give."""
+    x = x if math.isfinite(x) else 0.0
+    ui = m.sign * min(max(x, -m.model_limit), m.model_limit)
+    scale = m.card_full_scale / m.model_limit
+    if m.mode is OutputMode.BIPOLAR:
+        return m.code_of_card_volts(ui * scale), False
+    d = ui != 0 and (ui < 0) == m.direction_high_is_negative
+    return m.code_of_card_volts(abs(ui) * scale), d
+
+
+@pytest.mark.parametrize("maps", [
+    (ChannelMap(),) * 3,
+    (ChannelMap(sign=-1), ChannelMap(model_limit=12.0, bits=12), ChannelMap(card_min=-5.0,
+                                                                               card_full_scale=5.0)),
+    (ChannelMap(mode=OutputMode.MAGNITUDE_DIRECTION, card_min=0.0),
+     ChannelMap(mode=OutputMode.MAGNITUDE_DIRECTION, card_min=0.0, sign=-1,
+                direction_high_is_negative=False),
+     ChannelMap(mode=OutputMode.MAGNITUDE_DIRECTION, card_min=0.0, card_max=5.0,
+                card_full_scale=5.0, bits=16)),
+])
+def test_encode_gives_the_channel_maps_codes_and_voltages(maps):
+    # encode inlines the ChannelMap arithmetic (speed); over random voltages, beyond the
+    # limits and non-finite ones included, it must give their codes, directions and the
+    # voltages decode_channel reads back, bit for bit.
+    stage = OutputStage(maps)
+    rng = np.random.default_rng(3)
+    values = list(rng.uniform(-30.0, 30.0, 600)) + [0.0, -0.0, 24.0, -24.0, math.nan,
+                                                     math.inf, -math.inf, 1e-9, -1e-9]
+    for k in range(0, len(values) - 2, 3):
+        volts = values[k:k + 3]
+        cmd = stage.encode(volts)
+        for i, m in enumerate(maps):
+            code, d = _reference_encode(m, volts[i])
+            assert (cmd.codes[i], cmd.directions[i]) == (code, d)
+            assert cmd.volts[i] == stage.decode_channel(i, code, d)
