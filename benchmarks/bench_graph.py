@@ -23,8 +23,13 @@ Columns
 -------
 latency p50 / p99
     The hardware node's own measurement, ``WheelState.answer_latency`` over the
-    window: monotonic time right after the counter read → right after the DAC
-    write of the first command answering that reading (``reading_cycle``).
+    window: monotonic time of the counter latch → the outputs taking the first
+    command answering that reading (``reading_cycle``). Each backend says where
+    in its read and its write these instants are (``latch_fraction``,
+    ``apply_fraction``): the sim at the start of both (its plant is sampled,
+    and takes the voltage, at the instant the call reads its clock), the
+    serial board half-way through each request (it acts on arrival, then
+    answers).
 log check p50
     The same from outside the node: the write log's wall time of each DAC
     write (``write_log_path``) minus the ``reading_stamp`` of the command it
@@ -39,6 +44,13 @@ overruns
     over the window, % of the controller's / hardware's cycles.
 CPU
     (utime + stime) of bringup and its children over the window, % of a core.
+host probe
+    `host_probe_us` before / after the run: a fixed pure-Python workload, the
+    yardstick of how fast these shared cores run Python at the time.
+
+The listener's threads run at nice 19 (``--listener-nice``): they hear each
+sample's messages at the instants the graph works on them, and on two cores
+would take one from the path they measure.
 
 Writes its section ``graph-latency`` of docs/results.md (`tools/results_doc.py`)
 unless ``--no-doc``.
@@ -126,7 +138,7 @@ def bringup_cmd(case, seconds, wlog, port):
     return cmd
 
 
-def run_case(case, seconds, domain, workdir):
+def run_case(case, seconds, domain, workdir, listener_nice=19):
     """Run one graph; return the case with its figures."""
     from omni_polar_msgs.msg import ControllerState, WheelState, WheelVoltages
     from rosproc import Listener, children_of, executable, read_writes, start, stop, wait_for
@@ -136,8 +148,8 @@ def run_case(case, seconds, domain, workdir):
     board, port = start_board() if case["backend"] == "serial" else (None, None)
     lis = Listener(domain, {"wheel_states": WheelState, "controller_state": ControllerState,
                             "wheel_voltage_cmd": WheelVoltages})
-    if os.environ.get("BENCH_NICE", "1") == "1":
-        quiet_listener()
+    quiet_listener(listener_nice)
+    probe = [host_probe_us()]
     cmd = [executable("bringup"), *bringup_cmd(case, seconds, wlog, port)]
     proc = start(cmd, domain, log_path=workdir / f"bringup_{tag}.log")
     try:
@@ -162,6 +174,7 @@ def run_case(case, seconds, domain, workdir):
             stop(board, sig=signal.SIGTERM)
     if code != 0:
         raise RuntimeError(f"{tag}: bringup exited {code}; see {workdir}")
+    probe.append(host_probe_us())
     hz = os.sysconf("SC_CLK_TCK")
     cpu = sum((ticks_b[p] - ticks_a[p]) for p in pids
               if ticks_a[p] is not None and ticks_b[p] is not None) / hz / (t_b - t_a) * 100
@@ -170,7 +183,7 @@ def run_case(case, seconds, domain, workdir):
     cmds = [m for _, m in lis.get("wheel_voltage_cmd") if m.reading_cycle]
     lat = [m.answer_latency for m in ws if math.isfinite(m.answer_latency)]
     cycles = ws[-1].cycle - ws[0].cycle
-    return {**case, "tag": tag, "cpu": cpu, "cycles": cycles,
+    return {**case, "tag": tag, "cpu": cpu, "cycles": cycles, "probe": probe,
             "lat50": pct(lat, 0.5), "lat99": pct(lat, 0.99),
             "log50": pct(log_check(cmds, read_writes(wlog), t_a, t_b), 0.5),
             "answered": 100.0 * len(lat) / max(1, len(ws)),
@@ -181,8 +194,8 @@ def run_case(case, seconds, domain, workdir):
             / max(1, len(ws)), "heard": len(ws)}
 
 
-def quiet_listener():
-    """Put this process's threads but the main one (the listener's) at nice 19.
+def quiet_listener(nice):
+    """Put this process's threads but the main one (the listener's) at ``nice``.
 
     The listener hears each sample's messages at the instants the graph is busy
     with them; on two cores it would take a core from the path it measures. Nice
@@ -192,7 +205,24 @@ def quiet_listener():
     for tid in os.listdir("/proc/self/task"):
         if int(tid) != main:
             with contextlib.suppress(OSError):
-                os.setpriority(os.PRIO_PROCESS, int(tid), 19)
+                os.setpriority(os.PRIO_PROCESS, int(tid), nice)
+
+
+def host_probe_us(reps=15):
+    """Median time [us] of a fixed pure-Python workload: how fast this host runs now.
+
+    The graph's latency is mostly Python on the path; these machines share their
+    cores, and the same code ran 1.5x slower at times. The probe is the yardstick
+    next to each figure (smaller: a faster host).
+    """
+    times = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        acc = 0.0
+        for i in range(3000):
+            acc += (i * 0.5) ** 0.5
+        times.append(time.perf_counter() - t)
+    return sorted(times)[reps // 2] * 1e6
 
 
 def log_check(cmds, writes, t_a, t_b):
@@ -220,20 +250,22 @@ def _graph(case):
 
 def table(results):
     lines = ["| backend | graph | rate | sync | latency p50 / p99 [ms] | log check p50 [ms] "
-             "| answered [%] | missed [%] / stale | overruns ctrl / hw [%] | CPU [% core] |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| answered [%] | missed [%] / stale | overruns ctrl / hw [%] | CPU [% core] "
+             "| host probe [us] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         lines.append(
             f"| {r['backend']} | {_graph(r)} | {r['rate']:.0f} Hz | {r['sync']} "
             f"| {r['lat50'] * 1e3:.2f} / {r['lat99'] * 1e3:.2f} | {r['log50'] * 1e3:.2f} "
             f"| {r['answered']:.1f} | {r['missed']:.2f} / {r['stale']} "
-            f"| {r['ctrl_over']:.2f} / {r['hw_over']:.2f} | {r['cpu']:.0f} |")
+            f"| {r['ctrl_over']:.2f} / {r['hw_over']:.2f} | {r['cpu']:.0f} "
+            f"| {r['probe'][0]:.0f} / {r['probe'][1]:.0f} |")
     return "\n".join(lines)
 
 
 def doc_section(results, args, load):
-    title = "Graph latency: counter read to DAC write" if args.section == "graph-latency" \
-        else f"Graph latency: counter read to DAC write ({args.section})"
+    title = "Graph latency: counter latch to outputs set" if args.section == "graph-latency" \
+        else f"Graph latency: counter latch to outputs set ({args.section})"
     return "\n".join([
         f"## {title}",
         "",
@@ -245,12 +277,17 @@ def doc_section(results, args, load):
         "in the hardware's); `four`: `--separate-odometry`; `single`: `--single-process`. "
         "The serial backend talks to the emulated board on a "
         "pseudo-terminal (no line-rate delay) and regulates at the start pose. Latency: "
-        "the hardware node's `answer_latency` (counter read to the DAC write of the first "
+        "the hardware node's `answer_latency` (counter latch to the outputs taking the first "
         "command answering that reading); log check: the write log's time of that write "
-        "minus the command's `reading_stamp`, seen from outside the node; the read begins "
-        "at the sim's counter latch and half-way through the serial request. `wake N us`: "
+        "minus the command's `reading_stamp`, seen from outside the node; both instants "
+        "are where the backend says (`latch_fraction`, `apply_fraction`): at the start of "
+        "the sim's read and write, half-way through each serial request. `wake N us`: "
         "`cpu_dma_latency_us` set to N (a PM QoS request: no CPU idles deeper than it wakes "
-        "from in N us). " + TARGETS,
+        "from in N us). The listener's threads run at nice "
+        f"{args.listener_nice} (they hear each sample's messages when the graph is busy with "
+        "them). Host probe: a fixed pure-Python workload before / after the run "
+        "(`host_probe_us`; these cores are shared, and the same code ran 1.5x slower at "
+        "times): compare figures at like probes. " + TARGETS,
         "", table(results)])
 
 
@@ -272,6 +309,8 @@ def main(argv=None):
                    help="cpu_dma_latency_us of the hardware node per run (-1: off)")
     p.add_argument("--section", default="graph-latency",
                    help="section of docs/results.md to write (default graph-latency)")
+    p.add_argument("--listener-nice", type=int, default=19, metavar="N",
+                   help="nice value of the listener's threads (0: as the graph)")
     p.add_argument("--no-doc", action="store_true", help="do not write docs/results.md")
     args = p.parse_args(argv)
     if args.seconds < 6:
@@ -286,9 +325,10 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
         for i, case in enumerate(cases):
             t0 = time.monotonic()
-            r = run_case(case, args.seconds, 100 + i, pathlib.Path(tmp))
+            r = run_case(case, args.seconds, 100 + i, pathlib.Path(tmp), args.listener_nice)
             print(f"# {r['tag']}: {time.monotonic() - t0:.0f} s wall, {r['cycles']} cycles, "
-                  f"{r['heard']} wheel states heard, p50 {r['lat50'] * 1e3:.2f} ms", flush=True)
+                  f"{r['heard']} wheel states heard, p50 {r['lat50'] * 1e3:.2f} ms, host probe "
+                  f"{r['probe'][0]:.0f} / {r['probe'][1]:.0f} us", flush=True)
             results.append(r)
     load = (load0, os.getloadavg()[0])
     print()

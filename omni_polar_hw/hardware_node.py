@@ -90,6 +90,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self.cfg = None
         self.backend = None
         self._latch = 0.0  # the backend's latch_fraction
+        self._apply = 1.0  # and its apply_fraction
         self.gate = None
         self.decoder = None
         self._timer = None
@@ -150,6 +151,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._period = 1.0 / self.cfg.rate_hz
         self.backend = make_backend(self.cfg)
         self._latch = float(getattr(self.backend, "latch_fraction", 0.0))
+        self._apply = float(getattr(self.backend, "apply_fraction", 1.0))
         try:
             self.backend.open()
         except BackendError as e:
@@ -258,12 +260,17 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             self.get_logger().error(f"could not publish the last wheel state: {e!r}")
 
     def _write(self, cmd):
+        start = time.monotonic()
         self.backend.write_outputs(cmd)
+        end = time.monotonic()
+        # When the outputs took it: `Backend.apply_fraction` of the call in.
+        applied = start + (end - start) * self._apply
         self._last_cmd = cmd
         if self._writes is not None:
-            self._writes.written(time.monotonic())
+            self._writes.written(applied)
         if self._log is not None:
-            self._log.write(f"{time.time():.6f} {' '.join(map(str, cmd.codes))} "
+            self._log.write(f"{time.time() - (end - applied):.6f} "
+                            f"{' '.join(map(str, cmd.codes))} "
                             f"{' '.join(f'{v:.6f}' for v in cmd.volts)}\n")
 
     def _write_zero(self):

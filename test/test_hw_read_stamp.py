@@ -1,5 +1,8 @@
 """A reading is stamped when its counters latch: `Backend.latch_fraction` of the read in.
 
+Its answer counts as written when the outputs take it: `Backend.apply_fraction` of
+the write in (the end of the answer's latency).
+
 The hardware node in this process (no executor: its cycle is called by hand),
 the sim backend's read slowed to 20 ms. Stamped after the read, as it once
 was, a preemption inside the read made the stamp late for the counts (on a
@@ -64,3 +67,37 @@ def test_a_request_to_a_board_is_stamped_half_way(node):
     assert SerialBackend.latch_fraction == 0.5
     # Half of the 20 ms read in: 10 ms after it began, give or take the Python around it.
     assert 0.35 < _stamp_within_read(node, 0.5) < 0.65
+
+
+def _applied_within_write(hw, fraction):
+    """Return (the write time the answer is booked at - write start) / write duration."""
+    write = hw.backend.write_outputs
+
+    def slow_write(cmd):
+        time.sleep(READ_S)
+        write(cmd)
+
+    hw.backend.write_outputs = slow_write
+    hw._apply = fraction  # what configure takes from the backend's apply_fraction
+    before = time.monotonic()
+    hw._write(hw.cfg.stage.zero())
+    after = time.monotonic()
+    return (hw._writes._last_write - before) / (after - before)
+
+
+def test_each_backend_says_when_its_outputs_take_a_write():
+    from omni_polar_hw.backends.pio import PioBackend
+    from omni_polar_hw.backends.serial_bridge import SerialBackend
+    from omni_polar_hw.backends.sim import SimBackend
+
+    # The sim's plant takes the voltage from the instant write_outputs reads its clock;
+    # a board sets its outputs on the request's arrival, then acknowledges; a card's
+    # register write is done when the call returns.
+    assert (SimBackend.apply_fraction, SerialBackend.apply_fraction,
+            PioBackend.apply_fraction) == (0.0, 0.5, 1.0)
+
+
+@pytest.mark.parametrize("fraction", [0.0, 0.5, 1.0])
+def test_a_write_is_booked_when_the_outputs_take_it(node, fraction):
+    # 20 ms of write: booked at the fraction of it, give or take the Python around it.
+    assert abs(_applied_within_write(node, fraction) - fraction) < 0.15

@@ -57,6 +57,12 @@ class Backend(abc.ABC):
     #: instant first); 0.5: a request a board answers (it latches on the request's
     #: arrival, about half the round trip in).
     latch_fraction = 0.0
+    #: Where in `write_outputs` the outputs take the new values, as a fraction of its
+    #: duration: the end of the answer's read->write latency. 1: when it returns (the
+    #: default: a register write); 0: as it begins (the sim, whose plant takes the
+    #: voltage from the instant the call reads its clock); 0.5: a request a board
+    #: applies on arrival and then acknowledges.
+    apply_fraction = 1.0
 
     @abc.abstractmethod
     def open(self):

@@ -56,6 +56,7 @@ class SerialBackend(Backend):
 
     name = "serial"
     latch_fraction = 0.5  # the board latches on the request: half the round trip in
+    apply_fraction = 0.5  # and sets its outputs on SET_OUTPUTS's arrival, then acknowledges
 
     def __init__(self, config, zero):
         self.config = config

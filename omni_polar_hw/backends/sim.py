@@ -197,6 +197,7 @@ class SimBackend(Backend):
             self.advance(dt)
 
     uses_idle = True
+    apply_fraction = 0.0  # the written voltage acts from the instant write_outputs reads the clock
 
     def idle(self):
         """Advance the plant to now with the held voltages (off the sample's path).

@@ -20,7 +20,7 @@ uint32 faults              # bit set of FAULT_*
 # Sample clock (see the hardware node): the last command written since the previous
 # wheel_states, the reading it answered and how long after that reading it was written.
 uint64 answered_cycle      # cycle of the reading it answered; 0 = no command written
-float64 answer_latency     # [s] that reading's counter read -> the DAC write; NaN if none
+float64 answer_latency     # [s] that reading's counter latch -> the outputs set; NaN if none
 uint64 missed_samples      # since activation: readings with no answer written within 1.5
                            # periods (the DAC held the last voltage; sample-triggered only)
 uint64 stale_commands      # since activation: commands not written because they answered
