@@ -348,11 +348,12 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             self._write(out.command)
         self._stats.counts["cycles"] = cycle
         faults = out.faults | extra
+        held = self._last_cmd  # what the DAC held over the reading, whenever the message is built
 
         def message():
             return hw_messages.fill_wheel_state(
-                self._WheelState(), stamp, self._frame, cycle, reading, self._last_cmd,
-                faults, self._writes.tracker)
+                self._WheelState(), stamp, self._frame, cycle, reading, held, faults,
+                self._writes.tracker)
 
         if frozen.any():
             msg = self._last_state = message()
