@@ -45,7 +45,7 @@ overruns
 CPU
     (utime + stime) of bringup and its children over the window, % of a core.
 host probe
-    `host_probe_us` before / after the run: a fixed pure-Python workload, the
+    `tools.host_probe.host_probe_us` before / after the run: a fixed pure-Python workload, the
     yardstick of how fast these shared cores run Python at the time.
 
 The listener's threads run at nice 19 (``--listener-nice``): they hear each
@@ -70,6 +70,8 @@ import time
 REPO = pathlib.Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "test"))
 sys.path.insert(0, str(REPO))
+
+from tools.host_probe import host_probe_us  # noqa: E402 - after the path it needs
 
 LSB_V = 0.003  # one DAC step in model volts (48 V over 14 bits: 2.9 mV)
 TARGETS = ("Done when: multi-process p50 <= 2 ms, p99 <= 5 ms, overruns <= 0.1 % of "
@@ -208,23 +210,6 @@ def quiet_listener(nice):
                 os.setpriority(os.PRIO_PROCESS, int(tid), nice)
 
 
-def host_probe_us(reps=15):
-    """Median time [us] of a fixed pure-Python workload: how fast this host runs now.
-
-    The graph's latency is mostly Python on the path; these machines share their
-    cores, and the same code ran 1.5x slower at times. The probe is the yardstick
-    next to each figure (smaller: a faster host).
-    """
-    times = []
-    for _ in range(reps):
-        t = time.perf_counter()
-        acc = 0.0
-        for i in range(3000):
-            acc += (i * 0.5) ** 0.5
-        times.append(time.perf_counter() - t)
-    return sorted(times)[reps // 2] * 1e6
-
-
 def log_check(cmds, writes, t_a, t_b):
     """Return write time - reading stamp for the first write of each reading's answer."""
     cmds = sorted(cmds, key=lambda m: stamp(m.header.stamp))
@@ -286,7 +271,7 @@ def doc_section(results, args, load):
         "from in N us). The listener's threads run at nice "
         f"{args.listener_nice} (they hear each sample's messages when the graph is busy with "
         "them). Host probe: a fixed pure-Python workload before / after the run "
-        "(`host_probe_us`; these cores are shared, and the same code ran 1.5x slower at "
+        "(`tools/host_probe.py`; these cores are shared, and the same code ran 1.5x slower at "
         "times): compare figures at like probes. " + TARGETS,
         "", table(results)])
 

@@ -35,7 +35,8 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # nothing leaves the 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 SECTION = "sample-path-cost"
 PERIOD_S = 0.01
-HEAD = ("| code | commit | Python | sleep p50 / p90 [us] | busy p50 / p90 [us] |")
+HEAD = ("| code | commit | Python | sleep p50 / p90 [us] | busy p50 / p90 [us] "
+        "| host probe [us] |")
 
 
 def build(domain):
@@ -166,7 +167,9 @@ def write_doc(label, row):
         "nodes of `bringup --single-process` on config/sim.yaml in one process, the "
         "hardware cycle called every 10 ms: time from the cycle's start (the reading's "
         "stamp) to the end of the DAC write answering it, 1500 cycles; `sleep` between "
-        "cycles as the graph does, `busy` waiting (warm caches).", "",
+        "cycles as the graph does, `busy` waiting (warm caches). Host probe: "
+        "`tools/host_probe.py` before / after (these cores are shared; the same code ran "
+        "up to 2x slower at times): compare rows at like probes.", "",
         HEAD, "|---" * (HEAD.count("|") - 1) + "|",
         *rows, row])
     return write_section(path, SECTION, text)
@@ -184,7 +187,11 @@ def main(argv=None):
 
     import omni_polar_control
 
+    sys.path.append(str(REPO))  # last: with PYTHONPATH at another checkout, its code is measured
+    from tools.host_probe import host_probe_us
+
     nodes = build(domain=int(os.environ.get("ROS_DOMAIN_ID", "87")))
+    probe = [host_probe_us()]
     try:
         figs = {}
         for busy in (False, True):
@@ -192,6 +199,9 @@ def main(argv=None):
             figs[busy] = (pct(v, 0.5), pct(v, 0.9))
             print(f"{'busy' if busy else 'sleep'}: cycle start -> DAC write p50 "
                   f"{figs[busy][0]:.0f} us, p90 {figs[busy][1]:.0f} us ({len(v)} cycles)")
+        probe.append(host_probe_us())
+        print(f"host probe (tools/host_probe.py) before / after: {probe[0]:.0f} / "
+              f"{probe[1]:.0f} us")
         if cli.stages:
             stages(nodes, cli.cycles)
     finally:
@@ -204,7 +214,7 @@ def main(argv=None):
                                 capture_output=True, text=True).stdout.strip() or "-"
         py = ".".join(map(str, sys.version_info[:3]))
         row = (f"| {cli.doc} | {commit} | {py} | {figs[False][0]:.0f} / {figs[False][1]:.0f} | "
-               f"{figs[True][0]:.0f} / {figs[True][1]:.0f} |")
+               f"{figs[True][0]:.0f} / {figs[True][1]:.0f} | {probe[0]:.0f} / {probe[1]:.0f} |")
         print(f"wrote {write_doc(cli.doc, row)}")
     return 0
 
