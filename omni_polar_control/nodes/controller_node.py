@@ -15,8 +15,10 @@ watchdog timer (every ``input_timeout_s`` / 4) publishes 0 V (HOLD_ZERO,
 answering no reading) while no sample came for ``input_timeout_s``; a
 refused pose or wheel state gives 0 V at once. ``free_running`` is the older
 scheme kept for comparison: a timer at ``rate_hz`` steps on the latest inputs.
-``bringup --single-process`` feeds the node by direct calls (``on_wheels``,
-``on_pose``) and takes its commands the same way (``command_sinks``).
+``bringup --single-process`` feeds the node by direct calls
+(``on_wheel_sample``, ``on_pose_sample``: `conversions.WheelSample`,
+`PoseSample`) and takes its commands the same way (``command_sinks``, a
+`conversions.Answer` before the message is built).
 
 Safety rule: if any input is missing, older than ``input_timeout_s``
 (judged by its arrival on this node's clock: the stamp is the sender's clock,

@@ -5,9 +5,10 @@ Subscribes ``wheel_states`` (sensor-data QoS) and the optional
 ``polar_pose`` and ``odom`` once per wheel state, at once (the sample-triggered
 controller steps on each pose: ``polar_pose`` goes first and carries the wheel
 state's stamp and ``cycle``); serves ``~/set_pose``. ``bringup
---single-process`` hands each pose to the controller by a direct call too
-(``pose_sinks``). The real-time options (`omni_polar_control.nodes.realtime`)
-are applied at start.
+--single-process`` hands each pose to the controller by a direct call first
+(``pose_sinks``, a `conversions.PoseSample`), and bringup's hardware process
+hands it each wheel state (``on_wheel_sample``). The real-time options
+(`omni_polar_control.nodes.realtime`) are applied at start.
 A wheel state with non-finite values, or stamped earlier than the previous
 one, is dropped and counted (no pose is published for it, so the controller
 sees its input go stale and commands 0 V).
