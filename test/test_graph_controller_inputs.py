@@ -178,7 +178,11 @@ def test_a_controller_that_fell_behind_answers_the_newest_pose(tmp_path):
     # answers that, not five old ones in turn (each of which the hardware would refuse as
     # stale, the newest of them only after four law steps). One early take of c+1 while
     # its DDS thread was still reading the burst is allowed: at most two answered, and
-    # the newest among them.
+    # the newest among them. Best-effort samples to a stopped process may be dropped in
+    # transport (a CI run on a starved machine heard nothing of one burst for 3 s, and
+    # its reliable reference 2.4 s late, by a retransmission): a round in which the
+    # newest was not answered is not judged, more than two answers always fail, and
+    # three of at most six rounds must be judged.
     import os
     import signal
 
@@ -214,7 +218,10 @@ def test_a_controller_that_fell_behind_answers_the_newest_pose(tmp_path):
     try:
         log = tmp_path / "controller.log"
         assert wait_for(lambda: len(answered_since(0)) > 50, 20.0), log.read_text()
-        for _ in range(3):
+        judged = 0
+        for _ in range(6):
+            if judged == 3:
+                break
             with lock:
                 run["paused"] = True
                 first = run["cycle"] + 1
@@ -232,11 +239,13 @@ def test_a_controller_that_fell_behind_answers_the_newest_pose(tmp_path):
             wait_for(lambda f=first: f + 4 in answered_since(f - 1), 3.0)
             time.sleep(0.05)  # an answer to an older one of the burst would be out by now
             burst = answered_since(first - 1)
-            assert first + 4 in burst and len(burst) <= 2, (first, sorted(burst))
+            assert len(burst) <= 2, (first, sorted(burst))  # never old ones in turn
+            judged += first + 4 in burst
             with lock:
                 run["cycle"] = first + 4
                 run["paused"] = False
             assert wait_for(lambda f=first: len(answered_since(f + 4)) > 20, 5.0)
+        assert judged == 3, f"only {judged} bursts answered in 6 rounds"
     finally:
         run["on"] = False
         thread.join(1.0)
