@@ -45,8 +45,9 @@ overruns
 CPU
     (utime + stime) of bringup and its children over the window, % of a core.
 host probe
-    `tools.host_probe.host_probe_us` before / after the run: a fixed pure-Python workload, the
-    yardstick of how fast these shared cores run Python at the time.
+    `tools.host_probe.host_probe_us` right before / after the run: 3 ms of a fixed
+    pure-Python workload, how fast these shared cores ran Python at those instants
+    (it flips between about 190 and 320-450 us within seconds here).
 
 The listener's threads run at nice 19 (``--listener-nice``): they hear each
 sample's messages at the instants the graph works on them, and on two cores
@@ -270,9 +271,9 @@ def doc_section(results, args, load):
         "`cpu_dma_latency_us` set to N (a PM QoS request: no CPU idles deeper than it wakes "
         "from in N us). The listener's threads run at nice "
         f"{args.listener_nice} (they hear each sample's messages when the graph is busy with "
-        "them). Host probe: a fixed pure-Python workload before / after the run "
-        "(`tools/host_probe.py`; these cores are shared, and the same code ran 1.5x slower at "
-        "times): compare figures at like probes. " + TARGETS,
+        "them). Host probe: 3 ms of a fixed pure-Python workload right before / after the "
+        "run (`tools/host_probe.py`): how fast these shared cores ran Python at those "
+        "instants (it flips between about 190 and 320-450 us within seconds). " + TARGETS,
         "", table(results)])
 
 

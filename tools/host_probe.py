@@ -7,8 +7,8 @@ def host_probe_us(reps=15):
     """Median time [us] of a fixed pure-Python workload: how fast this host runs now.
 
     The graph's latency is mostly Python on the path; these machines share their
-    cores, and the same code ran 1.5x slower at times. The probe is the yardstick
-    next to each figure (smaller: a faster host).
+    cores, and the same code ran up to 2x slower at times. About 3 ms: it marks the
+    host at the instant it runs (smaller: a faster host), not over a whole run.
     """
     times = []
     for _ in range(reps):
