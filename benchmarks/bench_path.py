@@ -41,29 +41,10 @@ HEAD = ("| code | commit | Python | sleep p50 / p90 [us] | busy p50 / p90 [us] "
 
 def build(domain):
     """Return the four nodes, linked and active, in a context of their own."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
+    sys.path.append(str(REPO / "test"))  # last, as below
+    from rosproc import linked_nodes
 
-    from omni_polar_control.cli.bringup_single import link_direct
-    from omni_polar_control.nodes.controller_node import ControllerNode
-    from omni_polar_control.nodes.odometry_node import OdometryNode
-    from omni_polar_control.nodes.trajectory_node import TrajectoryNode
-    from omni_polar_hw.hardware_node import OK, HardwareNode
-
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain,
-               args=["bench_path", "--ros-args", "--params-file", str(REPO / "config/sim.yaml")])
-    slow = [Parameter("rate_hz", value=1.0)]  # its own timer idle: the script runs the cycle
-    hw = HardwareNode(context=ctx, parameter_overrides=slow)
-    odo, traj, ctl = OdometryNode(context=ctx), TrajectoryNode(context=ctx), \
-        ControllerNode(context=ctx)
-    link_direct(hw, odo, ctl)
-    assert hw.trigger_configure() == OK and hw.trigger_activate() == OK
-    traj.start()
-    ex = SingleThreadedExecutor(context=ctx)
-    for n in (odo, traj, ctl):
-        ex.add_node(n)
+    ctx, ex, hw, _, traj, ctl = linked_nodes(domain, REPO / "config/sim.yaml")
     return ctx, ex, hw, traj, ctl
 
 

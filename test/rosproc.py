@@ -189,3 +189,37 @@ class Listener:
         self._thread.join(2.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+
+
+def linked_nodes(domain_id, params_file):
+    """Make the four nodes of ``bringup --single-process``, linked as it links them, active.
+
+    In a context of their own. The hardware node's timer runs at 1 Hz: the caller
+    runs its cycle (``_cycle_inner``) by hand. Returns ``(context, executor of the
+    other three, hardware, odometry, trajectory, controller)``; the trajectory is
+    started.
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from omni_polar_control.cli.bringup_single import link_direct
+    from omni_polar_control.nodes.controller_node import ControllerNode
+    from omni_polar_control.nodes.odometry_node import OdometryNode
+    from omni_polar_control.nodes.trajectory_node import TrajectoryNode
+    from omni_polar_hw.hardware_node import OK, HardwareNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id,
+               args=["linked", "--ros-args", "--params-file", str(params_file)])
+    hw = HardwareNode(context=ctx, parameter_overrides=[Parameter("rate_hz", value=1.0)])
+    odo, traj, ctl = (OdometryNode(context=ctx), TrajectoryNode(context=ctx),
+                      ControllerNode(context=ctx))
+    link_direct(hw, odo, ctl)
+    if hw.trigger_configure() != OK or hw.trigger_activate() != OK:
+        raise RuntimeError("hardware_node did not activate")
+    traj.start()
+    ex = SingleThreadedExecutor(context=ctx)
+    for n in (odo, traj, ctl):
+        ex.add_node(n)
+    return ctx, ex, hw, odo, traj, ctl

@@ -21,27 +21,10 @@ REPO = pathlib.Path(__file__).resolve().parent.parent
 @pytest.fixture
 def graph():
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
 
-    from omni_polar_control.cli.bringup_single import link_direct
-    from omni_polar_control.nodes.controller_node import ControllerNode
-    from omni_polar_control.nodes.odometry_node import OdometryNode
-    from omni_polar_control.nodes.trajectory_node import TrajectoryNode
-    from omni_polar_hw.hardware_node import OK, HardwareNode
+    from rosproc import linked_nodes
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=61,
-               args=["t", "--ros-args", "--params-file", str(REPO / "config/sim.yaml")])
-    hw = HardwareNode(context=ctx, parameter_overrides=[Parameter("rate_hz", value=1.0)])
-    odo, traj, ctl = OdometryNode(context=ctx), TrajectoryNode(context=ctx), \
-        ControllerNode(context=ctx)
-    link_direct(hw, odo, ctl)
-    assert hw.trigger_configure() == OK and hw.trigger_activate() == OK
-    traj.start()
-    ex = SingleThreadedExecutor(context=ctx)
-    for n in (odo, traj, ctl):
-        ex.add_node(n)
+    ctx, ex, hw, odo, traj, ctl = linked_nodes(61, REPO / "config/sim.yaml")
     yield hw, odo, traj, ctl, ex
     hw.trigger_deactivate()
     for n in (ctl, traj, odo, hw):
