@@ -393,6 +393,8 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         except BackendError as e:
             self._stats.counts["backend_errors"] += 1
             self._fault(Fault.BACKEND, f"backend error: {e}")
+        except Exception as e:  # a bug must still stop the motors, as in the loop
+            self._fault(Fault.BACKEND, f"exception in the idle call: {e!r}")
 
     def later(self, fn):
         """Run ``fn`` (monitoring work) now, or with ``defer_monitoring`` after the answer."""

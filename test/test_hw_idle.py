@@ -68,3 +68,37 @@ def test_idle_runs_once_between_reads_at_its_phase():
     # At its phase: 0.85 of 20 ms is 17 ms after the read (median; a stall moves a few).
     phases.sort()
     assert IDLE_PHASE - 0.15 < phases[len(phases) // 2] < IDLE_PHASE + 0.15
+
+
+def test_an_exception_in_the_idle_call_stops_the_motors():
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from omni_polar_hw.hardware_node import OK, HardwareNode
+    from omni_polar_hw.safety import Fault
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=59)
+    hw = HardwareNode(context=ctx, parameter_overrides=[
+        Parameter("backend", value="sim"), Parameter("exit_on_error", value=False)])
+    try:
+        assert hw.trigger_configure() == OK and hw.trigger_activate() == OK
+        written = []
+        write = hw.backend.write_outputs
+
+        def logged(cmd):
+            written.append(tuple(cmd.volts.tolist()))
+            write(cmd)
+
+        def broken():
+            raise ZeroDivisionError("a bug in the plant")
+
+        hw.backend.write_outputs, hw.backend.idle = logged, broken
+        hw._idle()  # as its timer calls it
+        # Faulted like the loop: 0 V written, the fault latched, the loop stopped.
+        assert written and written[-1] == (0.0, 0.0, 0.0)
+        assert hw._timer is None and hw._idle_timers == []
+        assert "idle call" in hw._fault_text and hw.gate.latched & Fault.BACKEND
+    finally:
+        hw.destroy_node()
+        rclpy.try_shutdown(context=ctx)
