@@ -39,6 +39,7 @@ from omni_polar_control.nodes import realtime
 from omni_polar_control.nodes.conversions import (
     WheelSample,
     answer_from_msg,
+    stamp_to_seconds,
     wheel_sample_from_msg,
 )
 from omni_polar_control.nodes.ros_params import check_update
@@ -49,7 +50,7 @@ from omni_polar_control.nodes.ros_shutdown import (
     try_shutdown,
 )
 from omni_polar_hw import hw_messages
-from omni_polar_hw.backends.base import BackendError
+from omni_polar_hw.backends.base import Backend, BackendError
 from omni_polar_hw.encoders import EncoderDecoder, EncoderFault
 from omni_polar_hw.hw_services import EstopAndDiagnostics
 from omni_polar_hw.node_config import PARAMETERS, BackendKind, build, make_backend
@@ -89,8 +90,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self.exit_code = None
         self.cfg = None
         self.backend = None
-        self._latch = 0.0  # the backend's latch_fraction
-        self._apply = 1.0  # and its apply_fraction
+        self._latch = self._apply = None  # the backend's latch_ and apply_fraction (configure)
         self.gate = None
         self.decoder = None
         self._timer = None
@@ -150,8 +150,8 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._offset_warned = False
         self._period = 1.0 / self.cfg.rate_hz
         self.backend = make_backend(self.cfg)
-        self._latch = float(getattr(self.backend, "latch_fraction", 0.0))
-        self._apply = float(getattr(self.backend, "apply_fraction", 1.0))
+        self._latch = float(self.backend.latch_fraction)
+        self._apply = float(self.backend.apply_fraction)
         try:
             self.backend.open()
         except BackendError as e:
@@ -181,7 +181,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._stats.restart()
         self._writes.restart()
         self.gate.set_active(True)
-        if self.backend.uses_idle and self._period <= MAX_IDLE_PERIOD_S:
+        if type(self.backend).idle is not Backend.idle and self._period <= MAX_IDLE_PERIOD_S:
             # A timer fires at its creation + k periods, on schedule whatever its callbacks'
             # delays: the idle timer first, the loop's (1 - IDLE_PHASE) of a period later.
             idle_timer = self.create_timer(self._period, self._idle)
@@ -368,7 +368,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             self.pub_state.publish(msg)
         if self.state_sinks:
             st = stamp.to_msg()
-            sample = WheelSample(st.sec + st.nanosec * 1e-9, reading.angle, reading.velocity,
+            sample = WheelSample(stamp_to_seconds(st), reading.angle, reading.velocity,
                                  int(faults), cycle, st)
             for sink in self.state_sinks:
                 sink(sample)

@@ -7,6 +7,7 @@ import pytest
 
 from omni_polar_control.core.kinematics import Geometry, wheel_speeds_from_body
 from omni_polar_control.plants.motor import MotorParams
+from omni_polar_hw.backends.base import Backend
 from omni_polar_hw.backends.sim import SimBackend, SimConfig
 from omni_polar_hw.encoders import EncoderConfig
 from omni_polar_hw.outputs import OutputStage
@@ -160,7 +161,7 @@ def test_idle_moves_the_integration_off_the_read_and_changes_nothing():
     for with_idle in (False, True):
         clk = FakeClock()
         sim = SimBackend(cfg, STAGE, clock=clk)
-        assert sim.uses_idle
+        assert type(sim).idle is not Backend.idle  # the hardware node calls it
         sim.open()
         raws = []
         for k in range(200):

@@ -97,7 +97,7 @@ class Answer(NamedTuple):
 def answer_from_msg(msg):
     """Return the `Answer` of a ``WheelVoltages`` (stamp_s None for a zero stamp)."""
     st = msg.header.stamp
-    t = st.sec + st.nanosec * 1e-9 if (st.sec or st.nanosec) else None
+    t = stamp_to_seconds(st) if (st.sec or st.nanosec) else None
     return Answer(list(msg.voltage), msg.reading_cycle, msg.reading_stamp, t)
 
 

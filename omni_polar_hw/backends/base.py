@@ -88,14 +88,12 @@ class Backend(abc.ABC):
         """Return the true pose ``(x, y, theta)`` [m, m, rad], or None off the simulator."""
         return None
 
-    #: Whether `idle` does anything: the hardware node calls it only then.
-    uses_idle = False
-
     def idle(self):
         """Use a quiet moment between an answer and the next read (no-op on hardware).
 
         The sim advances its plant to now here, so the next `read_counts`, which
-        is on the sample's path, integrates only what is left.
+        is on the sample's path, integrates only what is left. The hardware node
+        calls it only for a backend that overrides it.
         """
         return None
 

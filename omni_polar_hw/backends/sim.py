@@ -196,7 +196,6 @@ class SimBackend(Backend):
         if dt > 0:
             self.advance(dt)
 
-    uses_idle = True
     apply_fraction = 0.0  # the written voltage acts from the instant write_outputs reads the clock
 
     def idle(self):
