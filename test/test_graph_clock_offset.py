@@ -22,6 +22,13 @@ them all out) and -0.5 s every input (the controller held). Judged by arrival:
 
 Times are the nodes' own stamps with the known offsets taken off (one machine,
 one clock underneath), never this test's timing.
+
+A stop is judged only when the node that must act ran through it: its own
+messages (and the samples it acts on) stamped with no gap over ``RAN_GAP``.
+On two loaded cores with two graphs at once, a node was seen silent for the
+whole 0.5 s stop of another (its cycle count consecutive across the gap); a
+rule cannot be seen acting in a process that did not run. Each part tries up
+to ``ROUNDS`` stops and at least one must be judged; every judged one must pass.
 """
 
 import os
@@ -39,10 +46,19 @@ PARAMS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))
 INPUT_TIMEOUT = 0.1    # controller input_timeout_s (config/sim.yaml)
 COMMAND_TIMEOUT = 0.2  # hardware command_timeout_s (config/sim.yaml)
 REF_PERIOD = 0.01      # 1 / trajectory_node rate_hz (config/sim.yaml)
+RAN_GAP = 0.04         # [s] the largest gap in a node's stamps that counts as running
+ROUNDS = 4             # stops tried per part until one is judged
 
 
 def _t(msg):
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def _ran(times, t0, t1):
+    """Return True when ``times`` [s] cover ``[t0, t1]`` with no gap over ``RAN_GAP``."""
+    inside = sorted(t for t in times if t0 - RAN_GAP < t < t1 + RAN_GAP)
+    edges = [t0, *inside, t1]
+    return bool(inside) and all(b - a <= RAN_GAP for a, b in zip(edges, edges[1:]))
 
 
 class OffsetGraph:
@@ -51,6 +67,7 @@ class OffsetGraph:
     def __init__(self, offset, log_dir):
         from omni_polar_msgs.msg import (
             ControllerState,
+            PolarPose,
             PolarReference,
             WheelState,
             WheelVoltages,
@@ -68,7 +85,8 @@ class OffsetGraph:
                 self.domain, log_path=os.path.join(log_dir, f"{name}_{self.domain}.log"))
         self.listener = Listener(self.domain, {
             "controller_state": ControllerState, "reference": PolarReference,
-            "wheel_states": WheelState, "wheel_voltage_cmd": WheelVoltages})
+            "wheel_states": WheelState, "wheel_voltage_cmd": WheelVoltages,
+            "polar_pose": PolarPose})
         self.log_dir = log_dir
 
     def close(self):
@@ -138,22 +156,10 @@ def graphs(tmp_path_factory):
             g.close()
 
 
-@pytest.mark.parametrize("offset", list(DOMAINS))
-def test_ages_hold_with_clocks_apart(graphs, offset):
-    from omni_polar_msgs.msg import ControllerState, WheelState
+def _judge_reference_stop(g, offset):
+    """Stop the trajectory node 0.5 s; return None (not judged) or the failures found."""
+    from omni_polar_msgs.msg import ControllerState
 
-    g = graphs[offset]
-    # 1. Inputs flowing: the controller drives and keeps driving, the hardware takes it.
-    assert wait_for(lambda: g.running_for(1.0), 40.0), g.logs()
-    # The listener's match of a topic may complete only at the next discovery announcement
-    # (~3 s; seen after another graph test in the same process): wait for 50 of each.
-    assert g.listener.wait_all(15.0, count=50), g.logs()
-    ws = g.listener.get("wheel_states")[-50:]
-    assert ws and not any(m.faults & WheelState.FAULT_COMMAND_TIMEOUT for _, m in ws), \
-        [m.faults for _, m in ws]
-    assert any(max(abs(v) for v in m.applied_voltage) > 0.05 for _, m in ws), g.logs()
-
-    # 2. The reference stops: the controller holds, input_timeout_s after the last one sent.
     _, t_cont = g.stop_for("trajectory_node", 0.5)
     g.heard_past(t_cont, ("reference", -offset), ("controller_state", offset))
     # The last reference sent before the SIGCONT, from everything heard by now (the
@@ -161,39 +167,103 @@ def test_ages_hold_with_clocks_apart(graphs, offset):
     t_last_ref = max(_t(m) - offset for _, m in g.listener.get("reference")
                      if _t(m) - offset < t_cont)                   # sent, the one clock
     states = [(_t(m) + offset, m) for _, m in g.listener.get("controller_state")
-              if t_last_ref < _t(m) + offset < t_cont]
+              if t_last_ref - 1.0 < _t(m) + offset < t_cont + 1.0]
+    # The controller and the samples it steps on (hardware, odometry) all ran.
+    if not (_ran([t for t, _ in states], t_last_ref, t_cont)
+            and all(_ran([_t(m) - offset for _, m in g.listener.get(topic)], t_last_ref, t_cont)
+                    for topic in ("wheel_states", "polar_pose"))):
+        return None
+    states = [(t, m) for t, m in states if t_last_ref < t < t_cont]
     holds = [t for t, m in states if m.status == ControllerState.STATUS_HOLD_ZERO]
     reasons = {m.hold_reason for _, m in states if m.status == ControllerState.STATUS_HOLD_ZERO}
-    assert holds, g.logs()
-    assert ControllerState.HOLD_INPUT_STALE in reasons, reasons
+    if not holds:
+        return ["no hold while the reference was stopped", g.logs()]
+    failures = []
+    if ControllerState.HOLD_INPUT_STALE not in reasons:
+        failures.append(f"hold reasons {reasons}")
     # It arrived after it was sent, and the rule is "arrived longer ago than 0.1 s": no hold
     # before that, and no law step after it until the trajectory is back. (Judged from both
     # sides, so a controller_state the listener lost cannot pass a late hold.) The last
     # reference sent may never reach the controller: the trajectory node is stopped right
     # after it, and a lost sample is not resent by a stopped writer. The hold then counts
     # from the one before, a reference period earlier (96.7 and 97.2 ms seen in CI runs).
-    assert holds[0] - t_last_ref > INPUT_TIMEOUT - REF_PERIOD - 1e-3, holds[0] - t_last_ref
+    if not holds[0] - t_last_ref > INPUT_TIMEOUT - REF_PERIOD - 1e-3:
+        failures.append(f"hold {holds[0] - t_last_ref:.4f} s after the last reference")
     late = [t - t_last_ref for t, m in states if m.status == ControllerState.STATUS_RUNNING
             and t - t_last_ref > INPUT_TIMEOUT + 0.06]
-    assert not late, late
-    assert wait_for(lambda: g.running_for(0.5), 15.0), g.logs()
+    if late:
+        failures.append(f"law steps after the timeout: {late}")
+    return failures
 
-    # 3. The commands stop: the hardware writes 0 V command_timeout_s after the last one.
+
+def _judge_command_stop(g, offset):
+    """Stop the controller 0.5 s; return None (not judged) or the failures found."""
+    from omni_polar_msgs.msg import WheelState
+
     _, t_cont = g.stop_for("controller_node", 0.5)
     g.heard_past(t_cont, ("wheel_voltage_cmd", offset), ("wheel_states", -offset))
     t_last_cmd = max(_t(m) + offset for _, m in g.listener.get("wheel_voltage_cmd")
                      if _t(m) + offset < t_cont)                   # sent, the one clock
-    after = [(_t(m) - offset, m) for _, m in g.listener.get("wheel_states")
-             if t_last_cmd < _t(m) - offset < t_cont]
+    states = [(_t(m) - offset, m) for _, m in g.listener.get("wheel_states")]
+    # The hardware ran through the stop and took commands up to it.
+    before = [m for t, m in states if t_last_cmd - 0.1 < t <= t_last_cmd]
+    if not (_ran([t for t, _ in states], t_last_cmd, t_cont) and before
+            and not any(m.faults & WheelState.FAULT_COMMAND_TIMEOUT for m in before)):
+        return None
+    after = [(t, m) for t, m in states if t_last_cmd < t < t_cont]
     timed_out = [(t, m) for t, m in after if m.faults & WheelState.FAULT_COMMAND_TIMEOUT]
-    assert timed_out, g.logs()
+    if not timed_out:
+        return ["no command timeout while the controller was stopped", g.logs()]
     t_zero, first = timed_out[0]
-    assert list(first.applied_voltage) == [0.0, 0.0, 0.0], first
+    failures = []
+    if list(first.applied_voltage) != [0.0, 0.0, 0.0]:
+        failures.append(f"first timed-out state applies {list(first.applied_voltage)}")
     # Not before command_timeout_s, and from one cycle + 40 ms after it every state heard
     # (best effort: the listener may miss some) shows the timeout and 0 V.
-    assert t_zero - t_last_cmd > COMMAND_TIMEOUT - 0.01, t_zero - t_last_cmd
+    if not t_zero - t_last_cmd > COMMAND_TIMEOUT - 0.01:
+        failures.append(f"timeout {t_zero - t_last_cmd:.4f} s after the last command")
     late = [(round(t - t_last_cmd, 3), m.faults) for t, m in after
             if t - t_last_cmd > COMMAND_TIMEOUT + 0.05
             and not (m.faults & WheelState.FAULT_COMMAND_TIMEOUT
                      and list(m.applied_voltage) == [0.0, 0.0, 0.0])]
-    assert not late, late
+    if late:
+        failures.append(f"states without the timeout after it: {late}")
+    return failures
+
+
+def _rounds(g, judge, offset):
+    """Stop up to ``ROUNDS`` times until one is judged; return the judged one's failures."""
+    for _ in range(ROUNDS):
+        assert wait_for(lambda: g.running_for(0.5), 15.0), g.logs()
+        failures = judge(g, offset)
+        if failures is not None:
+            return failures
+    pytest.fail(f"none of {ROUNDS} stops judged: a node did not run through any\n{g.logs()}")
+
+
+@pytest.mark.parametrize("offset", list(DOMAINS))
+def test_ages_hold_with_clocks_apart(graphs, offset):
+    from omni_polar_msgs.msg import WheelState
+
+    g = graphs[offset]
+    # 1. Inputs flowing: the controller drives and keeps driving, the hardware takes it.
+    assert wait_for(lambda: g.running_for(1.0), 40.0), g.logs()
+    # The listener's match of a topic may complete only at the next discovery announcement
+    # (~3 s; seen after another graph test in the same process): wait for 50 of each.
+    assert g.listener.wait_all(15.0, count=50), g.logs()
+
+    def taking_commands():
+        ws = g.listener.get("wheel_states")[-50:]
+        return len(ws) == 50 and not any(
+            m.faults & WheelState.FAULT_COMMAND_TIMEOUT for _, m in ws) and any(
+            max(abs(v) for v in m.applied_voltage) > 0.05 for _, m in ws)
+    # 50 states in a row (0.5 s) with the commands taken; judged on the old rule, every
+    # command was 0.5 s old at +0.5 s. A starved graph can miss commands for a while.
+    assert wait_for(taking_commands, 15.0), \
+        [m.faults for _, m in g.listener.get("wheel_states")[-50:]]
+
+    # 2. The reference stops: the controller holds, input_timeout_s after the last one sent.
+    assert _rounds(g, _judge_reference_stop, offset) == []
+    assert wait_for(lambda: g.running_for(0.5), 15.0), g.logs()
+    # 3. The commands stop: the hardware writes 0 V command_timeout_s after the last one.
+    assert _rounds(g, _judge_command_stop, offset) == []
