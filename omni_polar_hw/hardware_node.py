@@ -103,11 +103,10 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._last_cmd = None      # the DacCommand last written
         self._last_state = None    # the WheelState last published (for the last word)
         self._realtime_done = False
-        # Direct calls in one process, each called with every conv.WheelSample (bringup
-        # --single-process: the whole path, before the topic is published; bringup's
-        # hardware process: the odometry, after it, with publish_state_first).
+        # Direct calls in one process, each called with every conv.WheelSample before the
+        # topic is published (bringup --single-process: the whole path; bringup's hardware
+        # process: the odometry, whose pose carries the sample to the controller).
         self.state_sinks = []
-        self.publish_state_first = False
         # With defer_monitoring, what is only for monitoring (sim/true_pose, and whatever
         # the sinks hand to `later`) waits until this cycle's answer is written or the next
         # cycle begins: meanwhile the core is free for the controller (two cores).
@@ -363,19 +362,14 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             return
         # The sample goes on first (direct calls in one process, its message after; else
         # the topic); what is only for monitoring follows.
-        msg = message() if self.publish_state_first or not self.state_sinks else None
-        if self.publish_state_first:
-            self.pub_state.publish(msg)
         if self.state_sinks:
             st = stamp.to_msg()
             sample = WheelSample(stamp_to_seconds(st), reading.angle, reading.velocity,
                                  int(faults), cycle, st)
             for sink in self.state_sinks:
                 sink(sample)
-        if not self.publish_state_first:
-            msg = msg or message()
-            self.pub_state.publish(msg)
-        self._last_state = msg
+        msg = self._last_state = message()
+        self.pub_state.publish(msg)
         if self.pub_pose is not None:
             pose = self.backend.true_pose()
             if pose is not None:  # pose and twist of the read instant, published maybe later

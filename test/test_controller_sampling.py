@@ -115,3 +115,43 @@ def test_no_sample_for_the_input_timeout_gives_zero_volts(node):
     assert list(zero.voltage) == [0.0, 0.0, 0.0] and zero.reading_cycle == 0
     assert states[-1].status == ControllerState.STATUS_HOLD_ZERO
     assert len(node.controller.steps) == 1  # the law did not run for it
+
+
+def carrying(cycle, t, r, faults=0, velocity=(0.0, 0.0, 0.0)):
+    """Return the pose of reading ``cycle``, carrying that reading's wheel state."""
+    from omni_polar_msgs.msg import PolarPose
+
+    pose = PolarPose(r=r, cycle=cycle, x=r, has_wheel_state=True,
+                     wheel_velocity=list(velocity), wheel_faults=faults)
+    pose.header.stamp, pose.header.frame_id = stamp(t), "odom"
+    return pose
+
+
+def test_a_pose_carrying_its_wheel_state_steps_alone(node):
+    from omni_polar_msgs.msg import ControllerState, WheelState
+
+    states = []
+    node.state_pub.publish = states.append
+    now = time.time()
+    reference(node, now)
+    t0 = now - 0.05
+    # No wheel_states message at all: each pose steps the law on its own, once.
+    for k, r in ((1, 0.21), (2, 0.22)):
+        node.on_pose(carrying(k, t0 + 0.01 * k, r))
+    node.on_pose(carrying(2, t0 + 0.02, 0.22))  # a duplicate
+    assert [r for r, _ in node.controller.steps] == [0.21, 0.22]
+    assert [c.reading_cycle for c in node.commands] == [1, 2]
+    # The wheel state's fault bits act as the topic's would: an e-stop holds 0 V, no step.
+    node.on_pose(carrying(3, t0 + 0.03, 0.23, faults=WheelState.FAULT_ESTOP))
+    assert len(node.controller.steps) == 2
+    assert list(node.commands[-1].voltage) == [0.0, 0.0, 0.0]
+    assert states[-1].hold_reason == ControllerState.HOLD_ESTOP
+    # A carried wheel state that is unusable is not stepped on: the pose waits for the
+    # topic's wheel state of its cycle, here refused as well (0 V at once, no step).
+    node.on_pose(carrying(4, t0 + 0.04, 0.24, velocity=(float("nan"), 0.0, 0.0)))
+    assert len(node.controller.steps) == 2 and node.commands[-1].reading_cycle == 3
+    ws = WheelState(cycle=4, angle=[0.0] * 3, velocity=[float("nan"), 0.0, 0.0])
+    ws.header.stamp = stamp(t0 + 0.04)
+    node.on_wheels(ws)
+    assert len(node.controller.steps) == 2
+    assert list(node.commands[-1].voltage) == [0.0, 0.0, 0.0] and node.refused == 1

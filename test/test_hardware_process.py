@@ -1,8 +1,8 @@
 """bringup's hardware process in this process: hardware and odometry node, linked (no DDS needed).
 
 `link_odometry` feeds the odometry each wheel state by a direct call inside
-the hardware cycle, just after ``wheel_states`` goes out (the controller,
-stepping when the pose comes, has its wheel state by then); the monitoring work
+the hardware cycle, so ``polar_pose`` goes out first, carrying the wheel
+state (the controller steps on it alone), then ``wheel_states``; the monitoring work
 (``odom``, ``sim/true_pose``) waits until the command answering that reading
 is written, or until the next cycle when none came. The cycles are called
 by hand (no executor), so the order of events is exact.
@@ -30,8 +30,16 @@ def pair():
     odo = OdometryNode(context=ctx, parameter_overrides=[Parameter("publish_tf", value=False)])
     link_odometry(hw, odo)
     events = []
-    hw.pub_state.publish = lambda m: events.append(("wheel_states", m.cycle))
-    odo.pose_pub.publish = lambda m: events.append(("polar_pose", m.cycle))
+    hw.sent = {"wheel_states": [], "polar_pose": []}
+
+    def sent(topic):
+        def publish(m):
+            events.append((topic, m.cycle))
+            hw.sent[topic].append(m)
+        return publish
+
+    hw.pub_state.publish = sent("wheel_states")
+    odo.pose_pub.publish = sent("polar_pose")
     odo.odom_pub.publish = lambda m: events.append(("odom", None))
     write = hw._write
 
@@ -60,12 +68,13 @@ def command(cycle, volts):
     return WheelVoltages(voltage=volts, reading_cycle=cycle)
 
 
-def test_wheel_states_then_pose_and_monitoring_after_the_answer(pair):
+def test_pose_then_wheel_states_and_monitoring_after_the_answer(pair):
     hw, odo, events = pair
     assert odo.sub_wheels is None  # no second integration from the topic
     hw._cycle()
-    # The pair the controller steps on is out; nothing for monitoring yet.
-    assert events == [("wheel_states", 2), ("polar_pose", 2)]
+    # The pose the controller steps on is out first, then the wheel state; nothing for
+    # monitoring yet.
+    assert events == [("polar_pose", 2), ("wheel_states", 2)]
     hw.on_command(command(2, [1.0, -1.0, 0.5]))
     # The answer is written first, then what waited (odometry's odom, the sim's true pose).
     assert [e[0] for e in events[2:]] == ["write", "odom", "true_pose"]
@@ -76,11 +85,28 @@ def test_without_an_answer_the_next_cycle_sends_the_monitoring_first(pair):
     hw, _, events = pair
     hw._cycle()
     hw._cycle()  # the controller never answered reading 2
-    assert [e[0] for e in events] == ["wheel_states", "polar_pose", "odom", "true_pose",
-                                      "wheel_states", "polar_pose"]
+    assert [e[0] for e in events] == ["polar_pose", "wheel_states", "odom", "true_pose",
+                                      "polar_pose", "wheel_states"]
     # A stale command (answering an older reading than the one before the newest) is not
     # written, and the monitoring still goes out.
     hw._cycle()
     del events[:]
     hw.on_command(command(2, [2.0, 2.0, 2.0]))
     assert [e[0] for e in events] == ["odom", "true_pose"]
+
+
+def test_the_pose_carries_its_wheel_state(pair):
+    import time
+
+    hw, _, _ = pair
+    hw._cycle()
+    hw.on_command(command(2, [2.0, -2.0, 1.0]))  # the wheels turn
+    for _ in range(3):
+        time.sleep(0.02)
+        hw._cycle()
+    pairs = list(zip(hw.sent["wheel_states"][-3:], hw.sent["polar_pose"][-3:], strict=True))
+    assert any(abs(v) > 1e-3 for ws, _ in pairs for v in ws.velocity)  # something to carry
+    for ws, pose in pairs:
+        assert pose.cycle == ws.cycle and pose.header.stamp == ws.header.stamp
+        assert pose.has_wheel_state and pose.wheel_faults == ws.faults
+        assert list(pose.wheel_velocity) == list(ws.velocity)

@@ -3,8 +3,8 @@
 bringup (multi-process) runs this instead of ``hardware_node`` and
 ``odometry_node`` apart: the odometry gets each wheel state by a direct call
 (`link_odometry`) inside the hardware's cycle, so the sample path crosses DDS
-twice (``polar_pose`` and ``wheel_states`` to the controller, its command
-back) instead of three times. Each DDS hop costs
+twice (``polar_pose``, which carries its wheel state, to the controller; its
+command back) instead of three times. Each DDS hop costs
 about 0.5 ms of executor wake and delivery on these 2-core machines, and one
 process less wakes per sample (docs/results.md, graph-latency). The odometry
 still publishes ``polar_pose``, ``odom`` and ``/tf`` and serves
@@ -23,15 +23,16 @@ import sys
 def link_odometry(hw, odometry):
     """Feed ``odometry`` each wheel state of ``hw`` by a direct call, not the topic.
 
-    The odometry runs in the hardware's cycle just after ``wheel_states`` is
-    published (``publish_state_first``), so ``wheel_states`` and
-    ``polar_pose`` (the pair the controller steps on) are the cycle's first two
-    messages, in the order the controller can use them: it steps when the pose
-    comes, its wheel state already there (the other way round the wheel state
-    came ~0.3 ms after the pose, and the step waited for it); its ``odom`` and ``/tf``,
-    and the hardware's ``sim/true_pose``, go out once the command answering
-    that reading is written, or at the next cycle if none came
-    (``defer_monitoring``): until then the second core is the controller's.
+    The odometry runs in the hardware's cycle just after the reading, and
+    ``polar_pose`` is the cycle's first message: it carries the wheel state, so
+    the controller steps on it alone. ``wheel_states`` follows (monitoring, and
+    the controller's check of the fault bits); before the pose carried the
+    wheel state, the controller waited for both, and publishing
+    ``wheel_states`` first put ~0.2 ms (one more cold publish) on the path.
+    The odometry's ``odom`` and ``/tf``, and the hardware's ``sim/true_pose``,
+    go out once the command answering that reading is written, or at the next
+    cycle if none came (``defer_monitoring``): until then the second core is
+    the controller's.
 
     Parameters
     ----------
@@ -43,7 +44,6 @@ def link_odometry(hw, odometry):
     odometry.destroy_subscription(odometry.sub_wheels)
     odometry.sub_wheels = None
     hw.state_sinks.append(odometry.on_wheel_sample)
-    hw.publish_state_first = True
     hw.defer_monitoring = True
     odometry.later = hw.later
 

@@ -1,11 +1,15 @@
 """controller_node: runs one of the core's controllers, once per hardware sample.
 
-Inputs: ``polar_pose`` (z; best effort, the newest only), ``wheel_states``
-(ω, sensor-data QoS) and ``reference``. Outputs: ``wheel_voltage_cmd`` and ``controller_state``.
+Inputs: ``polar_pose`` (z, and the ω and fault bits of the wheel state it
+came from; best effort, the newest only), ``wheel_states`` (ω and the fault
+bits again, for a pose that does not carry them; sensor-data QoS) and
+``reference``. Outputs: ``wheel_voltage_cmd`` and ``controller_state``.
 
 Timing (``sync``, `omni_polar_control.core.sampling`): ``sample_triggered``
-(default) steps the law on each pose, paired with the wheel state of the same
-hardware cycle (`SamplePairer`), each reading once (`SampleClock`: a
+(default) steps the law on each pose, with the wheel state of the same hardware
+cycle: the one the pose carries (``has_wheel_state``: the odometry sets it, so
+one message crosses DDS on the sample path), else the ``wheel_states`` one
+paired with it (`SamplePairer`); each reading once (`SampleClock`: a
 duplicate or older one is ignored), with ``dt`` from the stamps; the command
 names the reading it answers (``reading_stamp``, ``reading_cycle``), so the
 hardware writes it at once. The law thus runs at the hardware's rate;
@@ -275,6 +279,11 @@ class ControllerNode(Node):
         if self.sync is SyncMode.FREE_RUNNING or got is None:
             self._pose_reading = (sample.stamp, sample.cycle)
             self._keep("pose", got)
+            return
+        wheels = conv.wheels_of_pose(sample)
+        if wheels is not None:  # it carries its wheel state: no pairing, no wait for it
+            self._wheel_faults = sample.wheel_faults
+            self._on_sample((got, sample), wheels)
             return
         pair = self.pairer.add_pose(sample.cycle, (got, sample))
         if pair is not None:

@@ -118,11 +118,15 @@ def wheel_voltages_msg(t, voltage, frame_id="base_link", reading_stamp=None, rea
 
 
 # ------------------------------------------------------------------- polar pose
-def polar_pose_msg(t, z, z_dot, xy, frame_id="odom", cycle=0, stamp=None):
+def polar_pose_msg(t, z, z_dot, xy, frame_id="odom", cycle=0, stamp=None,
+                   wheel_velocity=None, wheel_faults=0):
     """Return ``omni_polar_msgs/PolarPose`` of ``z``, ``z_dot`` (3,), ``xy`` (2,).
 
     ``cycle`` and ``stamp`` (a ``builtin_interfaces/Time``, copied as it is
-    instead of ``t``) are those of the wheel state the pose was computed from.
+    instead of ``t``) are those of the wheel state the pose was computed from;
+    with ``wheel_velocity`` (3,) [rad/s] and ``wheel_faults`` (its
+    ``WheelState.FAULT_*`` bits) the message carries that wheel state too
+    (``has_wheel_state``), so the controller steps on it alone.
     """
     from omni_polar_msgs.msg import PolarPose
 
@@ -130,6 +134,10 @@ def polar_pose_msg(t, z, z_dot, xy, frame_id="odom", cycle=0, stamp=None):
                     r_dot=float(z_dot[0]), phi_dot=float(z_dot[1]),
                     theta_dot=float(z_dot[2]), x=float(xy[0]), y=float(xy[1]),
                     cycle=int(cycle))
+    if wheel_velocity is not None:
+        msg.has_wheel_state = True
+        msg.wheel_velocity = [float(v) for v in wheel_velocity]
+        msg.wheel_faults = int(wheel_faults)
     msg.header.stamp = seconds_to_stamp(t) if stamp is None else stamp
     msg.header.frame_id = frame_id
     return msg
@@ -161,13 +169,29 @@ class PoseSample(NamedTuple):
     frame_id: str           #: frame of the pose (the odometry's odom_frame)
     cycle: int              #: the reading's cycle
     stamp: object           #: the reading's ``builtin_interfaces/Time``
+    wheel_velocity: object = None  #: (3,) the reading's wheel speeds [rad/s]; None: not carried
+    wheel_faults: int = 0   #: the reading's ``WheelState.FAULT_*`` bits (with wheel_velocity)
 
 
 def pose_sample_from_msg(msg):
-    """Return the `PoseSample` of a ``PolarPose``."""
+    """Return the `PoseSample` of a ``PolarPose`` (its wheel state too, if it carries one)."""
+    wheels = tuple(msg.wheel_velocity.tolist()) if msg.has_wheel_state else None
     return PoseSample(stamp_to_seconds(msg.header.stamp), (msg.r, msg.phi, msg.theta),
                       (msg.r_dot, msg.phi_dot, msg.theta_dot), msg.header.frame_id,
-                      msg.cycle, msg.header.stamp)
+                      msg.cycle, msg.header.stamp, wheels, int(msg.wheel_faults))
+
+
+def wheels_of_pose(sample):
+    """Return ``(t, velocity (3,))`` of the wheel state a `PoseSample` carries, or None.
+
+    None as well when it carries one that is unusable (not three finite speeds):
+    the controller then pairs the pose with the ``wheel_states`` topic's, which
+    refuses that reading the usual way.
+    """
+    vel = sample.wheel_velocity
+    if vel is None or len(vel) != 3 or not _all_finite(vel):
+        return None
+    return sample.t, np.asarray(vel, dtype=float)
 
 
 def pose_from_sample(sample, frame_id="odom"):

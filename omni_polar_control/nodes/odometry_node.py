@@ -119,13 +119,15 @@ class OdometryNode(Node):
         r, phi = self.odo.polar
         rates = self.odo.polar_rates()
         z = (float(r), float(phi), float(pose[2]))
+        # The pose carries the wheel state it came from: the controller steps on it alone.
         if self.pose_sinks:  # the sample goes on first, its message after
             out = conv.PoseSample(t, z, tuple(float(v) for v in rates), self.odom_frame,
-                                  sample.cycle, sample.stamp)
+                                  sample.cycle, sample.stamp, sample.velocity, sample.faults)
             for sink in self.pose_sinks:
                 sink(out)
         self.pose_pub.publish(conv.polar_pose_msg(t, z, rates, pose[:2], self.odom_frame,
-                                                  sample.cycle, sample.stamp))
+                                                  sample.cycle, sample.stamp, sample.velocity,
+                                                  sample.faults))
         self.later(lambda: self._publish_odom(t, pose))
 
     def _publish_odom(self, t, pose):

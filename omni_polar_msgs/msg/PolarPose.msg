@@ -11,3 +11,8 @@ float64 phi_dot            # [rad/s]
 float64 theta_dot          # [rad/s]
 float64 x                  # [m] Cartesian position in odom (same instant)
 float64 y                  # [m]
+# The wheel state the pose was computed from, so a controller can step on the pose alone:
+# one message on the sample path instead of a pose and a wheel state to pair.
+bool has_wheel_state       # false: the two fields below are not set (pair with wheel_states)
+float64[3] wheel_velocity  # [rad/s] that wheel state's wheel speeds
+uint32 wheel_faults        # its WheelState FAULT_* bits
