@@ -135,25 +135,17 @@ def pct(v, q):
 def write_doc(label, row):
     """Put ``row`` into section `SECTION` of docs/results.md, keeping other labels' rows."""
     sys.path.insert(0, str(REPO))
-    from tools.results_doc import get_section, write_section
+    from tools.results_doc import write_labelled_row
 
-    path = REPO / "docs" / "results.md"
-    old = get_section(path.read_text(encoding="utf-8"), SECTION) if path.exists() else None
-    rows = [ln for ln in (old or "").splitlines()
-            if ln.startswith("| ") and not ln.startswith("| code ")
-            and ln.split("|")[1].strip() != label]
-    text = "\n".join([
-        "## Cost of the single-process sample path", "",
+    return write_labelled_row(
+        REPO / "docs" / "results.md", SECTION, "## Cost of the single-process sample path",
         "Written by `benchmarks/bench_path.py --doc LABEL` (do not edit by hand). The "
         "nodes of `bringup --single-process` on config/sim.yaml in one process, the "
         "hardware cycle called every 10 ms: time from the cycle's start (the reading's "
         "stamp) to the end of the DAC write answering it, 1500 cycles; `sleep` between "
         "cycles as the graph does, `busy` waiting (warm caches). Host probe: "
         "`tools/host_probe.py` before / after (these cores are shared; the same code ran "
-        "up to 2x slower at times): compare rows at like probes.", "",
-        HEAD, "|---" * (HEAD.count("|") - 1) + "|",
-        *rows, row])
-    return write_section(path, SECTION, text)
+        "up to 2x slower at times): compare rows at like probes.", HEAD, label, row)
 
 
 def main(argv=None):

@@ -78,23 +78,17 @@ def pct(v, q):
 def write_doc(label, row):
     """Put ``row`` into section `SECTION` of docs/results.md, keeping other labels' rows."""
     sys.path.insert(0, str(REPO))
-    from tools.results_doc import get_section, write_section
+    from tools.results_doc import write_labelled_row
 
-    path = REPO / "docs" / "results.md"
-    old = get_section(path.read_text(encoding="utf-8"), SECTION) if path.exists() else None
-    rows = [ln for ln in (old or "").splitlines()
-            if ln.startswith("| ") and not ln.startswith("| code ")
-            and ln.split("|")[1].strip() != label]
-    text = "\n".join([
-        "## Where the multi-process sample path spends its time", "",
+    return write_labelled_row(
+        REPO / "docs" / "results.md", SECTION,
+        "## Where the multi-process sample path spends its time",
         "Written by `benchmarks/bench_stages.py --doc LABEL` (do not edit by hand). One "
         "`bringup --sim` (three processes, sample-triggered, 100 Hz), every process "
         "stamping the path's stages: the median time [ms] of each after the start of "
         "the hardware cycle that read the counters, in path order; the answer latency "
         "ends a little after `command in` (the gate, then the write). Host probe: "
-        "`tools/host_probe.py` before / after: compare rows at like probes.", "",
-        HEAD, "|---" * (HEAD.count("|") - 1) + "|", *rows, row])
-    return write_section(path, SECTION, text)
+        "`tools/host_probe.py` before / after: compare rows at like probes.", HEAD, label, row)
 
 
 def main(argv=None):

@@ -6,6 +6,7 @@ from tools.results_doc import (
     DEFAULT_HEADER,
     SectionError,
     get_section,
+    rows_except,
     sections,
     set_section,
     write_section,
@@ -113,3 +114,24 @@ def test_write_section_creates_then_replaces(tmp_path):
     assert get_section(text, "one") == "first again\n"
     assert get_section(text, "two") == "second\n"
     assert list(sections(text)) == ["one", "two"]
+
+
+def test_rows_except_keeps_the_other_labels_rows(tmp_path):
+    path = tmp_path / "results.md"
+    assert rows_except(path, "bench", "a") == []  # no file yet
+    write_section(path, "bench", "## Bench\n\nintro\n\n| code | x |\n|---|---|\n"
+                                 "| a | 1 |\n| b | 2 |\n\ntrailing text\n")
+    assert rows_except(path, "bench", "a") == ["| b | 2 |"]
+    assert rows_except(path, "bench", "c") == ["| a | 1 |", "| b | 2 |"]
+    assert rows_except(path, "other", "a") == []  # no such section
+
+
+def test_write_labelled_row_replaces_its_own_row_last(tmp_path):
+    from tools.results_doc import write_labelled_row
+
+    path = tmp_path / "results.md"
+    for label, x in (("a", 1), ("b", 2), ("a", 3)):
+        write_labelled_row(path, "bench", "## Bench", "intro", "| code | x |", label,
+                           f"| {label} | {x} |")
+    body = get_section(path.read_text(), "bench")
+    assert body == "## Bench\n\nintro\n\n| code | x |\n|---|---|\n| b | 2 |\n| a | 3 |\n"

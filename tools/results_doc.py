@@ -200,3 +200,42 @@ def write_section(path, name, body, header=DEFAULT_HEADER):
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(new, encoding="utf-8")
     return path
+
+
+def rows_except(path, name, label):
+    """Return the table rows of section ``name`` in ``path`` whose first cell is not ``label``.
+
+    For a benchmark that keeps one row per label (each run of another code
+    adds or replaces its own): the table's head and separator lines are left
+    out, and so is everything that is not a table row. A missing file or
+    section has no rows.
+
+    Returns
+    -------
+    list of str
+        The rows, in file order.
+    """
+    path = pathlib.Path(path)
+    body = get_section(path.read_text(encoding="utf-8"), name, str(path)) \
+        if path.exists() else None
+    lines = (body or "").splitlines()
+    heads = {i - 1 for i, ln in enumerate(lines) if ln.startswith("|---")}
+    return [ln for i, ln in enumerate(lines)
+            if ln.startswith("| ") and i not in heads
+            and ln.split("|")[1].strip() != label]
+
+
+def write_labelled_row(path, name, title, intro, head, label, row):
+    """Write section ``name`` as one table with a row per label, ``row`` being ``label``'s.
+
+    The section is ``title``, ``intro``, then the table ``head`` with the rows
+    of the other labels as they were (`rows_except`) and ``row`` last.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` (as `write_section`).
+    """
+    rows = rows_except(path, name, label)
+    sep = "|---" * (head.count("|") - 1) + "|"
+    return write_section(path, name, "\n".join([title, "", intro, "", head, sep, *rows, row]))
