@@ -43,6 +43,21 @@ class CommandRefusal(enum.Enum):
     NON_FINITE = 3
 
 
+def _code_of(v, low, span, levels, top):
+    """Return the nearest valid code of a card voltage ``v`` [V] (range ``low`` + ``span``)."""
+    return min(max(round((v - low) / span * levels), 0), top)
+
+
+def _card_volts_of(code, low, span, levels):
+    """Return the card voltage [V] of ``code``."""
+    return low + span * code / levels
+
+
+def _directed(u, direction, high_is_negative):
+    """Return magnitude ``u`` signed by a direction bit (magnitude/direction mode)."""
+    return -abs(u) if bool(direction) == high_is_negative else abs(u)
+
+
 @dataclass(frozen=True)
 class ChannelMap:
     """The map of one channel from model volts to a DAC code.
@@ -97,13 +112,13 @@ class ChannelMap:
 
     def code_of_card_volts(self, v):
         """Return the nearest valid code for a card voltage ``v`` [V]."""
-        span = self.card_max - self.card_min
-        code = round((v - self.card_min) / span * (1 << self.bits))
-        return min(max(code, 0), self.max_code)
+        return _code_of(v, self.card_min, self.card_max - self.card_min, 1 << self.bits,
+                        self.max_code)
 
     def card_volts_of_code(self, code):
         """Return the card voltage [V] of ``code``."""
-        return self.card_min + (self.card_max - self.card_min) * code / (1 << self.bits)
+        return _card_volts_of(code, self.card_min, self.card_max - self.card_min,
+                              1 << self.bits)
 
 
 @dataclass(frozen=True)
@@ -154,7 +169,7 @@ class OutputStage:
         """
         # Plain floats and each channel's constants taken once (`_constants`): on the
         # command path numpy's calls on 3 values and the attribute lookups cost more than
-        # the arithmetic. The same IEEE operations as the ChannelMap methods, the same codes.
+        # the arithmetic. The ChannelMap methods' own functions, so the same codes.
         u = np.asarray(volts, dtype=float).reshape(3).tolist()
         codes, dirs, applied = [], [], []
         for x, (sign, lim, scale, bipolar, neg, low, span, levels, top, full) in zip(
@@ -163,11 +178,11 @@ class OutputStage:
                 x = 0.0
             ui = sign * min(max(x, -lim), lim)
             v = ui * scale if bipolar else abs(ui) * scale
-            code = min(max(round((v - low) / span * levels), 0), top)
+            code = _code_of(v, low, span, levels, top)
             d = not bipolar and ui != 0 and (ui < 0) == neg
-            out = (low + span * code / levels) * lim / full
+            out = _card_volts_of(code, low, span, levels) * lim / full
             if not bipolar:
-                out = -abs(out) if d == neg else abs(out)
+                out = _directed(out, d, neg)
             codes.append(int(code))
             dirs.append(bool(d))
             applied.append(sign * out)
@@ -179,8 +194,7 @@ class OutputStage:
         card = m.card_volts_of_code(code)
         u = card * m.model_limit / m.card_full_scale
         if m.mode is OutputMode.MAGNITUDE_DIRECTION:
-            negative = bool(direction) == m.direction_high_is_negative
-            u = -abs(u) if negative else abs(u)
+            u = _directed(u, direction, m.direction_high_is_negative)
         return m.sign * u
 
     def decode(self, command):

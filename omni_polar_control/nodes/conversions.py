@@ -175,7 +175,7 @@ class PoseSample(NamedTuple):
 
 def pose_sample_from_msg(msg):
     """Return the `PoseSample` of a ``PolarPose`` (its wheel state too, if it carries one)."""
-    wheels = tuple(msg.wheel_velocity.tolist()) if msg.has_wheel_state else None
+    wheels = msg.wheel_velocity.tolist() if msg.has_wheel_state else None
     return PoseSample(stamp_to_seconds(msg.header.stamp), (msg.r, msg.phi, msg.theta),
                       (msg.r_dot, msg.phi_dot, msg.theta_dot), msg.header.frame_id,
                       msg.cycle, msg.header.stamp, wheels, int(msg.wheel_faults))
