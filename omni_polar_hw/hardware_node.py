@@ -29,7 +29,6 @@ import sys
 import time
 
 import rclpy
-from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.qos import qos_profile_sensor_data
@@ -39,6 +38,9 @@ from omni_polar_control.nodes import realtime
 from omni_polar_control.nodes.conversions import (
     WheelSample,
     answer_from_msg,
+    clock_ns,
+    clock_seconds,
+    ns_to_stamp,
     stamp_to_seconds,
     wheel_sample_from_msg,
 )
@@ -144,8 +146,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._frame = self.get_parameter("frame_id").value
         self._odom_frame = self.get_parameter("odom_frame").value  # of sim/true_pose
         self._check_stamp = bool(self.get_parameter("check_command_stamp").value)
-        self._stamp_offset = Duration(nanoseconds=int(
-            round(self.get_parameter("stamp_offset_s").value * 1e9)))
+        self._stamp_offset_ns = int(round(self.get_parameter("stamp_offset_s").value * 1e9))
         self._offset_warned = False
         self._period = 1.0 / self.cfg.rate_hz
         self.backend = make_backend(self.cfg)
@@ -244,7 +245,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         if self.gate.estopped:
             faults |= Fault.ESTOP
         # A new reading (same counts, now, 0 V), so a controller steps on it at once.
-        msg.header.stamp = (self.get_clock().now() + self._stamp_offset).to_msg()
+        msg.header.stamp = ns_to_stamp(clock_ns(self.get_clock()) + self._stamp_offset_ns)
         msg.cycle = msg.cycle + 1
         msg.applied_voltage = [0.0, 0.0, 0.0]
         msg.faults = int(msg.faults) | int(faults)
@@ -328,13 +329,14 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         # made the stamp ms late for the pose: the law carried its reference past the
         # robot (0.26 mm spikes in a 0.04 mm RMS).
         now = t_read = time.monotonic()
-        stamp = self.get_clock().now() + self._stamp_offset
+        stamp_ns = clock_ns(self.get_clock()) + self._stamp_offset_ns
         dt, extra = self._stats.tick(now, self._period)
         raw = self.backend.read_counts()
         if self._latch:
             lag = (time.monotonic() - now) * self._latch
             t_read += lag
-            stamp += Duration(nanoseconds=int(lag * 1e9))
+            stamp_ns += int(lag * 1e9)
+        stamp = ns_to_stamp(stamp_ns)
         reading = self.decoder.update(raw, dt)
         if reading.faults & EncoderFault.JUMP:
             self._stats.counts["jumps"] += 1
@@ -363,9 +365,8 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         # The sample goes on first (direct calls in one process, its message after; else
         # the topic); what is only for monitoring follows.
         if self.state_sinks:
-            st = stamp.to_msg()
-            sample = WheelSample(stamp_to_seconds(st), reading.angle, reading.velocity,
-                                 int(faults), cycle, st)
+            sample = WheelSample(stamp_to_seconds(stamp), reading.angle, reading.velocity,
+                                 int(faults), cycle, stamp)
             for sink in self.state_sinks:
                 sink(sample)
         msg = self._last_state = message()
@@ -417,7 +418,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             # Arrival minus stamp: not an age (the stamp is the controller's clock, maybe
             # another host's); the gate ages commands from arrival and refuses only a gap
             # beyond stamp_tolerance_s. A gap beyond the timeout is a clock offset: say so once.
-            age = self.get_clock().now().nanoseconds * 1e-9 - answer.stamp_s
+            age = clock_seconds(self.get_clock()) - answer.stamp_s
             if abs(age) > self.cfg.safety.command_timeout_s and not self._offset_warned:
                 self._offset_warned = True
                 self.get_logger().warn(

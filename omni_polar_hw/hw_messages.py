@@ -79,7 +79,7 @@ def fill_wheel_state(msg, stamp, frame_id, cycle, reading, command, faults, trac
     ----------
     msg : omni_polar_msgs.msg.WheelState
         Message to fill (modified in place).
-    stamp : rclpy.time.Time
+    stamp : builtin_interfaces.msg.Time
         Time the counters were read.
     frame_id : str
         Header frame.
@@ -100,7 +100,7 @@ def fill_wheel_state(msg, stamp, frame_id, cycle, reading, command, faults, trac
     omni_polar_msgs.msg.WheelState
         ``msg``.
     """
-    msg.header.stamp = stamp.to_msg()
+    msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     msg.cycle = cycle
     # The decoder's arrays have the fields' dtypes (uint32, int64, float64): assigned as
@@ -127,7 +127,7 @@ def fill_true_pose(msg, stamp, pose, velocity=None, frame_id="odom", child_frame
     ----------
     msg : nav_msgs.msg.Odometry
         Message to fill (modified in place).
-    stamp : rclpy.time.Time
+    stamp : builtin_interfaces.msg.Time
         Time of the pose.
     pose : tuple of float
         ``(x [m], y [m], theta [rad])`` in odom.
@@ -144,7 +144,7 @@ def fill_true_pose(msg, stamp, pose, velocity=None, frame_id="odom", child_frame
         ``msg``.
     """
     x, y, th = pose
-    msg.header.stamp = stamp.to_msg()
+    msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
     msg.pose.pose.position.x = x

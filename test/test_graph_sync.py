@@ -27,6 +27,7 @@ is read back as ``bag_report`` does.
   latch), not the delay model.)
 """
 
+import dataclasses
 import subprocess
 
 import pytest
@@ -42,6 +43,9 @@ DURATION_S, SETTLE_S = 12.0, 6.0
 def test_one_law_step_per_reading_and_the_offline_run_agrees(tmp_path):
     from omni_polar_control.cli.report import read_bag, run_from_bag, sample_clock
     from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
+    from omni_polar_control.core.platform_law import platform_config
+    from omni_polar_control.core.platform_params import delay_periods_for
+    from omni_polar_control.core.sampling import SyncMode
     from omni_polar_control.plants.base import PlantKind
     from omni_polar_control.plants.eq11 import Friction
     from omni_polar_control.sim.scenarios import SCENARIOS
@@ -81,7 +85,12 @@ def test_one_law_step_per_reading_and_the_offline_run_agrees(tmp_path):
                       interval_trace_s=clock["interval_trace_s"],
                       friction=Friction.COULOMB if plant.plant_kind is PlantKind.EQ11
                       and plant.coulomb_friction else Friction.CONSTANT)
-    offline = simulate(sc, kind, ControllerConfig.preset(preset), opts)
+    # The node's law: the preset's, predicting over the delay its sync mode makes.
+    law_cfg = ControllerConfig.preset(preset)
+    if kind is ControllerKind.PLATFORM:
+        law_cfg = dataclasses.replace(law_cfg, platform=dataclasses.replace(
+            platform_config(law_cfg), delay_periods=delay_periods_for(SyncMode(law["sync"]))))
+    offline = simulate(sc, kind, law_cfg, opts)
     graph_m = run.metrics["rms_position_error_measured_m"]
     offline_m = offline.metrics["rms_position_error_measured_m"]
     assert graph_m > 0 and offline_m > 0

@@ -12,11 +12,10 @@ from omni_polar_hw.safety import Fault
 pytestmark = pytest.mark.ros
 
 
-class Stamp:
-    def to_msg(self):
-        from builtin_interfaces.msg import Time
+def Stamp():  # noqa: N802 (a message constructor's name)
+    from builtin_interfaces.msg import Time
 
-        return Time(sec=3, nanosec=5)
+    return Time(sec=3, nanosec=5)
 
 
 def test_cycle_stats_first_cycle_nominal_then_overrun_past_two_periods():

@@ -233,9 +233,17 @@ def test_soft_start_stretches_for_a_long_way_and_flags():
 
 def test_node_parameter_table_gives_the_defaults_and_reconfigures_in_place():
     from omni_polar_control.core.platform_params import NAMES, PARAMS, config_from_values
+    from omni_polar_control.core.sampling import SyncMode
 
     values = {p.name: p.default for p in PARAMS}
     assert config_from_values(values) == PlatformLawConfig()
+    # delay_periods -1 (the default) is the sync mode's: the answer acts within its
+    # reading's period sample-triggered (0), a cycle later free-running (1); a value wins.
+    assert values["platform.delay_periods"] == -1
+    assert config_from_values(values, sync=SyncMode.SAMPLE_TRIGGERED).delay_periods == 0
+    assert config_from_values(values, sync=SyncMode.FREE_RUNNING).delay_periods == 1
+    two = {**values, "platform.delay_periods": 2}
+    assert config_from_values(two, sync=SyncMode.SAMPLE_TRIGGERED).delay_periods == 2
     assert len(set(NAMES)) == len(NAMES) and all(p.unit for p in PARAMS)
     # A gain change while running keeps what the controller learnt.
     ctl = make_controller(ControllerKind.PLATFORM, PRACTICAL)
@@ -259,7 +267,12 @@ def test_shipped_configs_give_the_node_the_law_the_offline_runs_use(node_file):
     import yaml
 
     from omni_polar_control.core.platform_law import platform_config
-    from omni_polar_control.core.platform_params import PARAMS, config_from_values
+    from omni_polar_control.core.platform_params import (
+        PARAMS,
+        config_from_values,
+        delay_periods_for,
+    )
+    from omni_polar_control.core.sampling import SyncMode
 
     config = pathlib.Path(__file__).resolve().parents[1] / "config"
     robot = yaml.safe_load((config / "platform.yaml").read_text())["/**"]["ros__parameters"]
@@ -269,4 +282,8 @@ def test_shipped_configs_give_the_node_the_law_the_offline_runs_use(node_file):
     values = {**{p.name: p.default for p in PARAMS}, **node}
     model = PlatformModel.from_fields(**robot_description.platform_fields(
         {**robot_description.DEFAULTS, **robot}))
-    assert config_from_values(values, model) == platform_config(PRACTICAL)
+    # The delay is the one the file's sync mode makes (sample-triggered: 0 periods).
+    sync = SyncMode.parse(node["sync"])
+    expected = replace(platform_config(PRACTICAL), delay_periods=delay_periods_for(sync))
+    assert config_from_values(values, model, sync) == expected
+    assert expected.delay_periods == (0 if sync is SyncMode.SAMPLE_TRIGGERED else 1)

@@ -100,13 +100,19 @@ def run_single(args, ros_args):
 def link_direct(hw, odometry, controller):
     """Wire hardware → odometry → controller → hardware as direct calls (module doc).
 
-    The controller gets each wheel state before the odometry does, so the
-    pose that follows finds its wheel speeds already there.
+    Sample-triggered, the pose carries its wheel state and the controller steps
+    on it alone: the wheel state goes to the odometry only. Free-running, the
+    controller keeps the latest wheel speeds itself, so it gets each wheel
+    state first.
     """
+    from omni_polar_control.core.sampling import SyncMode
+
     for node, sub in ((odometry, odometry.sub_wheels), (controller, controller.sub_pose),
                       (controller, controller.sub_wheels), (hw, hw.sub_cmd)):
         node.destroy_subscription(sub)
-    hw.state_sinks += [controller.on_wheel_sample, odometry.on_wheel_sample]
+    if controller.sync is SyncMode.FREE_RUNNING:
+        hw.state_sinks.append(controller.on_wheel_sample)
+    hw.state_sinks.append(odometry.on_wheel_sample)
     odometry.pose_sinks.append(controller.on_pose_sample)
     controller.command_sinks.append(hw.on_answer)
 

@@ -6,6 +6,11 @@ physical platform is not here: it is the robot description (``robot.*``,
 `omni_polar_control.core.robot_description`), read once. Only
 ``platform.delay_periods`` is read-only; the others may be changed while
 running (the controller keeps its estimates, integral and observer).
+
+``platform.delay_periods`` defaults to -1: the delay the sync mode makes
+(`delay_periods_for`). Sample-triggered, the hardware writes the answer within
+the period of the reading it answers, so the law predicts over no whole
+period; free-running, the command waits for the hardware's next cycle: one.
 """
 
 from dataclasses import fields
@@ -13,13 +18,18 @@ from dataclasses import fields
 from omni_polar_control.core.param_table import Param
 from omni_polar_control.core.platform_config import ESTIMATE_NAMES, PlatformLawConfig
 from omni_polar_control.core.platform_model import PlatformModel
+from omni_polar_control.core.sampling import SyncMode
 
 _D = PlatformLawConfig()
 _ADAPT = tuple(f"platform.adapt_{n.removesuffix('_hat')}" for n in ESTIMATE_NAMES)
 
 
-def _row(field, description, unit, low, high, **kw):
-    value = getattr(_D, field)
+#: ``platform.delay_periods`` of this value: the sync mode's (`delay_periods_for`).
+DELAY_FROM_SYNC = -1
+
+
+def _row(field, description, unit, low, high, value=None, **kw):
+    value = getattr(_D, field) if value is None else value
     if isinstance(value, tuple):
         value = [float(v) for v in value]
         kw.setdefault("length", len(value))
@@ -43,7 +53,8 @@ PARAMS = (
          "m s", 1e-6, 10.0),
     _row("observer_bandwidth", "poles of the wheel-angle observer", "rad/s", 0.1, 200.0),
     _row("delay_periods", "periods from a reading to the voltage computed from it acting "
-         "(predicted over)", "-", 0, 5, read_only=True),
+         "(predicted over); -1 = the sync mode's: 0 sample_triggered, 1 free_running",
+         "-", DELAY_FROM_SYNC, 5, value=DELAY_FROM_SYNC, read_only=True),
     _row("feedforward_lead", "extra prediction into the zero-order hold", "periods", 0.0, 2.0),
     _row("friction_width", "Coulomb model tau_c tanh(omega / width) (observer, adaptation)",
          "rad/s", 1e-4, 10.0),
@@ -82,7 +93,19 @@ PARAMS = (
 NAMES = tuple(p.name for p in PARAMS)
 
 
-def config_from_values(values, model=None):
+def delay_periods_for(sync):
+    """Return the whole periods from a reading to its answer acting under ``sync``.
+
+    Sample-triggered (`SyncMode`), the hardware writes an answer on arrival,
+    about a millisecond after its reading: within the reading's own period,
+    so 0 (the hold's sub-period start is ``feedforward_lead``'s). Free-running,
+    the hardware writes it at its next cycle: 1. Offline with a sub-period delay
+    0 gives 6-8 % less error than 1 (docs/theory.md, "Platform controller").
+    """
+    return 0 if SyncMode(sync) is SyncMode.SAMPLE_TRIGGERED else 1
+
+
+def config_from_values(values, model=None, sync=SyncMode.FREE_RUNNING):
     """Return the `PlatformLawConfig` of node parameter ``values`` ({``platform.*``: value}).
 
     Parameters
@@ -91,6 +114,8 @@ def config_from_values(values, model=None):
         Every name of `NAMES`.
     model : PlatformModel or None
         The nominal platform (None = the defaults).
+    sync : SyncMode
+        The node's; it sets ``delay_periods`` when that is `DELAY_FROM_SYNC`.
 
     Raises
     ------
@@ -105,5 +130,7 @@ def config_from_values(values, model=None):
             kw[f.name] = tuple(float(x) for x in v) if isinstance(v, (list, tuple)) else v
     kw["adapt"] = tuple(bool(values[n]) for n in _ADAPT)
     kw["delay_periods"] = int(kw["delay_periods"])
+    if kw["delay_periods"] == DELAY_FROM_SYNC:
+        kw["delay_periods"] = delay_periods_for(sync)
     return PlatformLawConfig(model=model if model is not None else PlatformModel(),
                              **kw).validate()

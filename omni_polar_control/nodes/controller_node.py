@@ -174,6 +174,7 @@ class ControllerNode(Node):
         self.excite = self.kind_name == EXCITE
         self.kind = None if self.excite else ControllerKind(self.kind_name)
         self.preset = Preset[fixed["preset"].upper()]
+        self.sync = SyncMode.parse(fixed["sync"])  # before the law: it sets its delay
         # The description's drive parameters are where alpha_nominal / beta_nominal start.
         base = ControllerConfig.preset(
             self.preset, geometry=robot_description.geometry(fixed),
@@ -215,7 +216,6 @@ class ControllerNode(Node):
         self._ref_key = None
         self._last_start = None
         self._pose_reading = None  # free-running: (stamp, cycle) of the latest pose
-        self.sync = SyncMode.parse(fixed["sync"])
         self.clock = SampleClock(self.period)
         self.pairer = SamplePairer()
         self.command_sinks = []  # bringup --single-process: called with each conv.Answer
@@ -264,7 +264,7 @@ class ControllerNode(Node):
         """Return ``cfg`` with the gains of ``values`` (and ``platform.*`` for that law)."""
         cfg = config_with(cfg, values)
         if self.kind is ControllerKind.PLATFORM:
-            pc = platform_params.config_from_values(values, self.model)
+            pc = platform_params.config_from_values(values, self.model, self.sync)
             cfg = dataclasses.replace(cfg, platform=pc).validate()
         return cfg
 
@@ -337,7 +337,7 @@ class ControllerNode(Node):
                 + ("beyond stamp_tolerance_s: refused, 0 V" if refused else "still taken"))
 
     def _now(self):
-        return self.get_clock().now().nanoseconds * 1e-9
+        return conv.clock_seconds(self.get_clock())
 
     # ----------------------------------------------------------------- loop
     def _stale(self, now):
@@ -383,7 +383,7 @@ class ControllerNode(Node):
         self._sample_arrival = self._arrived["pose"] = self._arrived["wheels"] = now
         self._check_offset("pose", got[0])
         self._check_offset("wheels", wheels[0])
-        self._control(self._now(), step.dt, (sample.stamp, sample.cycle), step.skipped)
+        self._control(now, step.dt, (sample.stamp, sample.cycle), step.skipped)
         if step.cycle % 500 == 1 and abs(self.clock.rate_error()) > 0.2:  # rate_hz: a check
             self.get_logger().warn(
                 f"rate_hz is {1.0 / self.period:.1f} Hz but the hardware's readings come at "

@@ -7,6 +7,7 @@ frame): the caller treats that like a missing input (0 V), never like data.
 """
 
 import math
+import time
 from typing import NamedTuple
 
 import numpy as np
@@ -17,6 +18,32 @@ from omni_polar_control.core.types import LimitFlags, ReferenceKind, ReferenceSa
 def stamp_to_seconds(stamp):
     """``builtin_interfaces/Time`` → float seconds."""
     return stamp.sec + stamp.nanosec * 1e-9
+
+
+def clock_ns(clock):
+    """Return the now of a node's ``clock`` (an ``rclpy`` ROS clock) [ns].
+
+    Unless ROS time is active (``use_sim_time``) that clock reads the system
+    clock, CLOCK_REALTIME, as `time.time_ns` does: read directly, it costs a
+    tenth of ``clock.now()``, which builds a ``Time`` (~4 us on the sample path,
+    where the nodes read it a few times per reading).
+    """
+    if clock.ros_time_is_active:
+        return clock.now().nanoseconds
+    return time.time_ns()
+
+
+def clock_seconds(clock):
+    """`clock_ns` in seconds."""
+    return clock_ns(clock) * 1e-9
+
+
+def ns_to_stamp(ns):
+    """Integer nanoseconds → ``builtin_interfaces/Time`` (exact, as ``rclpy`` ``Time.to_msg``)."""
+    from builtin_interfaces.msg import Time
+
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def seconds_to_stamp(t):

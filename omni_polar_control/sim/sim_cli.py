@@ -185,6 +185,15 @@ def main(argv=None):
         opts.validate()
     except OmniPolarError as exc:
         parser.error(str(exc))
+    if kind is ControllerKind.PLATFORM:
+        # The law predicts over the whole periods this run delays its voltages, as the
+        # node's law over those its sync mode makes (platform_params.delay_periods_for).
+        from dataclasses import replace
+
+        from omni_polar_control.core.platform_law import platform_config
+
+        whole = min(opts.delay_split(1.0 / sc.rate_hz)[0], 5)  # the law's range
+        config = replace(config, platform=replace(platform_config(config), delay_periods=whole))
     # A bar only where it helps: runs of more than ~20k steps take a few seconds.
     steps = sc.duration_s * sc.rate_hz
     try:
