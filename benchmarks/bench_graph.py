@@ -134,6 +134,8 @@ def bringup_cmd(case, seconds, wlog, port):
                 "-p", "trajectory_node:goal:=[0.01, 0.0, 0.0]"]
     if case["wake_us"] >= 0:  # PM QoS, system-wide: one process of the graph asks
         cmd += ["-p", f"hardware_node:cpu_dma_latency_us:={case['wake_us']}"]
+    if case["backend"] == "serial" and case.get("poll_s", 0.0) > 0:
+        cmd += ["-p", f"hardware_node:serial.poll_s:={case['poll_s']}"]
     if case["graph"] == "single":
         cmd.append("--single-process")
     elif case["graph"] == "four":
@@ -146,7 +148,7 @@ def run_case(case, seconds, domain, workdir, listener_nice=19):
     from omni_polar_msgs.msg import ControllerState, WheelState, WheelVoltages
     from rosproc import Listener, children_of, executable, read_writes, start, stop, wait_for
 
-    tag = "_".join(str(case[k]) for k in ("backend", "graph", "rate", "sync", "wake_us"))
+    tag = _tag(case)
     wlog = workdir / f"writes_{tag}.log"
     board, port = start_board() if case["backend"] == "serial" else (None, None)
     lis = Listener(domain, {"wheel_states": WheelState, "controller_state": ControllerState,
@@ -230,8 +232,16 @@ def log_check(cmds, writes, t_a, t_b):
     return out
 
 
+def _tag(case):
+    """Return the case's name in file names and the progress lines."""
+    return "_".join(str(case.get(k, 0.0)) for k in ("backend", "graph", "rate", "sync",
+                                                    "wake_us", "poll_s"))
+
+
 def _graph(case):
-    return case["graph"] + (f", wake {case['wake_us']} us" if case["wake_us"] >= 0 else "")
+    poll = case.get("poll_s", 0.0) if case["backend"] == "serial" else 0.0
+    return (case["graph"] + (f", wake {case['wake_us']} us" if case["wake_us"] >= 0 else "")
+            + (f", poll {poll * 1e3:g} ms" if poll > 0 else ""))
 
 
 def table(results):
@@ -269,7 +279,9 @@ def doc_section(results, args, load):
         "are where the backend says (`latch_fraction`, `apply_fraction`): at the start of "
         "the sim's read and write, half-way through each serial request. `wake N us`: "
         "`cpu_dma_latency_us` set to N (a PM QoS request: no CPU idles deeper than it wakes "
-        "from in N us). The listener's threads run at nice "
+        "from in N us). `poll N ms`: the serial backend's `serial.poll_s` (it polls the "
+        "port that long after each request instead of sleeping until the answer). "
+        "The listener's threads run at nice "
         f"{args.listener_nice} (they hear each sample's messages when the graph is busy with "
         "them). Host probe: 3 ms of a fixed pure-Python workload right before / after the "
         "run (`tools/host_probe.py`): how fast these shared cores ran Python at those "
@@ -293,6 +305,8 @@ def main(argv=None):
                    help="the executor parameter of hardware, odometry and controller node")
     p.add_argument("--wake-latency", type=int, nargs="+", default=[-1], metavar="US",
                    help="cpu_dma_latency_us of the hardware node per run (-1: off)")
+    p.add_argument("--serial-poll", type=float, nargs="+", default=[0.0], metavar="S",
+                   help="serial.poll_s of the serial backend's runs [s] (0: off)")
     p.add_argument("--section", default="graph-latency",
                    help="section of docs/results.md to write (default graph-latency)")
     p.add_argument("--listener-nice", type=int, default=19, metavar="N",
@@ -303,15 +317,24 @@ def main(argv=None):
         p.error("--seconds must be >= 6 (2 s settle + 1 s tail + a window)")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     cases = [{"backend": b, "graph": g, "rate": r, "sync": s,
-              "executor": args.executor, "wake_us": w}
+              "executor": args.executor, "wake_us": w, "poll_s": poll}
              for b in args.backends for g in args.graphs for r in args.rates
-             for s in args.modes for w in args.wake_latency]
+             for s in args.modes for w in args.wake_latency
+             for poll in (args.serial_poll if b == "serial" else [0.0])]
     load0 = os.getloadavg()[0]
-    results = []
+    results, failed = [], []
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
         for i, case in enumerate(cases):
             t0 = time.monotonic()
-            r = run_case(case, args.seconds, 100 + i, pathlib.Path(tmp), args.listener_nice)
+            try:
+                r = run_case(case, args.seconds, 100 + i, pathlib.Path(tmp), args.listener_nice)
+            except RuntimeError as exc:  # one failed graph must not lose the other runs
+                print(f"# FAILED {exc}", flush=True)
+                log = pathlib.Path(tmp) / f"bringup_{_tag(case)}.log"
+                if log.exists():  # its last lines: the workdir goes with this run
+                    print("".join(log.read_text(errors="replace").splitlines(True)[-15:]))
+                failed.append(case)
+                continue
             print(f"# {r['tag']}: {time.monotonic() - t0:.0f} s wall, {r['cycles']} cycles, "
                   f"{r['heard']} wheel states heard, p50 {r['lat50'] * 1e3:.2f} ms, host probe "
                   f"{r['probe'][0]:.0f} / {r['probe'][1]:.0f} us", flush=True)
@@ -319,7 +342,10 @@ def main(argv=None):
     load = (load0, os.getloadavg()[0])
     print()
     print(table(results))
-    if not args.no_doc:
+    if failed:
+        print(f"\n{len(failed)} run(s) failed: {', '.join(_tag(c) for c in failed)}; "
+              "nothing written")
+    if not args.no_doc and not failed:
         from tools.results_doc import write_section
 
         path = write_section(REPO / "docs" / "results.md", args.section,
