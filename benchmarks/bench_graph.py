@@ -134,8 +134,6 @@ def bringup_cmd(case, seconds, wlog, port):
                 "-p", "trajectory_node:goal:=[0.01, 0.0, 0.0]"]
     if case["wake_us"] >= 0:  # PM QoS, system-wide: one process of the graph asks
         cmd += ["-p", f"hardware_node:cpu_dma_latency_us:={case['wake_us']}"]
-    if case["backend"] == "serial" and case.get("poll_s", 0.0) > 0:
-        cmd += ["-p", f"hardware_node:serial.poll_s:={case['poll_s']}"]
     if case["graph"] == "single":
         cmd.append("--single-process")
     elif case["graph"] == "four":
@@ -234,14 +232,11 @@ def log_check(cmds, writes, t_a, t_b):
 
 def _tag(case):
     """Return the case's name in file names and the progress lines."""
-    return "_".join(str(case.get(k, 0.0)) for k in ("backend", "graph", "rate", "sync",
-                                                    "wake_us", "poll_s"))
+    return "_".join(str(case[k]) for k in ("backend", "graph", "rate", "sync", "wake_us"))
 
 
 def _graph(case):
-    poll = case.get("poll_s", 0.0) if case["backend"] == "serial" else 0.0
-    return (case["graph"] + (f", wake {case['wake_us']} us" if case["wake_us"] >= 0 else "")
-            + (f", poll {poll * 1e3:g} ms" if poll > 0 else ""))
+    return case["graph"] + (f", wake {case['wake_us']} us" if case["wake_us"] >= 0 else "")
 
 
 def table(results):
@@ -279,9 +274,7 @@ def doc_section(results, args, load):
         "are where the backend says (`latch_fraction`, `apply_fraction`): at the start of "
         "the sim's read and write, half-way through each serial request. `wake N us`: "
         "`cpu_dma_latency_us` set to N (a PM QoS request: no CPU idles deeper than it wakes "
-        "from in N us). `poll N ms`: the serial backend's `serial.poll_s` (it polls the "
-        "port that long after each request instead of sleeping until the answer). "
-        "The listener's threads run at nice "
+        "from in N us). The listener's threads run at nice "
         f"{args.listener_nice} (they hear each sample's messages when the graph is busy with "
         "them). Host probe: 3 ms of a fixed pure-Python workload right before / after the "
         "run (`tools/host_probe.py`): how fast these shared cores ran Python at those "
@@ -305,8 +298,6 @@ def main(argv=None):
                    help="the executor parameter of hardware, odometry and controller node")
     p.add_argument("--wake-latency", type=int, nargs="+", default=[-1], metavar="US",
                    help="cpu_dma_latency_us of the hardware node per run (-1: off)")
-    p.add_argument("--serial-poll", type=float, nargs="+", default=[0.0], metavar="S",
-                   help="serial.poll_s of the serial backend's runs [s] (0: off)")
     p.add_argument("--section", default="graph-latency",
                    help="section of docs/results.md to write (default graph-latency)")
     p.add_argument("--listener-nice", type=int, default=19, metavar="N",
@@ -317,10 +308,9 @@ def main(argv=None):
         p.error("--seconds must be >= 6 (2 s settle + 1 s tail + a window)")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     cases = [{"backend": b, "graph": g, "rate": r, "sync": s,
-              "executor": args.executor, "wake_us": w, "poll_s": poll}
+              "executor": args.executor, "wake_us": w}
              for b in args.backends for g in args.graphs for r in args.rates
-             for s in args.modes for w in args.wake_latency
-             for poll in (args.serial_poll if b == "serial" else [0.0])]
+             for s in args.modes for w in args.wake_latency]
     load0 = os.getloadavg()[0]
     results, failed = [], []
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:

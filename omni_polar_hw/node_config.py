@@ -124,8 +124,6 @@ PARAMETERS = (
     P("serial.timeout_s", 0.02, "response wait per attempt", "s", 0.001, 1.0),
     P("serial.retries", 2, "extra attempts per request", "-", 0, 20),
     P("serial.watchdog_ms", 250, "board-side watchdog", "ms", 10, 60000),
-    P("serial.poll_s", 0.0, "after each request, poll the port this long without sleeping "
-      "(a busy core, a faster answer); 0 = wait in the kernel", "s", 0.0, 0.01),
     P("sim.alpha", SAME, "plant's Eq. 11 alpha; -1 = robot.drive.alpha_nominal",
       "rad/(s^2 V)", SAME, 1000.0),
     P("sim.beta", SAME, "plant's Eq. 11 beta; -1 = robot.drive.beta_nominal", "1/s",
@@ -288,8 +286,7 @@ def build(values):
     )
     ser = SerialConfig(port=v["serial.port"], baudrate=int(v["serial.baudrate"]),
                        timeout_s=float(v["serial.timeout_s"]), retries=int(v["serial.retries"]),
-                       watchdog_ms=int(v["serial.watchdog_ms"]),
-                       poll_s=float(v["serial.poll_s"]))
+                       watchdog_ms=int(v["serial.watchdog_ms"]))
     sim = _sim_config(v, enc)
     safety = SafetyConfig(
         command_timeout_s=float(v["command_timeout_s"]),

@@ -89,12 +89,11 @@ def test_configure_counts_and_outputs(board):
         be.close()
 
 
-@pytest.mark.parametrize("poll_s", [0.0, 0.005])
-def test_line_noise_and_dropped_bytes_are_survived(board, poll_s):
+def test_line_noise_and_dropped_bytes_are_survived(board):
     board.noise_prob = 0.3
     board.drop_prob = 0.01
     board.flip_prob = 0.005
-    be = backend(board, retries=8, timeout_s=0.02, poll_s=poll_s)
+    be = backend(board, retries=8, timeout_s=0.02)
     try:
         cmd = STAGE.encode([1.0, 2.0, 3.0])
         for _ in range(100):
@@ -110,10 +109,8 @@ def test_line_noise_and_dropped_bytes_are_survived(board, poll_s):
         be.close()
 
 
-@pytest.mark.parametrize("poll_s", [0.0, 0.004, 0.02])
-def test_silent_board_raises_and_its_watchdog_zeroes_outputs(board, poll_s):
-    # Polling for part of each attempt's wait, or all of it, still times out each attempt.
-    be = backend(board, retries=2, timeout_s=0.01, watchdog_ms=100, poll_s=poll_s)
+def test_silent_board_raises_and_its_watchdog_zeroes_outputs(board):
+    be = backend(board, retries=2, timeout_s=0.01, watchdog_ms=100)
     try:
         be.write_outputs(STAGE.encode([20.0, 20.0, 20.0]))
         board.silent = True
@@ -143,20 +140,6 @@ def test_heartbeat_feeds_watchdog(board):
         assert board.received[MsgType.HEARTBEAT] >= 3
     finally:
         be.close()
-
-
-def test_polling_takes_the_answers_without_sleeping(board):
-    # The emulated board answers within a fraction of a millisecond: polled for 5 ms,
-    # (nearly) every answer is taken while polling; not polling, none is.
-    for poll_s, least in ((0.0, 0), (0.005, 45)):
-        be = backend(board, poll_s=poll_s)
-        try:
-            for _ in range(50):
-                be.write_outputs(STAGE.encode([1.0, 0.0, -1.0]))
-            polled = int(be.health().details["polled_answers"])
-            assert polled >= least and (poll_s > 0 or polled == 0), (poll_s, polled)
-        finally:
-            be.close()
 
 
 def test_missing_port_error():

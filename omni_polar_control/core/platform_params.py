@@ -100,7 +100,7 @@ def delay_periods_for(sync):
     about a millisecond after its reading: within the reading's own period,
     so 0 (the hold's sub-period start is ``feedforward_lead``'s). Free-running,
     the hardware writes it at its next cycle: 1. Offline with a sub-period delay
-    0 gives 6-8 % less error than 1 (docs/theory.md, "Platform controller").
+    0 gives 6-7 % less error than 1 (`benchmarks/bench_delay_model.py`).
     """
     return 0 if SyncMode(sync) is SyncMode.SAMPLE_TRIGGERED else 1
 

@@ -33,13 +33,6 @@ class SerialConfig:
         this long and the board applies the zero codes by itself.
     heartbeat_s : float
         The backend sends a HEARTBEAT when nothing fed the watchdog for this long.
-    poll_s : float
-        [s] >= 0: after each request, poll the port this long without sleeping
-        before waiting for the answer in the kernel (0 = wait there at once). A
-        process woken from that wait starts tens of microseconds later, and
-        more on a virtual machine's idle core; polling takes an answer within a
-        few microseconds of its arrival, at the price of a core kept busy for as
-        long as the board takes to answer (up to ``poll_s`` per request).
     """
 
     port: str = "/dev/ttyACM0"
@@ -48,7 +41,6 @@ class SerialConfig:
     retries: int = 2
     watchdog_ms: int = 250
     heartbeat_s: float = 0.1
-    poll_s: float = 0.0
 
 
 class SerialBackend(Backend):
@@ -74,7 +66,7 @@ class SerialBackend(Backend):
         self._seq = 0
         self._last_feed = -1e9
         self.stats = {"requests": 0, "retries": 0, "nacks": 0, "timeouts": 0,
-                      "watchdog_trips": 0, "polled_answers": 0}
+                      "watchdog_trips": 0}
         self._status = BackendStatus.CLOSED
         self._message = "not opened"
         self.board_status = Status.NONE
@@ -109,18 +101,12 @@ class SerialBackend(Backend):
                 self._ser.write(pack(msg_type, self._seq, *values))
             except Exception as e:  # serial.SerialTimeoutException, OSError
                 raise BackendError(f"write to {c.port} failed: {e}") from e
-            now = time.monotonic()
-            deadline, poll_end = now + c.timeout_s, now + c.poll_s
-            while now < deadline:
+            deadline = time.monotonic() + c.timeout_s
+            while time.monotonic() < deadline:
                 try:
-                    waiting = self._ser.in_waiting
-                    if now < poll_end:  # take what is there, without sleeping
-                        data = self._ser.read(waiting) if waiting else b""
-                    else:
-                        data = self._ser.read(max(1, waiting))
+                    data = self._ser.read(max(1, self._ser.in_waiting))
                 except Exception as e:
                     raise BackendError(f"read from {c.port} failed: {e}") from e
-                now = time.monotonic()
                 for f in self._parser.feed(data):
                     if f.seq != self._seq:
                         continue  # stale answer to an earlier attempt
@@ -136,8 +122,6 @@ class SerialBackend(Backend):
                         except Exception:
                             continue  # well framed but wrong size: treat as lost
                         self._note_status(vals[-1])
-                        if now < poll_end:
-                            self.stats["polled_answers"] += 1
                         return vals
         self.stats["timeouts"] += 1
         self._status = BackendStatus.FAILED
