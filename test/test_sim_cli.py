@@ -63,6 +63,29 @@ def test_platform_law_run_writes_its_estimates(tmp_path):
     assert set(CONTROLLERS) == {k.value for k in ControllerKind}
 
 
+@pytest.mark.parametrize(("flags", "expected"), [([], 0), (["--delay-s", "0.002"], 0),
+                                                 (["--delay"], 1), (["--delay-s", "0.025"], 2)])
+def test_platform_law_predicts_over_the_whole_periods_the_run_delays(monkeypatch, tmp_path,
+                                                                     flags, expected):
+    # At 100 Hz: no delay or 2 ms is within the period (0); --delay is one period; 25 ms is
+    # two whole periods and a half (2), as the node's law follows its sync mode's delay.
+    import omni_polar_control.sim.simulate as simulate_module
+    from omni_polar_control.core.platform_law import platform_config
+
+    seen = []
+    real = simulate_module.simulate
+
+    def spy(sc, kind, config, opts, **kw):
+        seen.append(platform_config(config).delay_periods)
+        return real(sc, kind, config, opts, **kw)
+
+    monkeypatch.setattr(simulate_module, "simulate", spy)
+    rc = main(["--scenario", "ellipse-robot", "--controller", "platform", "--duration", "0.2",
+               "--settle", "0.1", "--out", str(tmp_path / "run"), "--no-figures", "--quiet",
+               *flags])
+    assert rc == 0 and seen == [expected]
+
+
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
