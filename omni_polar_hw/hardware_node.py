@@ -34,6 +34,7 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.qos import qos_profile_sensor_data
 
 from omni_polar_control.core.errors import OmniPolarError
+from omni_polar_control.core.sampling import SyncMode
 from omni_polar_control.nodes import realtime
 from omni_polar_control.nodes.conversions import (
     WheelSample,
@@ -61,10 +62,11 @@ from omni_polar_hw.sample_sync import AnswerTracker, SampledWrites
 
 #: Where between two reads the backend's `Backend.idle` runs, as a fraction of the
 #: period after the read: after the answer has normally been written (a fifth to a
-#: half of a period in), early enough that the idle work (the sim: about 20 us per ms
-#: of plant) is done before the next read, late enough that little is left for it
-#: (the sim's read integrates 1.5 ms at 100 Hz, 0.75 ms at 200 Hz).
-IDLE_PHASE = 0.85
+#: half of a period in), early enough that the idle work (the sim: about 20-40 us per
+#: ms of plant, 0.2-0.4 ms at 100 Hz) is done before the next read, late enough that
+#: little is left for it: the sim's read integrates 0.8 ms at 100 Hz, 0.4 ms at 200 Hz,
+#: one substep of its plant's 1 ms (at 0.85 it was 1.5 ms at 100 Hz: two).
+IDLE_PHASE = 0.92
 #: Above this period the loop is not about latency, and activation would wait too long
 #: to phase the idle call (1 - IDLE_PHASE of a period).
 MAX_IDLE_PERIOD_S = 0.05
@@ -109,9 +111,10 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         # topic is published (bringup --single-process: the whole path; bringup's hardware
         # process: the odometry, whose pose carries the sample to the controller).
         self.state_sinks = []
-        # With defer_monitoring, what is only for monitoring (sim/true_pose, and whatever
-        # the sinks hand to `later`) waits until this cycle's answer is written or the next
-        # cycle begins: meanwhile the core is free for the controller (two cores).
+        # With defer_monitoring, what is only for monitoring (sim/true_pose, wheel_states
+        # when sample-triggered, and whatever the sinks hand to `later`) waits until this
+        # cycle's answer is written or the next cycle begins: meanwhile the cores are the
+        # controller's (two cores).
         self.defer_monitoring = False
         self._later = []
         self._WheelState = WheelState
@@ -237,6 +240,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
 
     def _publish_last(self):
         """Publish one last wheel state: the latched faults, e-stop and ``FAULT_INACTIVE``."""
+        self.run_later()  # a wheel state kept back goes first: the last one follows it
         msg = self._last_state
         if msg is None or self.gate is None or not self.gate.active:
             return
@@ -369,8 +373,13 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
                                  int(faults), cycle, stamp)
             for sink in self.state_sinks:
                 sink(sample)
-        msg = self._last_state = message()
-        self.pub_state.publish(msg)
+        if self.defer_monitoring and self.cfg.sync is SyncMode.SAMPLE_TRIGGERED:
+            # The pose carries the wheel state to the controller, so this message is
+            # monitoring too: it waits for the answer like the rest, and no reader of it
+            # (the controller's process among them) is woken while the law runs.
+            self.later(lambda: self._publish_state(message()), first=True)
+        else:
+            self._publish_state(message())
         if self.pub_pose is not None:
             pose = self.backend.true_pose()
             if pose is not None:  # pose and twist of the read instant, published maybe later
@@ -378,6 +387,10 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
                 vel = None if vel is None else tuple(float(v) for v in vel)
                 self.later(lambda: self.pub_pose.publish(hw_messages.fill_true_pose(
                     self._Odometry(), stamp, pose, vel, self._odom_frame, self._frame)))
+
+    def _publish_state(self, msg):
+        self._last_state = msg
+        self.pub_state.publish(msg)
 
     def _idle(self):
         """Let the backend work off the sample's path (the sim: its plant to now)."""
@@ -391,10 +404,14 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         except Exception as e:  # a bug must still stop the motors, as in the loop
             self._fault(Fault.BACKEND, f"exception in the idle call: {e!r}")
 
-    def later(self, fn):
-        """Run ``fn`` (monitoring work) now, or with ``defer_monitoring`` after the answer."""
+    def later(self, fn, first=False):
+        """Run ``fn`` (monitoring work) now, or with ``defer_monitoring`` after the answer.
+
+        ``first``: before what this cycle kept back so far (the wheel state, before the
+        odometry's messages made from it).
+        """
         if self.defer_monitoring:
-            self._later.append(fn)
+            self._later.insert(0 if first else len(self._later), fn)
         else:
             fn()
 

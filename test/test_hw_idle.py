@@ -65,7 +65,7 @@ def test_idle_runs_once_between_reads_at_its_phase():
     assert len(reads) >= 20  # 35 expected in 0.7 s
     # One idle per read interval, never two (a late one is not made up twice).
     assert max(between) == 1 and sum(between) >= 0.8 * len(between)
-    # At its phase: 0.85 of 20 ms is 17 ms after the read (median; a stall moves a few).
+    # At its phase: 0.92 of 20 ms is 18.4 ms after the read (median; a stall moves a few).
     phases.sort()
     assert IDLE_PHASE - 0.15 < phases[len(phases) // 2] < IDLE_PHASE + 0.15
 

@@ -1,5 +1,6 @@
 """The serial bridge: framing and CRC, then the backend against an emulated board on a pty."""
 
+import random
 import time
 
 import pytest
@@ -23,6 +24,23 @@ STAGE = OutputStage()
 def test_crc_check_value():
     # CRC-16/CCITT-FALSE's published check value.
     assert crc16_ccitt(b"123456789") == 0x29B1
+
+
+def _crc_bitwise(data):
+    # The definition, one bit at a time: poly 0x1021, init 0xFFFF, MSB first, no final XOR.
+    crc = 0xFFFF
+    for b in data:
+        crc ^= b << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+    return crc
+
+
+def test_crc_is_the_definition_on_random_frames():
+    rng = random.Random(3)
+    for n in range(0, 40):
+        data = bytes(rng.randrange(256) for _ in range(n))
+        assert crc16_ccitt(data) == _crc_bitwise(data), data.hex()
 
 
 def test_frame_layout():

@@ -179,6 +179,30 @@ def test_idle_moves_the_integration_off_the_read_and_changes_nothing():
     assert np.allclose(runs[0][1], runs[1][1], atol=1e-9)
 
 
+def test_a_write_acts_from_its_instant_and_the_plant_moves_at_the_next_read():
+    # The write only notes its voltage and instant (it is on the answer's path); the
+    # next read integrates the voltage before it up to that instant, then the new one.
+    # Expected: the same plant stepped by hand, 3 ms at 0 V then 7 ms at the new volts.
+    cfg = SimConfig(f=(0.0, 0.0, 0.0), coulomb_friction=False)
+    clk = FakeClock()
+    sim = SimBackend(cfg, STAGE, clock=clk)
+    sim.open()
+    clk.t = 0.003
+    sim.write_outputs(STAGE.encode([6.0, -3.0, 1.5]))
+    assert sim.t == 0.0  # not advanced by the write
+    clk.t = 0.010
+    sim.read_counts()
+    hand = SimBackend(cfg, STAGE, clock=FakeClock())
+    hand.open()
+    hand.advance(0.003)
+    hand.u = STAGE.decode(STAGE.encode([6.0, -3.0, 1.5]))
+    hand.advance(0.007)
+    assert sim.t == pytest.approx(0.010, abs=1e-12)
+    assert np.allclose(sim.omega, hand.omega, rtol=0, atol=1e-12)
+    assert np.allclose(sim.angle, hand.angle, rtol=0, atol=1e-12)
+    assert np.all(sim.omega != 0.0)  # the volts did act
+
+
 def test_idle_is_a_no_op_when_closed():
     clk = FakeClock()
     sim = SimBackend(SimConfig(), STAGE, clock=clk)

@@ -295,8 +295,9 @@ def test_simulator_and_sim_backend_run_the_same_plant(monkeypatch):
     omega = []
     for k in range(n):
         clock[0] = k * dt
-        backend.write_outputs(stage.encode(volts[k]))  # advances to k dt, then holds U_k
+        backend.idle()  # advances to k dt with U_{k-1} (a write acts from the next advance)
         omega.append(backend.omega)  # the state at the start of period k, as the log has it
+        backend.write_outputs(stage.encode(volts[k]))  # U_k from k dt on
     clock[0] = n * dt
     backend.read_counts()
 

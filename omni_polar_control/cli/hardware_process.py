@@ -25,14 +25,15 @@ def link_odometry(hw, odometry):
 
     The odometry runs in the hardware's cycle just after the reading, and
     ``polar_pose`` is the cycle's first message: it carries the wheel state, so
-    the controller steps on it alone. ``wheel_states`` follows (monitoring, and
-    the controller's check of the fault bits); before the pose carried the
-    wheel state, the controller waited for both, and publishing
-    ``wheel_states`` first put ~0.2 ms (one more cold publish) on the path.
-    The odometry's ``odom`` and ``/tf``, and the hardware's ``sim/true_pose``,
-    go out once the command answering that reading is written, or at the next
-    cycle if none came (``defer_monitoring``): until then the second core is
-    the controller's.
+    the controller steps on it alone (before the pose carried the wheel state,
+    the controller waited for both, and publishing ``wheel_states`` first put
+    ~0.2 ms, one more cold publish, on the path). What is left is monitoring:
+    the odometry's ``odom`` and ``/tf``, the hardware's ``sim/true_pose`` and,
+    sample-triggered, ``wheel_states`` go out once the command answering that
+    reading is written, or at the next cycle if none came
+    (``defer_monitoring``): until then the cores are the controller's.
+    Free-running, ``wheel_states`` goes out at once: the controller takes its
+    wheel speeds from it.
 
     Parameters
     ----------

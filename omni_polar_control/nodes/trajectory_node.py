@@ -30,6 +30,12 @@ back and the reversal asked for 10-13.6 V. After an e-stop,
 itself. A tick far later than planned (this node was stopped or starved) counts
 no time; whether it was a hold is the controller's word (its queued states).
 
+Phase (``tick_between_samples``): each tick is timed from the controller_state
+before it, 0.4 of the gap to the next one on, so that its publish and the
+controller's handling of it come between two samples, not on the path from a
+reading to the command answering it; the timer ticks by itself only when no
+controller_state came for a period.
+
 Path following reads ``speed_scale`` from ``controller_state``: the path
 parameter advances only as fast as the wheels allow.
 
@@ -99,6 +105,11 @@ PARAMS = (
           "as a clock that far ahead would", "s", -10.0, 10.0),
     Param("input_timeout_s", 0.2, "controller_state silent this long: the reference waits",
           "s", 0.01, 10.0),
+    Param("tick_between_samples", True,
+          "tick between two controller_states (at its rate on average; the timer "
+          "ticks when none came for a period), so the reference's publish and its "
+          "handling in the controller stay off the path from a reading to its command; "
+          "false: at the timer's own phase", "-", read_only=True),
     Param("resume_after_estop", "wait_for_start",
           "after an e-stop: stay paused until ~/start, or resume by itself", "-",
           choices=("wait_for_start", "resume")),
@@ -176,7 +187,10 @@ class TrajectoryNode(Node):
         self.create_service(Trigger, "~/pause", self.on_pause)
         self.create_service(Trigger, "~/restart", self.on_restart)
         self.add_on_set_parameters_callback(self.on_params)
-        self.create_timer(self.period, self.tick)
+        self._due = None  # node time [s] of the next tick on the rate_hz schedule
+        self._last_state_m = None  # monotonic arrival [s] of the last controller_state
+        self._shot = False  # the timer is armed for one tick between two states
+        self.timer = self.create_timer(self.period, self._on_timer)
 
     # --------------------------------------------------------------- services
     def start(self):
@@ -303,6 +317,8 @@ class TrajectoryNode(Node):
 
     def on_state(self, msg):
         """Keep the controller's speed_scale; wait while it holds, resume when it drives."""
+        if self.params["tick_between_samples"]:
+            self._phase_after_state()
         self._state_arrival = time.monotonic()
         if math.isfinite(msg.speed_scale):
             self.speed_scale = min(1.0, max(0.0, msg.speed_scale))
@@ -348,9 +364,47 @@ class TrajectoryNode(Node):
                                    f"t = {self.ref_time:.3f} s")
 
     # ------------------------------------------------------------------- loop
+    def _phase_after_state(self):
+        """Arm the timer for a tick between this controller_state and the next, if one is due.
+
+        A controller_state goes out just after the controller's step, and the next
+        one a controller period later: half-way between them the path from a
+        reading to its command is furthest off. At the timer's own phase a tick fell
+        on that path in a quarter of the runs, and the reference's publish and its
+        handling in the controller delayed those commands by ~0.8 ms. Each planned
+        tick may come a quarter period early, so rate_hz holds on average whatever
+        the controller's rate. Without a due tick the timer is restarted: it ticks by
+        itself only when no controller_state came for a period.
+        """
+        now_m = time.monotonic()
+        gap = None if self._last_state_m is None else now_m - self._last_state_m
+        self._last_state_m = now_m
+        if self._shot:
+            return  # a tick is armed already
+        # 0.4, not half: the shot's timer wakes ~1 ms late on these machines.
+        delay = 0.0 if gap is None else min(0.4 * gap, 0.5 * self.period)
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if self._due is None or now + delay >= self._due - 0.25 * self.period:
+            if delay <= 0.0:
+                self.tick()
+            else:
+                self._shot = True
+                self.timer.timer_period_ns = max(1, round(delay * 1e9))
+        self.timer.reset()
+
+    def _on_timer(self):
+        if self._shot:  # back to the period: the fallback after this tick
+            self._shot = False
+            self.timer.timer_period_ns = round(self.period * 1e9)
+            self.timer.reset()
+        self.tick()
+
     def tick(self):
         """Advance the time base and publish one reference sample."""
         now = self.get_clock().now().nanoseconds * 1e-9
+        # The next tick on the schedule: one period on, never closer than half a period.
+        self._due = now + self.period if self._due is None \
+            else max(self._due + self.period, now + 0.5 * self.period)
         late = self._last_tick is not None and now - self._last_tick > \
             self.params["input_timeout_s"]
         dt = 0.0 if self._last_tick is None else min(now - self._last_tick, 5 * self.period)

@@ -8,6 +8,7 @@ garbage: on a bad length or CRC it drops one byte and searches for the next
 sync pair, so a corrupted length cannot swallow the following good frame.
 """
 
+import binascii
 import enum
 import struct
 from dataclasses import dataclass
@@ -63,24 +64,13 @@ LAYOUT = {
 }
 
 
-def _make_table():
-    table = []
-    for byte in range(256):
-        crc = byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-        table.append(crc & 0xFFFF)
-    return tuple(table)
-
-
-_TABLE = _make_table()
-
-
 def crc16_ccitt(data, crc=0xFFFF):
-    """Return the CRC-16/CCITT-FALSE of ``data`` (bytes-like)."""
-    for b in data:
-        crc = ((crc << 8) & 0xFFFF) ^ _TABLE[((crc >> 8) ^ b) & 0xFF]
-    return crc
+    """Return the CRC-16/CCITT-FALSE of ``data`` (bytes-like).
+
+    ``binascii.crc_hqx`` is this CRC (poly 0x1021, unreflected) from a given
+    start value, in C: each frame is checked twice on the sample's path.
+    """
+    return binascii.crc_hqx(data, crc)
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ against the motion, ``f sign(omega)``, and a wheel at rest stays at rest
 while ``|alpha U| <= f``; without it f is the constant term of Eq. 11 exactly.
 """
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -122,7 +123,7 @@ class SimBackend(Backend):
         self.stage = stage
         self.clock = clock
         c = config
-        self._signs = np.asarray(c.encoder.signs, dtype=np.int64)
+        self._sign_list = [int(v) for v in c.encoder.signs]
         # Counter jitter has its own stream: the plant's noise is seeded with `seed`.
         self._rng = np.random.default_rng([c.seed, 1])
         self._open = False
@@ -130,6 +131,7 @@ class SimBackend(Backend):
         self.plant = None  # built at the first open: a plant that cannot be built fails there
         self.u = np.zeros(3)
         self._last = None
+        self._written = []  # (instant, volts) written since the plant's time (`write_outputs`)
 
     def _make_plant(self):
         c = self.config
@@ -147,6 +149,7 @@ class SimBackend(Backend):
         self.plant.reset(self.config.initial_pose, 0.0)
         self.u = np.zeros(3)
         self._last = None
+        self._written = []
 
     # The plant's state, as the node and tests read it.
     @property
@@ -185,11 +188,18 @@ class SimBackend(Backend):
         self.plant.step(self.u, dt)
 
     def _sync(self):
+        """Bring the plant to now: each voltage written since acts from its own instant."""
         if not self._open:
             raise BackendError("sim backend not open")
-        now = self.clock()
-        dt = now - self._last
-        self._last = now
+        for t_w, u_w in self._written:
+            self._advance_to(t_w)
+            self.u = u_w
+        self._written.clear()
+        self._advance_to(self.clock())
+
+    def _advance_to(self, t):
+        dt = t - self._last
+        self._last = t
         if dt > self.config.max_step_s:
             self.lagged_s += dt - self.config.max_step_s
             dt = self.config.max_step_s
@@ -202,8 +212,8 @@ class SimBackend(Backend):
         """Advance the plant to now with the held voltages (off the sample's path).
 
         The same integration as the read's, split at another instant: the voltage
-        is held between writes either way, and a write first advances to its own
-        instant with the voltage before it.
+        is held between writes either way, and the voltages written since the last
+        advance act from their own instants.
         """
         if self._open:
             self._sync()
@@ -211,20 +221,27 @@ class SimBackend(Backend):
     def read_counts(self):
         """Advance to now and return the quantised counters (uint32, chip signs)."""
         self._sync()
-        rpc = self.config.encoder.rad_per_count
-        counts = np.floor(self.angle / rpc + self.config.encoder_phase).astype(np.int64) \
-            * self._signs
-        k = self.config.count_noise
+        c = self.config
+        rpc, phase = c.encoder.rad_per_count, c.encoder_phase
+        # Plain floats on the sample's path (numpy's calls on 3 values cost more); the
+        # counts are the same: floor(angle / rpc + phase), signed, then wrapped.
+        counts = [math.floor(a / rpc + phase) * s
+                  for a, s in zip(self.angle.tolist(), self._sign_list)]
+        k = c.count_noise
         if k:
-            counts = counts + self._rng.integers(-k, k + 1, 3)
-        return tuple(int(v) % _WRAP for v in counts)
+            counts = [v + int(n) for v, n in zip(counts, self._rng.integers(-k, k + 1, 3))]
+        return tuple(v % _WRAP for v in counts)
 
     def write_outputs(self, command):
-        """Hold the model voltages the codes represent until the next write."""
+        """Hold the model voltages the codes represent until the next write.
+
+        The plant is not advanced here but at the next read or idle call, with the
+        voltage before this write up to its instant: the same integration, off the
+        write's path (the answer's latency).
+        """
         if not self._open:
             raise BackendError("sim backend not open")
-        self._sync()
-        self.u = self.stage.decode(command)
+        self._written.append((self.clock(), self.stage.decode(command)))
 
     def true_pose(self):
         """Return the true ``(x, y, theta)`` [m, m, rad] (theta unwrapped)."""

@@ -177,6 +177,15 @@ class BoardEmulator:
         return pack(MsgType.NACK, f.seq, f.type, NackCode.UNKNOWN_TYPE)
 
     def _send(self, frame):
+        if self.noise_prob or self.drop_prob or self.flip_prob:
+            frame = self._corrupt(frame)
+        try:
+            os.write(self.master, frame)
+        except OSError:
+            pass
+
+    def _corrupt(self, frame):
+        """Return ``frame`` with the injected faults (a pass over its bytes: only then)."""
         out = bytearray()
         if self.noise_prob and self.rng.random() < self.noise_prob:
             out += bytes(self.rng.randrange(256) for _ in range(self.rng.randint(1, 20)))
@@ -186,7 +195,4 @@ class BoardEmulator:
             if self.flip_prob and self.rng.random() < self.flip_prob:
                 b ^= 1 << self.rng.randrange(8)
             out.append(b)
-        try:
-            os.write(self.master, bytes(out))
-        except OSError:
-            pass
+        return bytes(out)
