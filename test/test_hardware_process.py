@@ -8,13 +8,20 @@ is written, or until the next cycle when none came. The cycles are called
 by hand (no executor), so the order of events is exact.
 """
 
+import contextlib
+
 import pytest
 
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture
-def pair():
+@contextlib.contextmanager
+def linked(*overrides):
+    """Hardware (sim backend, ``overrides``) and odometry node, linked, with publishes logged.
+
+    Yields ``(hw, odo, events)``: ``events`` gets ``(topic, cycle)`` for ``wheel_states``
+    and ``polar_pose``, ``("odom", None)``, ``("true_pose", None)`` and ``("write", volts)``.
+    """
     import rclpy
     from rclpy.parameter import Parameter
 
@@ -24,42 +31,52 @@ def pair():
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=59)
-    # No slew limit: the volts written are the command's (no dependence on the time between).
     hw = HardwareNode(context=ctx, parameter_overrides=[Parameter("backend", value="sim"),
-                                                        Parameter("slew_rate_v_per_s", value=0.0)])
+                                                        *overrides])
     odo = OdometryNode(context=ctx, parameter_overrides=[Parameter("publish_tf", value=False)])
-    link_odometry(hw, odo)
-    events = []
-    hw.sent = {"wheel_states": [], "polar_pose": []}
+    try:
+        link_odometry(hw, odo)
+        events = []
+        hw.sent = {"wheel_states": [], "polar_pose": []}
 
-    def sent(topic):
-        def publish(m):
-            events.append((topic, m.cycle))
-            hw.sent[topic].append(m)
-        return publish
+        def sent(topic):
+            def publish(m):
+                events.append((topic, m.cycle))
+                hw.sent[topic].append(m)
+            return publish
 
-    hw.pub_state.publish = sent("wheel_states")
-    odo.pose_pub.publish = sent("polar_pose")
-    odo.odom_pub.publish = lambda m: events.append(("odom", None))
-    write = hw._write
+        hw.pub_state.publish = sent("wheel_states")
+        odo.pose_pub.publish = sent("polar_pose")
+        odo.odom_pub.publish = lambda m: events.append(("odom", None))
+        write = hw._write
 
-    def logged_write(cmd):
-        events.append(("write", list(cmd.volts)))
-        write(cmd)
+        def logged_write(cmd):
+            events.append(("write", list(cmd.volts)))
+            write(cmd)
 
-    hw._write = logged_write
-    assert hw.trigger_configure() == OK and hw.trigger_activate() == OK
-    hw.pub_pose.publish = lambda m: events.append(("true_pose", None))
-    # Reading 1 answered: a fresh command stands, so the next cycles write nothing
-    # themselves (before any command each cycle writes a 0 V stop).
-    hw._cycle()
-    hw.on_command(command(1, [0.5, 0.5, 0.5]))
-    events.clear()
-    yield hw, odo, events
-    hw.trigger_deactivate()
-    odo.destroy_node()
-    hw.destroy_node()
-    rclpy.try_shutdown(context=ctx)
+        hw._write = logged_write
+        assert hw.trigger_configure() == OK and hw.trigger_activate() == OK
+        hw.pub_pose.publish = lambda m: events.append(("true_pose", None))
+        yield hw, odo, events
+    finally:
+        hw.trigger_deactivate()
+        odo.destroy_node()
+        hw.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def pair():
+    from rclpy.parameter import Parameter
+
+    # No slew limit: the volts written are the command's (no dependence on the time between).
+    with linked(Parameter("slew_rate_v_per_s", value=0.0)) as (hw, odo, events):
+        # Reading 1 answered: a fresh command stands, so the next cycles write nothing
+        # themselves (before any command each cycle writes a 0 V stop).
+        hw._cycle()
+        hw.on_command(command(1, [0.5, 0.5, 0.5]))
+        events.clear()
+        yield hw, odo, events
 
 
 def command(cycle, volts):
@@ -118,28 +135,9 @@ def test_the_pose_carries_its_wheel_state(pair):
 def test_free_running_the_wheel_state_goes_out_at_once():
     # Free-running, the controller takes its wheel speeds from wheel_states on its own
     # timer: held back for an answer it would reach the controller a period late.
-    import rclpy
     from rclpy.parameter import Parameter
 
-    from omni_polar_control.cli.hardware_process import link_odometry
-    from omni_polar_control.nodes.odometry_node import OdometryNode
-    from omni_polar_hw.hardware_node import OK, HardwareNode
-
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=59)
-    hw = HardwareNode(context=ctx, parameter_overrides=[Parameter("backend", value="sim"),
-                                                        Parameter("sync", value="free_running")])
-    odo = OdometryNode(context=ctx, parameter_overrides=[Parameter("publish_tf", value=False)])
-    try:
-        link_odometry(hw, odo)
-        events = []
-        hw.pub_state.publish = lambda m: events.append("wheel_states")
-        odo.pose_pub.publish = lambda m: events.append("polar_pose")
-        assert hw.trigger_configure() == OK and hw.trigger_activate() == OK
+    with linked(Parameter("sync", value="free_running")) as (hw, _, events):
         hw._cycle()
-        assert events == ["polar_pose", "wheel_states"]
-    finally:
-        hw.trigger_deactivate()
-        odo.destroy_node()
-        hw.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+        topics = [e[0] for e in events if e[0] in ("polar_pose", "wheel_states")]
+        assert topics == ["polar_pose", "wheel_states"]

@@ -188,7 +188,7 @@ class TrajectoryNode(Node):
         self.create_service(Trigger, "~/restart", self.on_restart)
         self.add_on_set_parameters_callback(self.on_params)
         self._due = None  # node time [s] of the next tick on the rate_hz schedule
-        self._last_state_m = None  # monotonic arrival [s] of the last controller_state
+        self._last_state_t = None  # node time [s] the last controller_state arrived
         self._shot = False  # the timer is armed for one tick between two states
         self.timer = self.create_timer(self.period, self._on_timer)
 
@@ -376,14 +376,14 @@ class TrajectoryNode(Node):
         the controller's rate. Without a due tick the timer is restarted: it ticks by
         itself only when no controller_state came for a period.
         """
-        now_m = time.monotonic()
-        gap = None if self._last_state_m is None else now_m - self._last_state_m
-        self._last_state_m = now_m
+        # Node time, the clock the timer counts the delay on.
+        now = self.get_clock().now().nanoseconds * 1e-9
+        gap = None if self._last_state_t is None else now - self._last_state_t
+        self._last_state_t = now
         if self._shot:
             return  # a tick is armed already
         # 0.4, not half: the shot's timer wakes ~1 ms late on these machines.
         delay = 0.0 if gap is None else min(0.4 * gap, 0.5 * self.period)
-        now = self.get_clock().now().nanoseconds * 1e-9
         if self._due is None or now + delay >= self._due - 0.25 * self.period:
             if delay <= 0.0:
                 self.tick()

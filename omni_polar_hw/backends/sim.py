@@ -131,7 +131,7 @@ class SimBackend(Backend):
         self.plant = None  # built at the first open: a plant that cannot be built fails there
         self.u = np.zeros(3)
         self._last = None
-        self._written = []  # (instant, volts) written since the plant's time (`write_outputs`)
+        self._written = []  # (instant, DacCommand) written since the plant's time
 
     def _make_plant(self):
         c = self.config
@@ -191,9 +191,9 @@ class SimBackend(Backend):
         """Bring the plant to now: each voltage written since acts from its own instant."""
         if not self._open:
             raise BackendError("sim backend not open")
-        for t_w, u_w in self._written:
+        for t_w, command in self._written:
             self._advance_to(t_w)
-            self.u = u_w
+            self.u = self.stage.decode(command)
         self._written.clear()
         self._advance_to(self.clock())
 
@@ -241,7 +241,7 @@ class SimBackend(Backend):
         """
         if not self._open:
             raise BackendError("sim backend not open")
-        self._written.append((self.clock(), self.stage.decode(command)))
+        self._written.append((self.clock(), command))  # decoded when it is applied
 
     def true_pose(self):
         """Return the true ``(x, y, theta)`` [m, m, rad] (theta unwrapped)."""
