@@ -107,32 +107,36 @@ def wrap_difference(new, old):
 class EncoderReading:
     """One decoded reading of the three counters.
 
+    Tuples of Python numbers, not arrays: the reading is made once per sample
+    on the way to the answer's write, where numpy's calls on 3 values cost more
+    than the arithmetic (the message fields take the tuples as they are).
+
     Attributes
     ----------
-    raw : numpy.ndarray of uint32, shape (3,)
-        Counter values as read.
-    counts : numpy.ndarray of int64, shape (3,)
+    raw : tuple of 3 int
+        Counter values as read, in [0, 2**32).
+    counts : tuple of 3 int
         Unwrapped sign-corrected counts since `EncoderDecoder.reset`.
-    angle : numpy.ndarray, shape (3,)
+    angle : tuple of 3 float
         Wheel angles [rad].
-    velocity : numpy.ndarray, shape (3,)
+    velocity : tuple of 3 float
         Wheel speeds [rad/s] (filtered if configured).
-    delta : numpy.ndarray of int64, shape (3,)
+    delta : tuple of 3 int
         Sign-corrected increments accepted in this reading (0 where a jump
         was rejected).
     faults : EncoderFault
         JUMP if any wheel's increment was impossible.
-    jump_mask : numpy.ndarray of bool, shape (3,)
+    jump_mask : tuple of 3 bool
         Which wheels jumped.
     """
 
-    raw: np.ndarray
-    counts: np.ndarray
-    angle: np.ndarray
-    velocity: np.ndarray
-    delta: np.ndarray
+    raw: tuple
+    counts: tuple
+    angle: tuple
+    velocity: tuple
+    delta: tuple
     faults: EncoderFault
-    jump_mask: np.ndarray
+    jump_mask: tuple
 
 
 class EncoderDecoder:
@@ -152,14 +156,14 @@ class EncoderDecoder:
         self.config = config or EncoderConfig()
         self._sign_list = [int(v) for v in self.config.signs]
         self._prev = None
-        self._counts = np.zeros(3, dtype=np.int64)
-        self._vel = np.zeros(3)
+        self._counts = [0, 0, 0]
+        self._vel = [0.0, 0.0, 0.0]
 
     def reset(self, raw):
-        """Take ``raw`` (shape (3,)) as the zero of the accumulated counts."""
-        self._prev = np.asarray(raw, dtype=np.int64) & (_WRAP - 1)
-        self._counts = np.zeros(3, dtype=np.int64)
-        self._vel = np.zeros(3)
+        """Take ``raw`` (3 ints) as the zero of the accumulated counts."""
+        self._prev = _raw_list(raw)
+        self._counts = [0, 0, 0]
+        self._vel = [0.0, 0.0, 0.0]
 
     def max_increment(self, dt):
         """Largest plausible |increment| [counts] within ``dt`` [s]."""
@@ -171,7 +175,7 @@ class EncoderDecoder:
 
         Parameters
         ----------
-        raw : array_like of int, shape (3,)
+        raw : sequence of 3 int
             Raw 32-bit counter values.
         dt : float
             Elapsed time since the previous reading [s], > 0.
@@ -180,25 +184,18 @@ class EncoderDecoder:
         -------
         EncoderReading
         """
-        raw64 = np.asarray(raw, dtype=np.int64) & (_WRAP - 1)
-        if raw64.shape != (3,):
-            raise ParameterError("raw", raw, "must have 3 entries")
+        new = _raw_list(raw)
         if self._prev is None:
-            self.reset(raw64)
-        # Plain ints and floats, wheel by wheel: once per sample on the way to the
-        # wheel_states publish, where numpy's calls on 3 values cost more than the
-        # arithmetic. The same operations as the array form, so the same values.
-        new = raw64.tolist()
-        prev = self._prev.tolist()
-        counts = self._counts.tolist()
-        vel = self._vel.tolist()
+            self.reset(new)
+        # Plain ints and floats, wheel by wheel (see EncoderReading).
+        prev, counts, vel, signs = self._prev, self._counts, self._vel, self._sign_list
         limit = self.max_increment(dt)
         rpc = self.config.rad_per_count
         tau = self.config.filter_tau
         a = 1.0 - math.exp(-dt / tau) if dt > 0 and tau > 0 else 0.0
         delta, jump = [0, 0, 0], [False, False, False]
         for i in range(3):
-            d = (((new[i] - prev[i] + _HALF) % _WRAP) - _HALF) * self._sign_list[i]
+            d = (((new[i] - prev[i] + _HALF) % _WRAP) - _HALF) * signs[i]
             jump[i] = abs(d) > limit
             delta[i] = 0 if jump[i] else d
             counts[i] += delta[i]
@@ -206,15 +203,24 @@ class EncoderDecoder:
                 # Exact discretisation of a first-order lag for a sample held over dt.
                 speed = vel[i] if jump[i] else delta[i] * rpc / dt
                 vel[i] = vel[i] + a * (speed - vel[i]) if tau > 0 else speed
-        self._prev = raw64
-        self._counts = np.array(counts, dtype=np.int64)
-        self._vel = np.array(vel, dtype=float)
+        self._prev = new
         return EncoderReading(
-            raw=raw64.astype(np.uint32),
-            counts=self._counts.copy(),
-            angle=self._counts * rpc,
-            velocity=self._vel.copy(),
-            delta=np.array(delta, dtype=np.int64),
-            faults=EncoderFault.JUMP if any(jump) else EncoderFault.NONE,
-            jump_mask=np.array(jump),
+            raw=tuple(new),
+            counts=tuple(counts),
+            angle=(counts[0] * rpc, counts[1] * rpc, counts[2] * rpc),
+            velocity=tuple(vel),
+            delta=tuple(delta),
+            faults=EncoderFault.JUMP if True in jump else EncoderFault.NONE,
+            jump_mask=tuple(jump),
         )
+
+
+def _raw_list(raw):
+    """Return 3 counter values as Python ints in [0, 2**32); raise if not 3."""
+    try:
+        out = [int(v) & (_WRAP - 1) for v in raw]
+    except TypeError:
+        raise ParameterError("raw", raw, "must have 3 entries") from None
+    if len(out) != 3:
+        raise ParameterError("raw", raw, "must have 3 entries")
+    return out

@@ -360,7 +360,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
                 self._WheelState(), stamp, self._frame, cycle, reading, held, faults,
                 self._writes.tracker)
 
-        if frozen.any():
+        if True in frozen:
             msg = self._last_state = message()
             self.pub_state.publish(msg)
             wheels = [i + 1 for i in range(3) if frozen[i]]

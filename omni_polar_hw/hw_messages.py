@@ -103,8 +103,6 @@ def fill_wheel_state(msg, stamp, frame_id, cycle, reading, command, faults, trac
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     msg.cycle = cycle
-    # The decoder's arrays have the fields' dtypes (uint32, int64, float64): assigned as
-    # they are, without a list of Python numbers in between (the sample path).
     msg.raw_counts = reading.raw
     msg.counts = reading.counts
     msg.angle = reading.angle

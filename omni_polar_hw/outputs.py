@@ -170,7 +170,7 @@ class OutputStage:
         # Plain floats and each channel's constants taken once (`_constants`): on the
         # command path numpy's calls on 3 values and the attribute lookups cost more than
         # the arithmetic. The ChannelMap methods' own functions, so the same codes.
-        u = np.asarray(volts, dtype=float).reshape(3).tolist()
+        u = _floats3(volts)
         codes, dirs, applied = [], [], []
         for x, (sign, lim, scale, bipolar, neg, low, span, levels, top, full) in zip(
                 u, self._constants):
@@ -261,21 +261,39 @@ class SlewLimiter:
         if math.isnan(rate) or rate < 0:
             raise ParameterError("slew_rate", rate, "must be >= 0 (0 or inf: off)")
         self.rate = math.inf if rate == 0 else rate
-        self.value = np.zeros(3)
+        self._value = [0.0, 0.0, 0.0]
+
+    @property
+    def value(self):
+        """The last value [V], shape (3,) (a copy)."""
+        return np.array(self._value)
 
     def reset(self, value=None):
         """Jump to ``value`` (default zeros) without limiting."""
-        self.value = np.zeros(3) if value is None else np.asarray(value, dtype=float).copy()
+        self._value = [0.0, 0.0, 0.0] if value is None else _floats3(value)
 
     def step(self, target, dt):
-        """Move toward ``target`` by at most ``rate * dt`` and return the new value."""
-        target = np.asarray(target, dtype=float)
+        """Move toward ``target`` (3 values) by at most ``rate * dt``; return the new value.
+
+        Returns a list of 3 floats [V]: plain floats on the command path, where
+        numpy's calls on 3 values cost more than the arithmetic (the same IEEE
+        operations, NaN propagating alike).
+        """
+        target = _floats3(target)
         if math.isinf(self.rate):
-            self.value = target.copy()
+            self._value = target
         else:
             d = self.rate * max(float(dt), 0.0)
-            # Plain floats: on 3 values numpy's calls cost more than the arithmetic (the
-            # same IEEE operations, NaN propagating alike).
-            self.value = np.array([v + min(max(t - v, -d), d) for t, v in
-                                   zip(target.reshape(-1).tolist(), self.value.tolist())])
-        return self.value.copy()
+            self._value = [v + min(max(t - v, -d), d) for t, v in zip(target, self._value)]
+        return list(self._value)
+
+
+def _floats3(values):
+    """Return 3 values as a new list of Python floats (ParameterError if not 3)."""
+    if isinstance(values, np.ndarray):
+        out = np.asarray(values, dtype=float).reshape(-1).tolist()
+    else:
+        out = [float(v) for v in values]
+    if len(out) != 3:
+        raise ParameterError("values", values, "must be 3 numbers")
+    return out

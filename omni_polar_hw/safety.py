@@ -116,7 +116,7 @@ class CommandGate:
         self._invalid = False
         self._timed_out = True
         self._frozen_run = [0, 0, 0]  # cycles driven without a count, per wheel
-        self._last_volts = np.zeros(3)
+        self._last_volts = [0.0, 0.0, 0.0]  # what the last write applied [V]
         self._limits = self.stage.limits.tolist()
         self.counts = {"commands": 0, "refused": 0, "timeouts": 0, "ignored": 0, "estops": 0,
                        "far_stamps": 0}
@@ -200,19 +200,30 @@ class CommandGate:
         """Update the frozen-counter watch with this cycle's count increments.
 
         The voltages judged are those applied in the previous cycle, which
-        the counts just read reflect. Returns the wheels that froze.
+        the counts just read reflect.
+
+        Parameters
+        ----------
+        counts_delta : sequence of 3 int
+            This reading's accepted count increments.
+
+        Returns
+        -------
+        tuple of 3 bool
+            The wheels that froze.
         """
         n = self.config.frozen_cycles
         level = self.config.frozen_voltage
         # Plain ints and floats: on the sample path numpy's calls on 3 values cost more
         # than the comparisons (measured alone: ~11 us against ~5 us per cycle).
-        delta = np.asarray(counts_delta).reshape(3).tolist()
-        volts = self._last_volts.tolist()
+        delta = counts_delta.tolist() if isinstance(counts_delta, np.ndarray) \
+            else counts_delta
+        volts = self._last_volts
         run = self._frozen_run
         for i in range(3):
             run[i] = run[i] + 1 if abs(volts[i]) >= level and delta[i] == 0 else 0
-        frozen = np.array([n > 0 and r >= n for r in run], dtype=bool)
-        if frozen.any():
+        frozen = tuple(n > 0 and r >= n for r in run)
+        if True in frozen:
             self.latch_fault(Fault.COUNTER_FROZEN)
         return frozen
 
@@ -264,5 +275,5 @@ class CommandGate:
             # Clamp before the slew so it never winds up; plain floats, as in check_frozen.
             u = [min(max(x, -m), m) for x, m in zip(self._cmd.tolist(), self._limits)]
             cmd = self.stage.encode(self.slew.step(u, dt))
-        self._last_volts = cmd.volts.copy()
+        self._last_volts = cmd.volts.tolist()
         return CycleOutput(cmd, faults, stop)

@@ -48,7 +48,9 @@ class AnswerTracker:
     def __init__(self, mode, period, deadline_periods=1.5, depth=8, window=2000):
         self.mode = mode
         self.deadline = deadline_periods * period
-        self._reads = deque(maxlen=depth)   # (cycle, read time), cycles increasing
+        self._depth = depth
+        self._reads = {}                    # cycle -> read time, the last `depth`, in order
+        self._newest = 0
         self._pending = {}                  # cycle -> read time, not yet answered or missed
         self.last_written = 0               # newest reading a written command answered
         self._answer = (0, float("nan"))    # (cycle, latency) since the last take
@@ -63,6 +65,7 @@ class AnswerTracker:
     def restart(self):
         """Forget readings and answers (a new activation numbers its cycles from 1)."""
         self._reads.clear()
+        self._newest = 0
         self._pending.clear()
         self.last_written = 0
         self._answer = (0, float("nan"))
@@ -70,14 +73,19 @@ class AnswerTracker:
     def on_read(self, cycle, t):
         """Register reading ``cycle`` read at monotonic ``t`` [s]; count the missed ones."""
         self._expire(t)
-        self._reads.append((int(cycle), float(t)))
+        c, t = int(cycle), float(t)
+        reads = self._reads
+        reads[c] = t
+        if len(reads) > self._depth:
+            del reads[next(iter(reads))]
+        self._newest = c
         if self.triggered:
-            self._pending[int(cycle)] = float(t)
+            self._pending[c] = t
 
     @property
     def newest(self):
         """The newest reading's cycle (0 before the first)."""
-        return self._reads[-1][0] if self._reads else 0
+        return self._newest
 
     def offer(self, reading_cycle):
         """Return whether a command answering ``reading_cycle`` is to be written now.
@@ -88,8 +96,7 @@ class AnswerTracker:
         c = int(reading_cycle)
         if not self.triggered or c == 0:
             return True
-        known = any(rc == c for rc, _ in self._reads)
-        if known and c > self.last_written and c >= self.newest - 1:
+        if c in self._reads and c > self.last_written and c >= self._newest - 1:
             return True
         self.counts["stale"] += 1
         return False
@@ -106,7 +113,7 @@ class AnswerTracker:
         c = int(reading_cycle)
         if c == 0 or c <= self.last_written:
             return None
-        t_read = next((tr for rc, tr in self._reads if rc == c), None)
+        t_read = self._reads.get(c)
         if t_read is None:
             return None
         self.last_written = c

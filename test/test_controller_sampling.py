@@ -33,6 +33,13 @@ class RecordingLaw:
         z = np.zeros(3)
         return ControlOutput(np.ones(3), z, z, z, {}, 0, 1.0)
 
+    def step_voltage(self, meas, ref, dt):  # the node's way: voltage first, then the rest
+        self._out = self.step(meas, ref, dt)
+        return tuple(self._out.voltage)
+
+    def finish_step(self):
+        return self._out
+
 
 @pytest.fixture
 def node():

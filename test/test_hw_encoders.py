@@ -32,10 +32,10 @@ def test_unwrapped_counts_and_signs_through_wraparound():
     for _ in range(10):  # +100 counts per 10 ms cycle = 0.26 rad/s, well within limits
         raw = (raw + 100) % (1 << 32)
         r = dec.update(raw, 0.01)
-    assert r.counts.tolist() == [1000, -1000, 1000]
+    assert r.counts == (1000, -1000, 1000)
     assert r.angle[0] == pytest.approx(1000 * 2 * math.pi / 24000)
     assert r.velocity[1] == pytest.approx(-100 * 2 * math.pi / 24000 / 0.01)
-    assert r.raw.dtype == np.uint32
+    assert r.raw == tuple(int(v) for v in raw)  # as read, within 32 bits
     assert r.faults == EncoderFault.NONE
 
 
@@ -47,7 +47,7 @@ def test_jump_is_a_fault_not_a_speed():
     assert ok.faults == EncoderFault.NONE
     bad = dec.update([2300 + 100000, 10, 0], 0.01)
     assert bad.faults == EncoderFault.JUMP
-    assert bad.jump_mask.tolist() == [True, False, False]
+    assert bad.jump_mask == (True, False, False)
     assert bad.counts[0] == 2300  # not accumulated
     assert bad.velocity[0] == ok.velocity[0]  # speed held, not 100000 counts' worth
     nxt = dec.update([2300 + 100000 + 20, 10, 0], 0.01)  # new raw became the reference

@@ -93,8 +93,8 @@ def test_validator_accepts():
 
 def test_slew_limit_and_bypass():
     s = SlewLimiter(100.0)  # 100 V/s: 1 V per 10 ms
-    assert s.step([10.0, -10.0, 0.5], 0.01).tolist() == pytest.approx([1.0, -1.0, 0.5])
-    assert s.step([10.0, -10.0, 0.5], 0.01).tolist() == pytest.approx([2.0, -2.0, 0.5])
+    assert s.step([10.0, -10.0, 0.5], 0.01) == pytest.approx([1.0, -1.0, 0.5])
+    assert s.step([10.0, -10.0, 0.5], 0.01) == pytest.approx([2.0, -2.0, 0.5])
     s.reset()  # a safety stop: 0 V at once
     assert s.value.tolist() == [0.0, 0.0, 0.0]
     off = SlewLimiter(0.0)

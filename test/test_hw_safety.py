@@ -107,7 +107,7 @@ def test_frozen_counter_fault_above_level_only():
     for _ in range(20):  # 2 V: a holding voltage, the wheel may stand still
         g.submit([2.0, 2.0, 2.0], now=t)
         g.step(t, DT)
-        assert not g.check_frozen([0, 0, 0]).any()
+        assert not any(g.check_frozen([0, 0, 0]))
         t += DT
     for _ in range(5):  # 9 V and wheel 2 never moves: fault on the 5th cycle
         g.submit([9.0, 9.0, 9.0], now=t)
@@ -115,7 +115,7 @@ def test_frozen_counter_fault_above_level_only():
         assert out.command.volts[0] == 9.0
         frozen = g.check_frozen([10, 0, 10])
         t += DT
-    assert frozen.tolist() == [False, True, False]
+    assert frozen == (False, True, False)
     assert g.latched & Fault.COUNTER_FROZEN
     out = g.step(t, DT)
     assert out.command.codes == ZERO and out.faults & Fault.COUNTER_FROZEN

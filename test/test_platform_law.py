@@ -148,6 +148,30 @@ def test_freeze_holds_estimates_and_integral_resume_releases_them():
             assert other._int_e == (0.0, 0.0, 0.0) and other._int_w == (0.0, 0.0, 0.0)
 
 
+@pytest.mark.parametrize("kind", [ControllerKind.PLATFORM, ControllerKind.ADAPTIVE])
+def test_the_voltage_written_first_is_the_outputs(kind):
+    # The controller node writes step_voltage's voltage, then calls finish_step and
+    # publishes its output: in a closed loop stepped that way (4 s of the fast limacon,
+    # 20 kg hidden: learning, the integral and the limits act) the two agree at every
+    # step, the rest of the period's work changes no voltage.
+    ctl = make_controller(kind, PRACTICAL)
+    written = []
+
+    def voltage_first(m, r, dt):
+        voltage = tuple(float(v) for v in ctl.step_voltage(m, r, dt))
+        out = ctl.finish_step()
+        assert voltage == tuple(out.voltage.tolist())
+        written.append(max(map(abs, voltage)))
+        return out
+
+    ctl.step = voltage_first
+    res = run_rigid(kind, "limacon-x10", 20.0, 4.0, 1.0, controller=ctl)
+    assert len(written) > 300 and max(written) > 1.0  # it drove
+    assert not res.metrics["diverged"]
+    with pytest.raises(RuntimeError, match="finish_step"):
+        ctl.finish_step()  # nothing begun
+
+
 def test_short_rigid_body_run_beats_the_pi_baseline():
     # 15 s of the fast limacon with a 20 kg body the controller thinks is 12 kg:
     # at least twice better than PI on the measured pose, no slower a path.

@@ -65,7 +65,7 @@ def test_a_command_answering_a_stale_reading_is_not_written():
     assert command(w, 9.0, 2, 0.022) is None
     assert w.tracker.counts["stale"] == 2
     assert read(w, 4).command is None
-    assert list(w.gate._last_volts.round(2)) == [3.0, 3.0, 3.0]
+    assert [round(v, 2) for v in w.gate._last_volts] == [3.0, 3.0, 3.0]
     # A command answering no reading (a stop, a tool) is written when it arrives.
     assert command(w, 0.0, 0, 0.031) == [0.0, 0.0, 0.0]
     assert w.tracker.counts["stale"] == 2

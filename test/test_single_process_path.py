@@ -75,3 +75,54 @@ def test_messages_after_the_write_say_what_the_reading_saw(graph):
         assert tuple(cmd_by_cycle[c].voltage) == pytest.approx(answers[c], abs=0.01), c
     # And it answered every reading at once (one write per cycle, for its own reading).
     assert [c for c, _ in written if c >= 20] == list(range(20, 121))
+
+
+def test_the_law_finishes_after_the_write_and_a_failure_there_commands_0_v(graph):
+    # The controller hands the hardware its voltage, then does the law's remaining work
+    # (ControllerBase.finish_step). If that work fails, the voltage already written
+    # is taken back: a 0 V command follows at once (the gate's slew limit applies, as to
+    # any command), the command message says 0 V and the state says ERROR.
+    hw, odo, traj, ctl, ex = graph
+    events, states, commands = [], [], []
+    ctl.state_pub.publish = states.append
+    ctl.cmd_pub.publish = commands.append
+    write, complete = hw._write, ctl.controller._complete
+    fail_at = [None]
+
+    def logged_write(cmd):
+        write(cmd)
+        events.append(("write", hw._stats.counts["cycles"], tuple(cmd.volts.tolist())))
+
+    def logged_complete(*a):
+        events.append(("complete", hw._stats.counts["cycles"], None))
+        if hw._stats.counts["cycles"] == fail_at[0]:
+            raise ValueError("math domain error (injected)")
+        return complete(*a)
+
+    hw._write, ctl.controller._complete = logged_write, logged_complete
+    for k in range(80):
+        if k == 60:
+            fail_at[0] = hw._stats.counts["cycles"] + 1
+        traj.tick()
+        for _ in range(3):
+            ex.spin_once(timeout_sec=0)
+        hw._cycle_inner()
+        hw.run_later()
+        time.sleep(0.01)
+    assert ctl.running, "the law never drove"
+    by_cycle = {}
+    for what, cycle, volts in events:
+        by_cycle.setdefault(cycle, []).append((what, volts))
+    for c in range(20, 60):  # each cycle: the answer's write, then the rest of the law
+        assert [w for w, _ in by_cycle[c]] == ["write", "complete"], c
+    f = fail_at[0]
+    assert [w for w, _ in by_cycle[f]] == ["write", "complete", "write"]
+    answer, stop = by_cycle[f][0][1], by_cycle[f][2][1]
+    assert max(map(abs, answer)) > 0.5  # it was driving
+    assert all(abs(s) < abs(a) for s, a in zip(stop, answer) if abs(a) > 0.01)  # toward 0 V
+    failed = [m for m in commands if m.reading_cycle == f]
+    assert len(failed) == 1 and tuple(failed[0].voltage) == (0.0, 0.0, 0.0)
+    from omni_polar_msgs.msg import ControllerState
+
+    assert ControllerState.STATUS_ERROR in [m.status for m in states]
+    assert [w for w, _ in by_cycle[f + 1]] == ["write", "complete"]  # and it goes on

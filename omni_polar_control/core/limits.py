@@ -157,8 +157,14 @@ class ControllerBase:
     error, or a non-finite result gives 0 V (`types.zero_output` with the
     flags that acted, ``speed_scale = 0``, the estimates unchanged), and
     records the reason in ``last_fault`` and the count in ``fault_count``
-    (the node reports it as
-    ``ControllerState.STATUS_ERROR``).
+    (the node reports it as ``ControllerState.STATUS_ERROR``).
+
+    A law whose period has work the voltage does not need (the platform law:
+    the integrators' advance, the flags of the output) splits ``_compute``
+    into ``_compute_voltage`` and ``_complete``: `step_voltage` returns the
+    voltage before that work, `finish_step` does it (the controller node
+    writes the voltage in between). `step` is the two, so the offline
+    simulator and the node run the same code.
 
     Parameters
     ----------
@@ -177,6 +183,8 @@ class ControllerBase:
         self.last_fault = None
         self.fault_count = 0
         self.frozen = False
+        self._pending = None   # between step_voltage and finish_step (what the output needs)
+        self._computed = None  # the default _compute_voltage's whole result
         self._reset_state()
 
     def freeze(self):
@@ -274,10 +282,28 @@ class ControllerBase:
         # Overflow on absurd inputs is expected: the result is then non-finite and turned
         # into 0 V, so numpy's warning would only be noise.
         with np.errstate(all="ignore"):
-            return self._step(measurement, reference, dt)
+            self._begin(measurement, reference, dt)
+            return self._finish()
 
-    def _step(self, measurement, reference, dt):
-        """Do the work of `step`."""
+    def step_voltage(self, measurement, reference, dt):
+        """Do the part of `step` the voltage needs; return the voltage [V] (3 values).
+
+        `finish_step` does the rest and returns the `ControlOutput` `step` would
+        have (its ``voltage`` is this one), before the next call. A node writes
+        the voltage in between: the rest (the integrators' advance, the flags and
+        arrays of the output) is for the next period and the monitoring, not for
+        the write. ``step`` is the two calls, so both ways run the same code.
+        """
+        with np.errstate(all="ignore"):
+            return self._begin(measurement, reference, dt)
+
+    def finish_step(self):
+        """Return the `ControlOutput` of the last `step_voltage` (see there)."""
+        with np.errstate(all="ignore"):
+            return self._finish()
+
+    def _begin(self, measurement, reference, dt):
+        """Do the voltage part of `step`: return the voltage, keep what `_finish` needs."""
         given = dt
         try:
             dt = float(dt)
@@ -293,17 +319,38 @@ class ControllerBase:
         ref_arrays = (reference.z_d, reference.z_d_dot, reference.z_d_ddot)
         if not (z.shape == omega.shape == (3,) and all_finite(z, omega, *ref_arrays)
                 and math.isfinite(measurement.t) and self._z0 is not None):  # fmt: skip
-            return self._fault("non-finite or malformed measurement or reference")
+            return self._hold(self._fault("non-finite or malformed measurement or reference"))
         if self._soft_s is None:
             self._soft_s = float(self.soft_start_duration(self._z0, reference))
         ref, blending = soft_start(reference, self._z0, float(measurement.t) - self._t0,
                                    self._soft_s)
         try:
-            voltage, omega_star, eta, pose_error, flags, speed_scale, ok = self._compute(
-                z, omega, ref, dt)
+            voltage, ok = self._compute_voltage(z, omega, ref, dt)
         except (ArithmeticError, ValueError) as exc:  # overflow, 0-division, math domain
+            return self._hold(self._fault(f"law raised {exc!r}",
+                                          z - np.asarray(ref.z_d, dtype=float)))
+        self._pending = (z, ref, blending, dt, ok)
+        return voltage if ok else (0.0, 0.0, 0.0)
+
+    def _hold(self, out):
+        """Keep ``out`` (a fault's 0 V output) for `_finish`; return its voltage."""
+        self._pending = out
+        return (0.0, 0.0, 0.0)
+
+    def _finish(self):
+        """Do the rest of `step` after `_begin`: return the `ControlOutput`."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            raise RuntimeError("finish_step without step_voltage before it")
+        if isinstance(pending, ControlOutput):
+            return pending
+        z, ref, blending, dt, ok = pending
+        try:
+            voltage, omega_star, eta, pose_error, flags, speed_scale, done = self._complete(
+                z, ref, dt)
+        except (ArithmeticError, ValueError) as exc:
             return self._fault(f"law raised {exc!r}", z - np.asarray(ref.z_d, dtype=float))
-        if not ok:
+        if not (ok and done):
             return self._fault("law produced non-finite values", pose_error,
                                LimitFlags(flags))  # fmt: skip
         if blending:
@@ -316,3 +363,18 @@ class ControllerBase:
         return fast_frozen(ControlOutput, voltage=voltage, omega_star=omega_star, eta=eta,
                            pose_error=pose_error, estimates=self.estimates(),
                            flags=LimitFlags(flags), speed_scale=speed_scale)  # fmt: skip
+
+    def _compute_voltage(self, z, omega, ref, dt):
+        """Return ``(voltage, ok)`` of this period; `_complete` gives the rest.
+
+        Here the whole `_compute` (a law with work that the voltage does not
+        need overrides both): ``voltage`` as `_compute` returns it, ``ok`` its
+        finiteness check.
+        """
+        self._computed = self._compute(z, omega, ref, dt)
+        return self._computed[0], self._computed[6]
+
+    def _complete(self, z, ref, dt):
+        """Return what `_compute` returns, after `_compute_voltage` (see there)."""
+        out, self._computed = self._computed, None
+        return out

@@ -29,11 +29,14 @@ While frozen (`ControllerBase.freeze`: the drives are off) the integral and
 the estimates hold, and the observer is told that 0 V acts. The flag
 ``ALPHA_PROJECTED`` says that some physical estimate sat at its box.
 
-The period's work is on tuples of Python floats, with ``M_w^-1`` in closed form
-and kept while the estimates do not change (`platform_model.InputMap.rows`):
-the step runs on the graph's sample-to-voltage path, and numpy's per-call cost
-on 3-vectors is several times the arithmetic (``benchmarks/bench_law.py``
-prints the step's cost). The arrays of the output are built once, at the end.
+Steps 1-5 up to the limited voltage are `_compute_voltage`; the path speed,
+the integral's advance, the infeasibility flag and the output's arrays are
+`_complete`, after the controller node wrote the voltage
+(`ControllerBase.step_voltage`). The period's work is on tuples of Python
+floats, with ``M_w^-1`` in closed form and kept while the estimates do not
+change (`platform_model.InputMap.rows`): the step runs on the graph's
+sample-to-voltage path, and numpy's per-call cost on 3-vectors is several
+times the arithmetic (``benchmarks/bench_law.py`` prints the step's cost).
 """
 
 import collections
@@ -225,6 +228,11 @@ class PlatformController(ControllerBase):
 
     # --- one period ----------------------------------------------------------------
     def _compute(self, z, omega, ref, dt):
+        self._compute_voltage(z, omega, ref, dt)
+        return self._complete(z, ref, dt)
+
+    def _compute_voltage(self, z, omega, ref, dt):
+        """Do steps 1-5 of the module doc up to the limited voltage (`_complete`: the rest)."""
         cfg = self.config
         frozen = self.frozen
         if frozen:  # the drives are off: 0 V acted and acts
@@ -247,21 +255,27 @@ class PlatformController(ControllerBase):
         self._int.start_period(not any(x != 0.0 for x in zd1 + zd2), dt)
         u, w_star, eta, e, law_flags, s_w = backstep(self, z_p, w_p, zd, zd1, zd2)
         flags |= law_flags
-        u_lim = cfg.voltage_limit_value
-        s_u, peak = uniform_factor(u, u_lim)
+        s_u, peak = uniform_factor(u, cfg.voltage_limit_value)
         if s_u < 1.0:
             u = (u[0] * s_u, u[1] * s_u, u[2] * s_u)
             flags |= LimitFlags.VOLTAGE_SATURATED.value
+        # One test for every number out (nan or inf anywhere makes the sum non-finite).
+        ok = math.isfinite(sum(u) + sum(w_star) + sum(eta) + sum(e))
+        self._sent.append(_ZERO3 if frozen or not ok else u)
+        self._sent.popleft()
+        self._half = (z_m, z_p, zd, u, w_star, eta, e, flags, s_u, s_w, peak, ok, frozen)
+        return u, ok
+
+    def _complete(self, z, ref, dt):
+        """Do the period's work after the voltage: flags, path speed, integral, arrays."""
+        z_m, z_p, zd, u, w_star, eta, e, flags, s_u, s_w, peak, ok, frozen = self._half
+        self._half = None
         path = ref.kind is ReferenceKind.PATH_FOLLOWING
         if not ref.feasible or (not path and self._feedforward_infeasible(z_m, ref)):
             flags |= LimitFlags.REFERENCE_INFEASIBLE.value
         speed_scale = self._speed.update(path, peak, s_u, s_w, position_gap(z_p, zd), dt)
-        # One test for every number out (nan or inf anywhere makes the sum non-finite).
-        ok = math.isfinite(sum(u) + sum(w_star) + sum(eta) + sum(e))
         if ok and not frozen and s_u == 1.0 and s_w == 1.0:
             self._int.advance(e, z_p[0], dt)
-        self._sent.append(_ZERO3 if frozen or not ok else u)
-        self._sent.popleft()
         pose_error = z - np.asarray(ref.z_d, dtype=float)
         return np.array(u), np.array(w_star), np.array(eta), pose_error, flags, speed_scale, ok
 

@@ -433,14 +433,19 @@ class ControllerNode(Node):
             self.running = False
             voltage = (0.0, 0.0, 0.0)
         else:
-            out, status = self._step(now, dt)
-            voltage = out.voltage
+            voltage = self._step(now, dt)
         stamp, cycle = reading if reading is not None else (None, 0)
         out_t = now + self.values["stamp_offset_s"]  # 0 but in tests of clock offsets
         if self.command_sinks:  # one process: the hardware writes it now, message after
-            answer = conv.Answer(tuple(voltage), cycle, stamp, out_t)
-            for sink in self.command_sinks:
-                sink(answer)
+            self._send(conv.Answer(tuple(voltage), cycle, stamp, out_t))
+        if hold is HoldReason.NONE:
+            # The law's work that the voltage did not need (ControllerBase.finish_step).
+            out, status = self._finish()
+            if status == ControllerState.STATUS_ERROR and any(voltage) and self.command_sinks:
+                # It failed after the voltage went out: 0 V after all, as a stop (cycle 0:
+                # the hardware takes it whatever it wrote for this reading).
+                self._send(conv.Answer((0.0, 0.0, 0.0), 0, None, out_t))
+            voltage = out.voltage
         cmd = conv.wheel_voltages_msg(out_t, voltage, self.base_frame, reading_stamp=stamp,
                                       reading_cycle=cycle)
         self.cmd_pub.publish(cmd)
@@ -459,9 +464,15 @@ class ControllerNode(Node):
             state.flags = int(LimitFlags.INPUT_STALE)
         self.state_pub.publish(state)
 
+    def _send(self, answer):
+        for sink in self.command_sinks:
+            sink(answer)
+
     def _step(self, now, dt):
+        """Step the law up to its voltage (`_finish` gets the output); return the voltage."""
         if self.excite:
-            return self._step_excite(now, dt)
+            self._excited = self._step_excite(now, dt)
+            return self._excited[0].voltage
         ref_stamp, (raw, name) = self.ref
         # Restart detection on the published time base, not the extrapolated one.
         key = (name, raw.t)
@@ -480,7 +491,14 @@ class ControllerNode(Node):
             # dt since the last reading stepped on spans the hold: one period, not that
             # (its filters and estimates would take the whole hold as one step: 24 V).
             dt = min(dt, self.period)
-        out = self.controller.step(meas, sample, dt)
+        return self.controller.step_voltage(meas, sample, dt)
+
+    def _finish(self):
+        """Return ``(ControlOutput, status)`` of the step `_step` began."""
+        if self.excite:
+            done, self._excited = self._excited, None
+            return done
+        out = self.controller.finish_step()
         status = ControllerState.STATUS_RUNNING
         if self.controller.last_fault:
             status = ControllerState.STATUS_ERROR

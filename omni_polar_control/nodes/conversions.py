@@ -84,8 +84,8 @@ class WheelSample(NamedTuple):
     """
 
     t: float                #: the reading's stamp [s]
-    angle: np.ndarray       #: (3,) wheel angles [rad]
-    velocity: np.ndarray    #: (3,) wheel speeds [rad/s]
+    angle: tuple            #: 3 wheel angles [rad] (floats or an array)
+    velocity: tuple         #: 3 wheel speeds [rad/s] (floats or an array)
     faults: int             #: ``WheelState.FAULT_*`` bits
     cycle: int              #: the reading's cycle
     stamp: object           #: the reading's ``builtin_interfaces/Time``
