@@ -155,6 +155,8 @@ class EncoderDecoder:
     def __init__(self, config=None):
         self.config = config or EncoderConfig()
         self._sign_list = [int(v) for v in self.config.signs]
+        # Taken once (the config is frozen): its properties are a chain of calls.
+        self._rpc = self.config.rad_per_count
         self._prev = None
         self._counts = [0, 0, 0]
         self._vel = [0.0, 0.0, 0.0]
@@ -167,8 +169,8 @@ class EncoderDecoder:
 
     def max_increment(self, dt):
         """Largest plausible |increment| [counts] within ``dt`` [s]."""
-        c = self.config
-        return c.max_wheel_speed * max(dt, 0.0) / c.rad_per_count + c.jump_margin_counts
+        return self.config.max_wheel_speed * max(dt, 0.0) / self._rpc \
+            + self.config.jump_margin_counts
 
     def update(self, raw, dt):
         """Decode one reading taken ``dt`` seconds after the previous one.
@@ -190,7 +192,7 @@ class EncoderDecoder:
         # Plain ints and floats, wheel by wheel (see EncoderReading).
         prev, counts, vel, signs = self._prev, self._counts, self._vel, self._sign_list
         limit = self.max_increment(dt)
-        rpc = self.config.rad_per_count
+        rpc = self._rpc
         tau = self.config.filter_tau
         a = 1.0 - math.exp(-dt / tau) if dt > 0 and tau > 0 else 0.0
         delta, jump = [0, 0, 0], [False, False, False]

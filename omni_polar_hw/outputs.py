@@ -221,8 +221,8 @@ def validate_command(values, n=3):
 
     Returns
     -------
-    (numpy.ndarray or None, CommandRefusal)
-        The command as floats (shape (n,)) and NONE, or None and the reason.
+    (list of float or None, CommandRefusal)
+        The command as ``n`` Python floats [V] and NONE, or None and the reason.
     """
     try:
         seq = list(values)
@@ -230,8 +230,8 @@ def validate_command(values, n=3):
         return None, CommandRefusal.NOT_NUMERIC
     if len(seq) != n:
         return None, CommandRefusal.WRONG_LENGTH
-    out = np.empty(n)
-    for i, v in enumerate(seq):
+    out = []
+    for v in seq:
         if isinstance(v, (bool, np.bool_)):
             return None, CommandRefusal.NOT_NUMERIC
         try:
@@ -240,7 +240,7 @@ def validate_command(values, n=3):
             return None, CommandRefusal.NOT_NUMERIC
         if not math.isfinite(x):
             return None, CommandRefusal.NON_FINITE
-        out[i] = x
+        out.append(x)
     return out, CommandRefusal.NONE
 
 

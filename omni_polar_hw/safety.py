@@ -273,7 +273,7 @@ class CommandGate:
         else:
             dt = float(dt) if math.isfinite(dt) and dt > 0 else 0.0
             # Clamp before the slew so it never winds up; plain floats, as in check_frozen.
-            u = [min(max(x, -m), m) for x, m in zip(self._cmd.tolist(), self._limits)]
+            u = [min(max(x, -m), m) for x, m in zip(self._cmd, self._limits)]
             cmd = self.stage.encode(self.slew.step(u, dt))
         self._last_volts = cmd.volts.tolist()
         return CycleOutput(cmd, faults, stop)

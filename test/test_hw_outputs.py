@@ -88,7 +88,7 @@ def test_validator_refuses(value, why):
 
 def test_validator_accepts():
     u, got = validate_command((1, 2.5, -3))
-    assert got is CommandRefusal.NONE and u.tolist() == [1.0, 2.5, -3.0]
+    assert got is CommandRefusal.NONE and u == [1.0, 2.5, -3.0]
 
 
 def test_slew_limit_and_bypass():

@@ -78,10 +78,14 @@ class DeadReckoning:
         self.x, self.y, self.theta = x, y, theta
         self.covariance = np.zeros((3, 3))
         self._phi = cartesian_to_polar(self.x, self.y, self.polar_origin)[1]
+        self._polar_at = (math.nan, math.nan, 0.0, 0.0)  # (x, y, r, phi) of the last update
 
     @property
     def polar(self):
         """``(r, phi)`` [m, rad] about the polar origin, ``phi`` continuous."""
+        x, y, r, phi = self._polar_at
+        if x == self.x and y == self.y:  # the update's own (the sample path asks at once)
+            return r, phi
         return cartesian_to_polar(self.x, self.y, self.polar_origin, self._phi)
 
     def world_twist(self):
@@ -163,7 +167,8 @@ class DeadReckoning:
         self.y += dy
         self.theta += a
         # Track phi every step so it stays on the continuous branch.
-        self._phi = cartesian_to_polar(self.x, self.y, self.polar_origin, self._phi)[1]
+        r, self._phi = cartesian_to_polar(self.x, self.y, self.polar_origin, self._phi)
+        self._polar_at = (self.x, self.y, r, self._phi)
 
     @property
     def covariance(self):

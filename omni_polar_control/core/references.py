@@ -280,6 +280,12 @@ def carry(z_d, z_d_dot, z_d_ddot, d):
     -------
     z_d, z_d_dot : numpy.ndarray, shape (3,)
     """
-    zd1 = np.asarray(z_d_dot, dtype=float)
-    zd2 = np.asarray(z_d_ddot, dtype=float)
-    return np.asarray(z_d, dtype=float) + zd1 * d + 0.5 * zd2 * d * d, zd1 + zd2 * d
+    # Plain floats (the controller node does this once per sample, before the law):
+    # the same IEEE operations in the same order as on arrays, so the same values.
+    p, v, a = _floats3(z_d), _floats3(z_d_dot), _floats3(z_d_ddot)
+    return (np.array([p[i] + v[i] * d + 0.5 * a[i] * d * d for i in range(3)]),
+            np.array([v[i] + a[i] * d for i in range(3)]))
+
+
+def _floats3(v):
+    return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]

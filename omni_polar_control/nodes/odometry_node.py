@@ -121,7 +121,7 @@ class OdometryNode(Node):
         z = (float(r), float(phi), float(pose[2]))
         # The pose carries the wheel state it came from: the controller steps on it alone.
         if self.pose_sinks:  # the sample goes on first, its message after
-            out = conv.PoseSample(t, z, tuple(float(v) for v in rates), self.odom_frame,
+            out = conv.PoseSample(t, z, tuple(rates.tolist()), self.odom_frame,
                                   sample.cycle, sample.stamp, sample.velocity, sample.faults)
             for sink in self.pose_sinks:
                 sink(out)
