@@ -80,8 +80,8 @@ def test_messages_after_the_write_say_what_the_reading_saw(graph):
 def test_the_law_finishes_after_the_write_and_a_failure_there_commands_0_v(graph):
     # The controller hands the hardware its voltage, then does the law's remaining work
     # (ControllerBase.finish_step). If that work fails, the voltage already written
-    # is taken back: a 0 V command follows at once (the gate's slew limit applies, as to
-    # any command), the command message says 0 V and the state says ERROR.
+    # is taken back: a 0 V stop follows at once (the gate's slew limit applies, as to
+    # any command), its message after the answer's, and the state says ERROR.
     hw, odo, traj, ctl, ex = graph
     events, states, commands = [], [], []
     ctl.state_pub.publish = states.append
@@ -120,8 +120,10 @@ def test_the_law_finishes_after_the_write_and_a_failure_there_commands_0_v(graph
     answer, stop = by_cycle[f][0][1], by_cycle[f][2][1]
     assert max(map(abs, answer)) > 0.5  # it was driving
     assert all(abs(s) < abs(a) for s, a in zip(stop, answer) if abs(a) > 0.01)  # toward 0 V
-    failed = [m for m in commands if m.reading_cycle == f]
-    assert len(failed) == 1 and tuple(failed[0].voltage) == (0.0, 0.0, 0.0)
+    i = next(k for k, m in enumerate(commands) if m.reading_cycle == f)
+    assert tuple(commands[i].voltage) == pytest.approx(answer, abs=0.01)
+    stop_msg = commands[i + 1]  # a stop answers no reading: the hardware takes it anyway
+    assert stop_msg.reading_cycle == 0 and tuple(stop_msg.voltage) == (0.0, 0.0, 0.0)
     from omni_polar_msgs.msg import ControllerState
 
     assert ControllerState.STATUS_ERROR in [m.status for m in states]

@@ -436,19 +436,14 @@ class ControllerNode(Node):
             voltage = self._step(now, dt)
         stamp, cycle = reading if reading is not None else (None, 0)
         out_t = now + self.values["stamp_offset_s"]  # 0 but in tests of clock offsets
-        if self.command_sinks:  # one process: the hardware writes it now, message after
-            self._send(conv.Answer(tuple(voltage), cycle, stamp, out_t))
+        self._command(voltage, cycle, stamp, out_t)
         if hold is HoldReason.NONE:
             # The law's work that the voltage did not need (ControllerBase.finish_step).
             out, status = self._finish()
-            if status == ControllerState.STATUS_ERROR and any(voltage) and self.command_sinks:
+            if status == ControllerState.STATUS_ERROR and any(voltage):
                 # It failed after the voltage went out: 0 V after all, as a stop (cycle 0:
                 # the hardware takes it whatever it wrote for this reading).
-                self._send(conv.Answer((0.0, 0.0, 0.0), 0, None, out_t))
-            voltage = out.voltage
-        cmd = conv.wheel_voltages_msg(out_t, voltage, self.base_frame, reading_stamp=stamp,
-                                      reading_cycle=cycle)
-        self.cmd_pub.publish(cmd)
+                self._command((0.0, 0.0, 0.0), 0, None, out_t)
         if self.excite and out is not None:
             self.excite_pub.publish(conv.wheel_voltages_msg(
                 out_t, self.controller.injected, self.base_frame, reading_stamp=stamp,
@@ -464,9 +459,17 @@ class ControllerNode(Node):
             state.flags = int(LimitFlags.INPUT_STALE)
         self.state_pub.publish(state)
 
-    def _send(self, answer):
-        for sink in self.command_sinks:
-            sink(answer)
+    def _command(self, voltage, cycle, stamp, out_t):
+        """Hand the hardware a voltage answering reading ``cycle`` (0: none), then publish it.
+
+        In one process the sinks write it at once and the message follows.
+        """
+        if self.command_sinks:
+            answer = conv.Answer(tuple(voltage), cycle, stamp, out_t)
+            for sink in self.command_sinks:
+                sink(answer)
+        self.cmd_pub.publish(conv.wheel_voltages_msg(out_t, voltage, self.base_frame,
+                                                     reading_stamp=stamp, reading_cycle=cycle))
 
     def _step(self, now, dt):
         """Step the law up to its voltage (`_finish` gets the output); return the voltage."""
