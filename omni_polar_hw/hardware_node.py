@@ -361,8 +361,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
                 self._writes.tracker)
 
         if True in frozen:
-            msg = self._last_state = message()
-            self.pub_state.publish(msg)
+            self._publish_state(message())
             wheels = [i + 1 for i in range(3) if frozen[i]]
             self._fault(Fault.COUNTER_FROZEN, f"counter frozen on wheel(s) {wheels}")
             return

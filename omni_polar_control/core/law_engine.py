@@ -29,16 +29,9 @@ import numpy as np
 
 from omni_polar_control.core.kinematics import _SIN60
 from omni_polar_control.core.law_result import LawResult
-from omni_polar_control.core.types import fast_frozen
+from omni_polar_control.core.types import fast_frozen, floats3
 
 _INF = math.inf
-
-
-def _floats(v):
-    """Return a 3-sequence as a list of Python floats (numpy scalars are slow here)."""
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    return [float(v[0]), float(v[1]), float(v[2])]
 
 
 def _sign(x, eps):
@@ -110,12 +103,12 @@ def evaluate(
     -------
     LawResult
     """
-    r, phi, theta = _floats(z)
-    w0, w1, w2 = _floats(omega)
-    rd, phid, thd = _floats(z_d)
-    rdd, phidd, thdd = _floats(z_d_dot)
-    a0, a1, a2 = _floats(z_d_ddot)
-    kp0, kp1, kp2 = _floats(kp)
+    r, phi, theta = floats3(z)
+    w0, w1, w2 = floats3(omega)
+    rd, phid, thd = floats3(z_d)
+    rdd, phidd, thdd = floats3(z_d_dot)
+    a0, a1, a2 = floats3(z_d_ddot)
+    kp0, kp1, kp2 = floats3(kp)
     alpha_hat = float(alpha_hat)
     beta_hat = float(beta_hat)
 

@@ -160,11 +160,11 @@ class ControllerBase:
     (the node reports it as ``ControllerState.STATUS_ERROR``).
 
     A law whose period has work the voltage does not need (the platform law:
-    the integrators' advance, the flags of the output) splits ``_compute``
-    into ``_compute_voltage`` and ``_complete``: `step_voltage` returns the
-    voltage before that work, `finish_step` does it (the controller node
-    writes the voltage in between). `step` is the two, so the offline
-    simulator and the node run the same code.
+    the integrators' advance, the flags of the output) implements its two
+    halves instead, ``_compute_voltage`` and ``_complete``: `step_voltage`
+    returns the voltage before that work, `finish_step` does it (the
+    controller node writes the voltage in between). `step` is the two, so the
+    offline simulator and the node run the same code.
 
     Parameters
     ----------

@@ -227,10 +227,6 @@ class PlatformController(ControllerBase):
         return advance_pose(z, self._map.twist(dq)), w, len(pending) * dt + lead
 
     # --- one period ----------------------------------------------------------------
-    def _compute(self, z, omega, ref, dt):
-        self._compute_voltage(z, omega, ref, dt)
-        return self._complete(z, ref, dt)
-
     def _compute_voltage(self, z, omega, ref, dt):
         """Do steps 1-5 of the module doc up to the limited voltage (`_complete`: the rest)."""
         cfg = self.config

@@ -19,7 +19,7 @@ import numpy as np
 from omni_polar_control.core.curves import third_derivative
 from omni_polar_control.core.errors import ParameterError, require_finite, require_range
 from omni_polar_control.core.feasibility import rim_speed_tuple
-from omni_polar_control.core.types import ReferenceKind, ReferenceSample
+from omni_polar_control.core.types import ReferenceKind, ReferenceSample, floats3
 
 
 class ThetaMode(enum.Enum):
@@ -282,10 +282,6 @@ def carry(z_d, z_d_dot, z_d_ddot, d):
     """
     # Plain floats (the controller node does this once per sample, before the law):
     # the same IEEE operations in the same order as on arrays, so the same values.
-    p, v, a = _floats3(z_d), _floats3(z_d_dot), _floats3(z_d_ddot)
+    p, v, a = floats3(z_d), floats3(z_d_dot), floats3(z_d_ddot)
     return (np.array([p[i] + v[i] * d + 0.5 * a[i] * d * d for i in range(3)]),
             np.array([v[i] + a[i] * d for i in range(3)]))
-
-
-def _floats3(v):
-    return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]

@@ -26,6 +26,17 @@ def fast_frozen(cls, **values):
     return obj
 
 
+def floats3(v):
+    """Return a 3-sequence as a list of Python floats (numpy scalars are slow here).
+
+    ``ndarray.tolist`` is the fast path; for the per-sample work on 3-vectors,
+    where numpy's per-call cost is several times the arithmetic.
+    """
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    return [float(v[0]), float(v[1]), float(v[2])]
+
+
 class ReferenceKind(enum.IntEnum):
     """What a reference asks for."""
 
