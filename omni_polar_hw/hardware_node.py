@@ -35,12 +35,13 @@ from rclpy.qos import qos_profile_sensor_data
 
 from omni_polar_control.core.errors import OmniPolarError
 from omni_polar_control.core.sampling import SyncMode
-from omni_polar_control.nodes import realtime
+from omni_polar_control.nodes import realtime, wire
 from omni_polar_control.nodes.conversions import (
+    Answer,
     WheelSample,
-    answer_from_msg,
     clock_ns,
     clock_seconds,
+    ns_to_fields,
     ns_to_stamp,
     stamp_to_seconds,
     wheel_sample_from_msg,
@@ -118,14 +119,17 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self.defer_monitoring = False
         self._later = []
         self._WheelState = WheelState
+        self._WheelVoltages = WheelVoltages
         self._Odometry = Odometry
         self.pub_state = self.create_publisher(WheelState, "wheel_states", qos_profile_sensor_data)
         self.pub_pose = None
         # Best-effort on the sample path (publishers stay reliable, so echo and bags match):
         # a late retransmission would answer an old reading anyway, and the reliable
         # protocol's acknowledgements are traffic on the path (docs/architecture.md).
+        # Raw: the command's bytes are read by hand (`omni_polar_control.nodes.wire`).
         self.sub_cmd = self.create_subscription(WheelVoltages, "wheel_voltage_cmd",
-                                                self.on_command, qos_profile_sensor_data)
+                                                self.on_command, qos_profile_sensor_data,
+                                                raw=True)
         self.create_estop_and_diagnostics()
 
     # -- lifecycle -------------------------------------------------------------
@@ -340,7 +344,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             lag = (time.monotonic() - now) * self._latch
             t_read += lag
             stamp_ns += int(lag * 1e9)
-        stamp = ns_to_stamp(stamp_ns)
+        stamp = ns_to_fields(stamp_ns)  # a Time is built with the message (after the write)
         reading = self.decoder.update(raw, dt)
         if reading.faults & EncoderFault.JUMP:
             self._stats.counts["jumps"] += 1
@@ -420,10 +424,20 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             self._later.pop(0)()
 
     # -- inputs ------------------------------------------------------------------
-    def on_command(self, msg):
-        """Take a ``WheelVoltages``; sample-triggered, write it now if it answers in time."""
-        if self._writes is not None:
-            self.on_answer(answer_from_msg(msg))
+    def on_command(self, data):
+        """Take a ``WheelVoltages`` (bytes or message); sample-triggered, write it in time.
+
+        Written now if it answers a recent reading. Bytes that do not deserialize
+        are refused (0 V), as an invalid command is.
+        """
+        if self._writes is None:
+            return
+        answer = wire.answer_of(data, self._WheelVoltages)
+        if answer is None:
+            self.get_logger().warn("refused a wheel_voltage_cmd that does not deserialize",
+                                   throttle_duration_sec=1.0)
+            answer = Answer((), 0, None)  # no voltages: the gate refuses it
+        self.on_answer(answer)
 
     def on_answer(self, answer):
         """Take a `omni_polar_control.nodes.conversions.Answer` (`on_command`'s, or direct)."""

@@ -11,6 +11,7 @@ node reads as its lifecycle and wiring only.
 import math
 import time
 
+from omni_polar_control.nodes.conversions import set_stamp
 from omni_polar_hw.safety import Fault
 
 
@@ -79,7 +80,7 @@ def fill_wheel_state(msg, stamp, frame_id, cycle, reading, command, faults, trac
     ----------
     msg : omni_polar_msgs.msg.WheelState
         Message to fill (modified in place).
-    stamp : builtin_interfaces.msg.Time
+    stamp : builtin_interfaces.msg.Time or conversions.Stamp
         Time the counters were read.
     frame_id : str
         Header frame.
@@ -100,7 +101,7 @@ def fill_wheel_state(msg, stamp, frame_id, cycle, reading, command, faults, trac
     omni_polar_msgs.msg.WheelState
         ``msg``.
     """
-    msg.header.stamp = stamp
+    set_stamp(msg.header.stamp, stamp)
     msg.header.frame_id = frame_id
     msg.cycle = cycle
     msg.raw_counts = reading.raw
@@ -125,7 +126,7 @@ def fill_true_pose(msg, stamp, pose, velocity=None, frame_id="odom", child_frame
     ----------
     msg : nav_msgs.msg.Odometry
         Message to fill (modified in place).
-    stamp : builtin_interfaces.msg.Time
+    stamp : builtin_interfaces.msg.Time or conversions.Stamp
         Time of the pose.
     pose : tuple of float
         ``(x [m], y [m], theta [rad])`` in odom.
@@ -142,7 +143,7 @@ def fill_true_pose(msg, stamp, pose, velocity=None, frame_id="odom", child_frame
         ``msg``.
     """
     x, y, th = pose
-    msg.header.stamp = stamp
+    set_stamp(msg.header.stamp, stamp)
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
     msg.pose.pose.position.x = x

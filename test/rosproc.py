@@ -223,3 +223,17 @@ def linked_nodes(domain_id, params_file):
     for n in (odo, traj, ctl):
         ex.add_node(n)
     return ctx, ex, hw, odo, traj, ctl
+
+
+def decoded(msg_type, sink):
+    """Return a stand-in for a publisher's ``publish`` handing ``sink`` each message.
+
+    The nodes publish the sample path's messages as bytes (``nodes/wire.py``):
+    those are deserialized as ``msg_type``, as a subscriber would see them.
+    """
+    from rclpy.serialization import deserialize_message
+
+    def publish(m):
+        sink(deserialize_message(m, msg_type) if isinstance(m, bytes) else m)
+
+    return publish

@@ -46,13 +46,16 @@ def node():
     import rclpy
 
     from omni_polar_control.nodes.controller_node import ControllerNode
+    from omni_polar_msgs.msg import WheelVoltages
+    from rosproc import decoded
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=58)
     n = ControllerNode(context=ctx)
     n.controller = RecordingLaw()
-    n.commands = []
+    n.commands, n.messages = [], []  # as the hardware gets them in one process / by topic
     n.command_sinks.append(n.commands.append)
+    n.cmd_pub.publish = decoded(WheelVoltages, n.messages.append)
     yield n
     n.destroy_node()
     rclpy.try_shutdown(context=ctx)
@@ -100,7 +103,8 @@ def test_the_law_sees_each_sample_once_with_dt_from_the_stamps(node):
     assert [dt for _, dt in law] == pytest.approx([T, 0.012, 0.008, 0.021], abs=1e-6)
     # Each command answers its reading: the pose's stamp as it is, and the cycle.
     assert [c.reading_cycle for c in node.commands] == [1, 2, 3, 5]
-    assert [c.reading_stamp for c in node.commands] == [p.header.stamp for p in poses]
+    assert [c.reading_stamp for c in node.messages] == [p.header.stamp for p in poses]
+    assert [c.reading_cycle for c in node.messages] == [1, 2, 3, 5]
     assert all(list(c.voltage) == [1.0, 1.0, 1.0] for c in node.commands)
     assert node.overruns == 1  # the skipped reading 4
 

@@ -28,6 +28,8 @@ def linked(*overrides):
     from omni_polar_control.cli.hardware_process import link_odometry
     from omni_polar_control.nodes.odometry_node import OdometryNode
     from omni_polar_hw.hardware_node import OK, HardwareNode
+    from omni_polar_msgs.msg import PolarPose, WheelState
+    from rosproc import decoded
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=59)
@@ -39,14 +41,14 @@ def linked(*overrides):
         events = []
         hw.sent = {"wheel_states": [], "polar_pose": []}
 
-        def sent(topic):
+        def sent(topic, msg_type):
             def publish(m):
                 events.append((topic, m.cycle))
                 hw.sent[topic].append(m)
-            return publish
+            return decoded(msg_type, publish)
 
-        hw.pub_state.publish = sent("wheel_states")
-        odo.pose_pub.publish = sent("polar_pose")
+        hw.pub_state.publish = sent("wheel_states", WheelState)
+        odo.pose_pub.publish = sent("polar_pose", PolarPose)
         odo.odom_pub.publish = lambda m: events.append(("odom", None))
         write = hw._write
 

@@ -33,11 +33,14 @@ def graph():
 
 
 def test_messages_after_the_write_say_what_the_reading_saw(graph):
+    from omni_polar_msgs.msg import PolarPose, WheelVoltages
+    from rosproc import decoded
+
     hw, odo, traj, ctl, ex = graph
     states, poses, commands, written = [], [], [], []
     hw.pub_state.publish = states.append
-    odo.pose_pub.publish = poses.append
-    ctl.cmd_pub.publish = commands.append
+    odo.pose_pub.publish = decoded(PolarPose, poses.append)
+    ctl.cmd_pub.publish = decoded(WheelVoltages, commands.append)
     write = hw._write
 
     def logged_write(cmd):
@@ -82,10 +85,13 @@ def test_the_law_finishes_after_the_write_and_a_failure_there_commands_0_v(graph
     # (ControllerBase.finish_step). If that work fails, the voltage already written
     # is taken back: a 0 V stop follows at once (the gate's slew limit applies, as to
     # any command), its message after the answer's, and the state says ERROR.
+    from omni_polar_msgs.msg import WheelVoltages
+    from rosproc import decoded
+
     hw, odo, traj, ctl, ex = graph
     events, states, commands = [], [], []
     ctl.state_pub.publish = states.append
-    ctl.cmd_pub.publish = commands.append
+    ctl.cmd_pub.publish = decoded(WheelVoltages, commands.append)
     write, complete = hw._write, ctl.controller._complete
     fail_at = [None]
 

@@ -40,6 +40,7 @@ from omni_polar_control.core.types import (
     LimitFlags,
     ReferenceSample,
     fast_frozen,
+    floats3_or_none,
     zero_output,
 )
 
@@ -86,19 +87,20 @@ def soft_start(reference, z0, elapsed, duration):
     w, dw, ddw = quintic_weight(elapsed / duration)
     dw /= duration
     ddw /= duration * duration
-    diff = np.asarray(reference.z_d, dtype=float) - z0
-    zd = np.asarray(reference.z_d_dot, dtype=float)
-    zdd = np.asarray(reference.z_d_ddot, dtype=float)
-    blended = ReferenceSample(
-        t=reference.t,
-        z_d=z0 + w * diff,
-        # d/dt [z0 + w (z_ref - z0)] = w' (z_ref - z0) + w z_ref'
-        z_d_dot=dw * diff + w * zd,
-        z_d_ddot=ddw * diff + 2.0 * dw * zd + w * zdd,
-        kind=reference.kind,
-        path_parameter=reference.path_parameter,
-        feasible=reference.feasible,
-    )
+    with np.errstate(all="ignore"):  # absurd inputs overflow to inf: the law then gives 0 V
+        diff = np.asarray(reference.z_d, dtype=float) - z0
+        zd = np.asarray(reference.z_d_dot, dtype=float)
+        zdd = np.asarray(reference.z_d_ddot, dtype=float)
+        blended = ReferenceSample(
+            t=reference.t,
+            z_d=z0 + w * diff,
+            # d/dt [z0 + w (z_ref - z0)] = w' (z_ref - z0) + w z_ref'
+            z_d_dot=dw * diff + w * zd,
+            z_d_ddot=ddw * diff + 2.0 * dw * zd + w * zdd,
+            kind=reference.kind,
+            path_parameter=reference.path_parameter,
+            feasible=reference.feasible,
+        )
     return blended, True
 
 
@@ -293,9 +295,11 @@ class ControllerBase:
         the voltage in between: the rest (the integrators' advance, the flags and
         arrays of the output) is for the next period and the monitoring, not for
         the write. ``step`` is the two calls, so both ways run the same code.
+        Up to the voltage, a law with its own ``_compute_voltage`` (the platform
+        law) runs on Python floats: no numpy call, each of which costs more than
+        the arithmetic when a sample starts with cold caches.
         """
-        with np.errstate(all="ignore"):
-            return self._begin(measurement, reference, dt)
+        return self._begin(measurement, reference, dt)
 
     def finish_step(self):
         """Return the `ControlOutput` of the last `step_voltage` (see there)."""
@@ -312,23 +316,22 @@ class ControllerBase:
         if not 0.0 <= dt < math.inf:  # the checked path only when it will raise
             require_range("dt", given, 0.0)
         self.last_fault = None
-        z = np.asarray(measurement.z, dtype=float)
-        omega = np.asarray(measurement.omega, dtype=float)
+        z, omega = floats3_or_none(measurement.z), floats3_or_none(measurement.omega)
         if self._z0 is None:
             self.reset(measurement)
         ref_arrays = (reference.z_d, reference.z_d_dot, reference.z_d_ddot)
-        if not (z.shape == omega.shape == (3,) and all_finite(z, omega, *ref_arrays)
+        if not (z is not None and omega is not None and all_finite(z, omega, *ref_arrays)
                 and math.isfinite(measurement.t) and self._z0 is not None):  # fmt: skip
             return self._hold(self._fault("non-finite or malformed measurement or reference"))
         if self._soft_s is None:
-            self._soft_s = float(self.soft_start_duration(self._z0, reference))
+            with np.errstate(all="ignore"):  # once after a reset; inf for absurd inputs
+                self._soft_s = float(self.soft_start_duration(self._z0, reference))
         ref, blending = soft_start(reference, self._z0, float(measurement.t) - self._t0,
                                    self._soft_s)
         try:
             voltage, ok = self._compute_voltage(z, omega, ref, dt)
         except (ArithmeticError, ValueError) as exc:  # overflow, 0-division, math domain
-            return self._hold(self._fault(f"law raised {exc!r}",
-                                          z - np.asarray(ref.z_d, dtype=float)))
+            return self._hold(self._fault(f"law raised {exc!r}", _gap(z, ref)))
         self._pending = (z, ref, blending, dt, ok)
         return voltage if ok else (0.0, 0.0, 0.0)
 
@@ -349,7 +352,7 @@ class ControllerBase:
             voltage, omega_star, eta, pose_error, flags, speed_scale, done = self._complete(
                 z, ref, dt)
         except (ArithmeticError, ValueError) as exc:
-            return self._fault(f"law raised {exc!r}", z - np.asarray(ref.z_d, dtype=float))
+            return self._fault(f"law raised {exc!r}", _gap(z, ref))
         if not (ok and done):
             return self._fault("law produced non-finite values", pose_error,
                                LimitFlags(flags))  # fmt: skip
@@ -367,14 +370,31 @@ class ControllerBase:
     def _compute_voltage(self, z, omega, ref, dt):
         """Return ``(voltage, ok)`` of this period; `_complete` gives the rest.
 
-        Here the whole `_compute` (a law with work that the voltage does not
-        need overrides both): ``voltage`` as `_compute` returns it, ``ok`` its
-        finiteness check.
+        ``z`` and ``omega`` are lists of 3 floats, ``ref``'s vectors arrays or
+        floats. Here the whole `_compute` on arrays (a law with work that the
+        voltage does not need overrides both): ``voltage`` as `_compute`
+        returns it, ``ok`` its finiteness check.
         """
-        self._computed = self._compute(z, omega, ref, dt)
+        with np.errstate(all="ignore"):  # overflow on absurd inputs: non-finite, so 0 V
+            self._computed = self._compute(np.array(z), np.array(omega), _arrays(ref), dt)
         return self._computed[0], self._computed[6]
 
     def _complete(self, z, ref, dt):
         """Return what `_compute` returns, after `_compute_voltage` (see there)."""
         out, self._computed = self._computed, None
         return out
+
+
+def _gap(z, ref):
+    """Return the pose error ``z - z_d`` as an array (for a fault's output)."""
+    return np.asarray(z, dtype=float) - np.asarray(ref.z_d, dtype=float)
+
+
+def _arrays(ref):
+    """Return ``ref`` with its three vectors as float arrays (itself if they are)."""
+    if all(isinstance(v, np.ndarray) for v in (ref.z_d, ref.z_d_dot, ref.z_d_ddot)):
+        return ref
+    return ReferenceSample(ref.t, np.asarray(ref.z_d, dtype=float),
+                           np.asarray(ref.z_d_dot, dtype=float),
+                           np.asarray(ref.z_d_ddot, dtype=float), ref.kind,
+                           ref.path_parameter, ref.feasible)

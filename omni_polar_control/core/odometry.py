@@ -29,6 +29,7 @@ import numpy as np
 
 from omni_polar_control.core.errors import ParameterError, require_finite, require_range
 from omni_polar_control.core.kinematics import Geometry, cartesian_to_polar, p_inverse
+from omni_polar_control.core.types import floats3_or_none
 
 
 class DeadReckoning:
@@ -62,7 +63,7 @@ class DeadReckoning:
         self._last_angles = None
         self._last_t = None
         self._pending = []  # covariance steps not taken yet: (cos, sin, dx, dy, dq) each
-        self.twist_body = np.zeros(3)
+        self._twist = (0.0, 0.0, 0.0)  # the body twist as floats (`twist_body`)
         self.set_pose(*initial_pose)
 
     # ------------------------------------------------------------------ state
@@ -88,14 +89,23 @@ class DeadReckoning:
             return r, phi
         return cartesian_to_polar(self.x, self.y, self.polar_origin, self._phi)
 
+    @property
+    def twist_body(self):
+        """``[v_x, v_y, w]`` of the last update, in ``base_link`` [m/s, m/s, rad/s], shape (3,)."""
+        return np.array(self._twist)
+
+    @twist_body.setter
+    def twist_body(self, value):
+        self._twist = tuple(float(v) for v in value)
+
     def world_twist(self):
-        """``[x', y', theta']`` in ``odom`` from the last body twist [m/s, m/s, rad/s]."""
+        """``(x', y', theta')`` in ``odom`` from the last body twist [m/s, m/s, rad/s]."""
         c, s = math.cos(self.theta), math.sin(self.theta)
-        vx, vy, w = self.twist_body
-        return np.array([c * vx - s * vy, s * vx + c * vy, w])
+        vx, vy, w = self._twist
+        return (c * vx - s * vy, s * vx + c * vy, w)
 
     def polar_rates(self):
-        """``[r', phi', theta']`` [m/s, rad/s, rad/s] of the current motion.
+        """``(r', phi', theta')`` [m/s, rad/s, rad/s] of the current motion (3 floats).
 
         Computed from the Cartesian twist, so it stays finite near the pole:
         within 1e-9 m of it ``r'`` is the speed and ``phi'`` is 0.
@@ -104,9 +114,9 @@ class DeadReckoning:
         dx, dy = self.x - self.polar_origin[0], self.y - self.polar_origin[1]
         r2 = dx * dx + dy * dy
         if r2 < 1e-18:
-            return np.array([math.hypot(xd, yd), 0.0, wd])
+            return (math.hypot(xd, yd), 0.0, wd)
         r = math.sqrt(r2)
-        return np.array([(dx * xd + dy * yd) / r, (dx * yd - dy * xd) / r2, wd])
+        return ((dx * xd + dy * yd) / r, (dx * yd - dy * xd) / r2, wd)
 
     # ----------------------------------------------------------------- update
     def update(self, wheel_angles, t):
@@ -121,21 +131,18 @@ class DeadReckoning:
 
         Returns
         -------
-        numpy.ndarray, shape (3,)
-            The pose ``[x, y, theta]`` [m, m, rad].
+        tuple of 3 float
+            The pose ``(x, y, theta)`` [m, m, rad] (`pose` as an array).
         """
         # Plain floats, once per sample on the way to the pose: numpy's calls on 3 values
         # cost more than the arithmetic (the matrix product written out).
-        q = np.asarray(wheel_angles, dtype=float)
-        if q.shape != (3,):
-            raise ParameterError("wheel_angles", wheel_angles, "must be 3 finite angles")
-        q = q.tolist()  # a copy: callers reuse their arrays
-        if not all(math.isfinite(v) for v in q):
+        q = floats3_or_none(wheel_angles)  # a copy: callers reuse their arrays
+        if q is None or not all(math.isfinite(v) for v in q):
             raise ParameterError("wheel_angles", wheel_angles, "must be 3 finite angles")
         t = require_finite("t", t)
         if self._last_angles is None:
             self._last_angles, self._last_t = q, t
-            return self.pose
+            return self.x, self.y, self.theta
         last = self._last_angles
         dq = [q[0] - last[0], q[1] - last[1], q[2] - last[2]]
         dt = t - self._last_t
@@ -144,8 +151,8 @@ class DeadReckoning:
               for m in self._wheels_rows]
         self._integrate(ds, dq)
         if dt > 0.0:
-            self.twist_body = np.array([ds[0] / dt, ds[1] / dt, ds[2] / dt])
-        return self.pose
+            self._twist = (ds[0] / dt, ds[1] / dt, ds[2] / dt)
+        return self.x, self.y, self.theta
 
     def _integrate(self, ds, dq):
         a = ds[2]

@@ -233,9 +233,9 @@ class PlatformController(ControllerBase):
         frozen = self.frozen
         if frozen:  # the drives are off: 0 V acted and acts
             self._sent = collections.deque([_ZERO3] * len(self._sent))
-        z_m = z.tolist()
+        z_m = z  # lists of floats (ControllerBase): fresh ones each step
         a_model = self._accel(self._obs.omega, self._sent[0])
-        self._obs.update(omega.tolist(), a_model, dt)
+        self._obs.update(omega, a_model, dt)
         flags = 0
         if not frozen and dt > 0.0 and self._learn(a_model, dt):
             flags |= LimitFlags.ALPHA_PROJECTED.value
@@ -272,7 +272,7 @@ class PlatformController(ControllerBase):
         speed_scale = self._speed.update(path, peak, s_u, s_w, position_gap(z_p, zd), dt)
         if ok and not frozen and s_u == 1.0 and s_w == 1.0:
             self._int.advance(e, z_p[0], dt)
-        pose_error = z - np.asarray(ref.z_d, dtype=float)
+        pose_error = np.array(z) - np.asarray(ref.z_d, dtype=float)
         return np.array(u), np.array(w_star), np.array(eta), pose_error, flags, speed_scale, ok
 
     def _feedforward_infeasible(self, z, ref):

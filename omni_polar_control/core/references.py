@@ -278,10 +278,10 @@ def carry(z_d, z_d_dot, z_d_ddot, d):
 
     Returns
     -------
-    z_d, z_d_dot : numpy.ndarray, shape (3,)
+    z_d, z_d_dot : tuple of 3 float
     """
     # Plain floats (the controller node does this once per sample, before the law):
     # the same IEEE operations in the same order as on arrays, so the same values.
     p, v, a = floats3(z_d), floats3(z_d_dot), floats3(z_d_ddot)
-    return (np.array([p[i] + v[i] * d + 0.5 * a[i] * d * d for i in range(3)]),
-            np.array([v[i] + a[i] * d for i in range(3)]))
+    return (tuple([p[i] + v[i] * d + 0.5 * a[i] * d * d for i in range(3)]),
+            tuple([v[i] + a[i] * d for i in range(3)]))

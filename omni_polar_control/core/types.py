@@ -37,6 +37,23 @@ def floats3(v):
     return [float(v[0]), float(v[1]), float(v[2])]
 
 
+def floats3_or_none(v):
+    """Return a 3-vector as a list of Python floats, or None if ``v`` is not one.
+
+    Not one: another shape or length, or entries that are not numbers. The
+    per-sample checks of `floats3`'s callers, without ``numpy.asarray`` (whose
+    call, on a cold sample path, costs more than the arithmetic after it).
+    """
+    if isinstance(v, np.ndarray):
+        return v.tolist() if v.shape == (3,) else None
+    try:
+        if len(v) != 3:
+            return None
+        return [float(v[0]), float(v[1]), float(v[2])]
+    except (TypeError, ValueError):
+        return None
+
+
 class ReferenceKind(enum.IntEnum):
     """What a reference asks for."""
 
@@ -84,9 +101,9 @@ class Measurement:
     ----------
     t : float
         Time [s].
-    z : numpy.ndarray, shape (3,)
+    z : numpy.ndarray, shape (3,), or 3 floats
         Polar pose ``[r, phi, theta]`` [m, rad, rad]; phi and theta unwrapped.
-    omega : numpy.ndarray, shape (3,)
+    omega : numpy.ndarray, shape (3,), or 3 floats
         Wheel speeds [rad/s] of wheels 1, 2, 3.
     """
 
@@ -103,8 +120,10 @@ class ReferenceSample:
     ----------
     t : float
         Time [s] on the reference's own time base.
-    z_d, z_d_dot, z_d_ddot : numpy.ndarray, shape (3,)
-        ``[r, phi, theta]`` [m, rad, rad] and their rates [/s, /s²].
+    z_d, z_d_dot, z_d_ddot : numpy.ndarray, shape (3,), or 3 floats
+        ``[r, phi, theta]`` [m, rad, rad] and their rates [/s, /s²]. The
+        controller node carries its reference as floats; a law's ``_compute``
+        always gets arrays (`limits.ControllerBase`).
     kind : ReferenceKind
         Tracking, path following or regulation.
     path_parameter : float

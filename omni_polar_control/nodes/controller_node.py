@@ -85,7 +85,7 @@ from omni_polar_control.core.references import carry
 from omni_polar_control.core.sampling import SYNC_CHOICES, SampleClock, SamplePairer, SyncMode
 from omni_polar_control.core.types import HoldReason, LimitFlags, Measurement, ReferenceSample
 from omni_polar_control.nodes import conversions as conv
-from omni_polar_control.nodes import realtime
+from omni_polar_control.nodes import realtime, wire
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_msgs.msg import (
@@ -227,7 +227,9 @@ class ControllerNode(Node):
         # on a queue of old ones whose commands the hardware would refuse as stale.
         newest = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                             reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.sub_pose = self.create_subscription(PolarPose, "polar_pose", self.on_pose, newest)
+        # Raw: the pose's bytes are read by hand (wire), not through a message object.
+        self.sub_pose = self.create_subscription(PolarPose, "polar_pose", self.on_pose, newest,
+                                                 raw=True)
         self.sub_wheels = self.create_subscription(WheelState, "wheel_states", self.on_wheels,
                                                    qos_profile_sensor_data)
         # The reference stays reliable and ten deep. Best-effort and one deep, a CI run saw
@@ -269,12 +271,18 @@ class ControllerNode(Node):
         return cfg
 
     # --------------------------------------------------------------- inputs
-    def on_pose(self, msg):
-        """Keep a valid ``PolarPose`` (sample-triggered: step on it); 0 V for a refused one."""
-        self.on_pose_sample(conv.pose_sample_from_msg(msg))
+    def on_pose(self, data):
+        """Keep a valid ``PolarPose`` (its bytes or the message; sample-triggered: step on it).
+
+        0 V for a refused one (invalid, or bytes that do not deserialize).
+        """
+        self.on_pose_sample(wire.pose_sample_of(data, PolarPose))
 
     def on_pose_sample(self, sample):
         """`on_pose` of a `conv.PoseSample` (and the direct call in one process)."""
+        if sample is None:  # bytes that did not deserialize: refused like an invalid pose
+            self._keep("pose", None)
+            return
         got = conv.pose_from_sample(sample, self.frame)
         if self.sync is SyncMode.FREE_RUNNING or got is None:
             self._pose_reading = (sample.stamp, sample.cycle)
@@ -465,11 +473,11 @@ class ControllerNode(Node):
         In one process the sinks write it at once and the message follows.
         """
         if self.command_sinks:
-            answer = conv.Answer(tuple(voltage), cycle, stamp, out_t)
+            answer = conv.Answer(tuple(voltage), cycle, out_t)
             for sink in self.command_sinks:
                 sink(answer)
-        self.cmd_pub.publish(conv.wheel_voltages_msg(out_t, voltage, self.base_frame,
-                                                     reading_stamp=stamp, reading_cycle=cycle))
+        # Its bytes packed here (wire): the message object would cost more than the law.
+        self.cmd_pub.publish(wire.command_bytes(out_t, voltage, self.base_frame, stamp, cycle))
 
     def _step(self, now, dt):
         """Step the law up to its voltage (`_finish` gets the output); return the voltage."""

@@ -38,6 +38,29 @@ def clock_seconds(clock):
     return clock_ns(clock) * 1e-9
 
 
+class Stamp(NamedTuple):
+    """The two fields of a ``builtin_interfaces/Time`` as ints, without the message object.
+
+    For a reading's stamp on the sample path (made from its clock, or read from
+    bytes): building a ``Time`` there cost ~25 us when a sample started with
+    cold caches. Wherever these conversions take a ``Time`` they take this too
+    (they copy ``sec`` and ``nanosec``).
+    """
+
+    sec: int
+    nanosec: int
+
+
+def ns_to_fields(ns):
+    """Integer nanoseconds → `Stamp` (exact, as `ns_to_stamp`)."""
+    return Stamp(*divmod(int(ns), 1_000_000_000))
+
+
+def set_stamp(dst, stamp):
+    """Copy ``stamp`` (a ``Time`` or `Stamp`) into the ``Time`` field object ``dst``."""
+    dst.sec, dst.nanosec = int(stamp.sec), int(stamp.nanosec)
+
+
 def ns_to_stamp(ns):
     """Integer nanoseconds → ``builtin_interfaces/Time`` (exact, as ``rclpy`` ``Time.to_msg``)."""
     from builtin_interfaces.msg import Time
@@ -50,8 +73,14 @@ def seconds_to_stamp(t):
     """Float seconds → ``builtin_interfaces/Time``."""
     from builtin_interfaces.msg import Time
 
+    sec, nanosec = stamp_fields(t)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def stamp_fields(t):
+    """Float seconds → ``(sec, nanosec)`` of its ``builtin_interfaces/Time`` (ints)."""
     sec = math.floor(t)
-    return Time(sec=int(sec), nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
+    return int(sec), min(int(round((t - sec) * 1e9)), 999_999_999)
 
 
 def _finite(*values):
@@ -88,7 +117,7 @@ class WheelSample(NamedTuple):
     velocity: tuple         #: 3 wheel speeds [rad/s] (floats or an array)
     faults: int             #: ``WheelState.FAULT_*`` bits
     cycle: int              #: the reading's cycle
-    stamp: object           #: the reading's ``builtin_interfaces/Time``
+    stamp: object           #: the reading's ``builtin_interfaces/Time`` or `Stamp`
 
 
 def wheel_sample_from_msg(msg):
@@ -117,22 +146,22 @@ class Answer(NamedTuple):
 
     voltage: tuple          #: (3,) [V]
     reading_cycle: int      #: cycle of the reading answered (0: none)
-    reading_stamp: object   #: its ``builtin_interfaces/Time`` (None: none)
-    stamp_s: float          #: the command's own stamp [s] (header.stamp)
+    stamp_s: float          #: the command's own stamp [s] (header.stamp; None: zero)
 
 
 def answer_from_msg(msg):
     """Return the `Answer` of a ``WheelVoltages`` (stamp_s None for a zero stamp)."""
     st = msg.header.stamp
     t = stamp_to_seconds(st) if (st.sec or st.nanosec) else None
-    return Answer(list(msg.voltage), msg.reading_cycle, msg.reading_stamp, t)
+    return Answer(list(msg.voltage), msg.reading_cycle, t)
 
 
 def wheel_voltages_msg(t, voltage, frame_id="base_link", reading_stamp=None, reading_cycle=0):
     """Return ``omni_polar_msgs/WheelVoltages`` for ``voltage`` (3,) [V] at ``t`` [s].
 
-    ``reading_stamp`` (a ``builtin_interfaces/Time``, copied) and ``reading_cycle``
-    name the ``wheel_states`` reading the command answers; cycle 0: none.
+    ``reading_stamp`` (a ``builtin_interfaces/Time`` or anything with its ``sec`` and
+    ``nanosec``, copied) and ``reading_cycle`` name the ``wheel_states`` reading the
+    command answers; cycle 0: none.
     """
     from omni_polar_msgs.msg import WheelVoltages
 
@@ -140,7 +169,7 @@ def wheel_voltages_msg(t, voltage, frame_id="base_link", reading_stamp=None, rea
     msg.header.stamp = seconds_to_stamp(t)
     msg.header.frame_id = frame_id
     if reading_stamp is not None:
-        msg.reading_stamp = reading_stamp
+        set_stamp(msg.reading_stamp, reading_stamp)
     return msg
 
 
@@ -165,22 +194,26 @@ def polar_pose_msg(t, z, z_dot, xy, frame_id="odom", cycle=0, stamp=None,
         msg.has_wheel_state = True
         msg.wheel_velocity = [float(v) for v in wheel_velocity]
         msg.wheel_faults = int(wheel_faults)
-    msg.header.stamp = seconds_to_stamp(t) if stamp is None else stamp
+    if stamp is None:
+        msg.header.stamp = seconds_to_stamp(t)
+    else:
+        set_stamp(msg.header.stamp, stamp)
     msg.header.frame_id = frame_id
     return msg
 
 
 def polar_pose_from_msg(msg, frame_id="odom"):
-    """Return ``(t, z (3,))`` or None if non-finite, r < 0 or in another frame."""
-    return _usable_pose(stamp_to_seconds(msg.header.stamp), (msg.r, msg.phi, msg.theta),
-                        (msg.r_dot, msg.phi_dot, msg.theta_dot), msg.header.frame_id, frame_id)
+    """Return ``(t, z (3,) array)`` or None if non-finite, r < 0 or in another frame."""
+    got = _usable_pose(stamp_to_seconds(msg.header.stamp), (msg.r, msg.phi, msg.theta),
+                       (msg.r_dot, msg.phi_dot, msg.theta_dot), msg.header.frame_id, frame_id)
+    return None if got is None else (got[0], np.array(got[1], dtype=float))
 
 
 def _usable_pose(t, z, rates, frame, frame_id):
     r = z[0]
     if frame != frame_id or not _all_finite((*z, *rates)) or r < 0:
         return None
-    return t, np.array(z, dtype=float)
+    return t, (float(z[0]), float(z[1]), float(z[2]))
 
 
 class PoseSample(NamedTuple):
@@ -195,7 +228,7 @@ class PoseSample(NamedTuple):
     rates: tuple            #: their rates [m/s, rad/s, rad/s]
     frame_id: str           #: frame of the pose (the odometry's odom_frame)
     cycle: int              #: the reading's cycle
-    stamp: object           #: the reading's ``builtin_interfaces/Time``
+    stamp: object           #: the reading's ``builtin_interfaces/Time`` or `Stamp`
     wheel_velocity: object = None  #: (3,) the reading's wheel speeds [rad/s]; None: not carried
     wheel_faults: int = 0   #: the reading's ``WheelState.FAULT_*`` bits (with wheel_velocity)
 
@@ -218,11 +251,11 @@ def wheels_of_pose(sample):
     vel = sample.wheel_velocity
     if vel is None or len(vel) != 3 or not _all_finite(vel):
         return None
-    return sample.t, np.asarray(vel, dtype=float)
+    return sample.t, (float(vel[0]), float(vel[1]), float(vel[2]))
 
 
 def pose_from_sample(sample, frame_id="odom"):
-    """`polar_pose_from_msg` of a `PoseSample`: ``(t, z (3,))`` or None."""
+    """`polar_pose_from_msg` of a `PoseSample`, ``z`` as 3 floats: ``(t, z)`` or None."""
     return _usable_pose(sample.t, sample.z, sample.rates, sample.frame_id, frame_id)
 
 

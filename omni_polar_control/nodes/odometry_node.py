@@ -32,7 +32,7 @@ from omni_polar_control.core import robot_description
 from omni_polar_control.core.errors import require_finite
 from omni_polar_control.core.odometry import DeadReckoning
 from omni_polar_control.nodes import conversions as conv
-from omni_polar_control.nodes import realtime
+from omni_polar_control.nodes import realtime, wire
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_msgs.msg import PolarPose, WheelState
@@ -121,13 +121,13 @@ class OdometryNode(Node):
         z = (float(r), float(phi), float(pose[2]))
         # The pose carries the wheel state it came from: the controller steps on it alone.
         if self.pose_sinks:  # the sample goes on first, its message after
-            out = conv.PoseSample(t, z, tuple(rates.tolist()), self.odom_frame,
+            out = conv.PoseSample(t, z, rates, self.odom_frame,
                                   sample.cycle, sample.stamp, sample.velocity, sample.faults)
             for sink in self.pose_sinks:
                 sink(out)
-        self.pose_pub.publish(conv.polar_pose_msg(t, z, rates, pose[:2], self.odom_frame,
-                                                  sample.cycle, sample.stamp, sample.velocity,
-                                                  sample.faults))
+        # Its bytes packed here (wire): the message object would cost more than the law.
+        self.pose_pub.publish(wire.pose_bytes(sample.stamp, self.odom_frame, sample.cycle, z,
+                                              rates, pose[:2], sample.velocity, sample.faults))
         self.later(lambda: self._publish_odom(t, pose))
 
     def _publish_odom(self, t, pose):

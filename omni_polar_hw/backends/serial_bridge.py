@@ -1,6 +1,6 @@
 """The ``serial`` backend: a microcontroller board that owns counters and outputs.
 
-Request/response over pyserial with the framing of `protocol`
+Request/response over a tty opened by pyserial, with the framing of `protocol`
 (docs/serial_protocol.md). Every request gets a fresh sequence number and
 only a response with that number (and the matching type) is accepted, so a
 late answer to an earlier attempt can never be mistaken for the current
@@ -8,6 +8,8 @@ one. A request is retried ``retries`` times after ``timeout_s`` each; after
 that the backend raises `BackendError` and the node stops the robot.
 """
 
+import os
+import select
 import time
 from dataclasses import dataclass
 
@@ -62,6 +64,8 @@ class SerialBackend(Backend):
         self.config = config
         self.zero = zero
         self._ser = None
+        self._fd = None
+        self._poll = None
         self._parser = FrameParser()
         self._seq = 0
         self._last_feed = -1e9
@@ -81,6 +85,12 @@ class SerialBackend(Backend):
         except (serial.SerialException, OSError) as e:
             raise BackendError(f"cannot open serial port {c.port}: {e}") from e
         self._ser.reset_input_buffer()
+        # pyserial opens and configures the tty; a request's bytes go through its file
+        # descriptor directly (non-blocking, as pyserial leaves it): its read and write
+        # loops cost several times the system calls when a sample starts with cold caches.
+        self._fd = self._ser.fileno()
+        self._poll = select.poll()
+        self._poll.register(self._fd, select.POLLIN)
         z = self.zero
         self._request(MsgType.CONFIGURE, *z.codes, _bits(z.directions), int(c.watchdog_ms))
         self._last_feed = time.monotonic()
@@ -97,16 +107,28 @@ class SerialBackend(Backend):
             if attempt:
                 self.stats["retries"] += 1
             self._seq = (self._seq + 1) & 0xFF
+            frame = pack(msg_type, self._seq, *values)
             try:
-                self._ser.write(pack(msg_type, self._seq, *values))
+                n = os.write(self._fd, frame)
+                if n < len(frame):  # the output queue is full: pyserial waits it out
+                    self._ser.write(frame[n:])
             except Exception as e:  # serial.SerialTimeoutException, OSError
                 raise BackendError(f"write to {c.port} failed: {e}") from e
             deadline = time.monotonic() + c.timeout_s
-            while time.monotonic() < deadline:
+            while True:
+                left = deadline - time.monotonic()
+                if left <= 0.0:
+                    break
                 try:
-                    data = self._ser.read(max(1, self._ser.in_waiting))
-                except Exception as e:
+                    if not self._poll.poll(left * 1e3):
+                        break
+                    data = os.read(self._fd, 512)
+                except BlockingIOError:
+                    continue  # woken without data
+                except OSError as e:
                     raise BackendError(f"read from {c.port} failed: {e}") from e
+                if not data:
+                    raise BackendError(f"read from {c.port} failed: the port closed")
                 for f in self._parser.feed(data):
                     if f.seq != self._seq:
                         continue  # stale answer to an earlier attempt
@@ -168,7 +190,7 @@ class SerialBackend(Backend):
             try:
                 self._ser.close()
             finally:
-                self._ser = None
+                self._ser = self._fd = self._poll = None
         self._status = BackendStatus.CLOSED
 
 

@@ -1,0 +1,120 @@
+"""The sample path's two messages packed and read by hand (nodes/wire.py), against rclpy.
+
+Both ways: bytes `wire` packs deserialize with ``rclpy.serialization`` into the
+message the conversions would have built, and bytes rclpy serializes read back
+as the conversions read the message. The frame_id's length moves every field
+after it (CDR aligns each to its size), so lengths 0 to 17 are all tried.
+"""
+
+import math
+import random
+import types
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def ros():
+    """Return rclpy's serialization and the message types (imported here: ROS only)."""
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from omni_polar_control.nodes import conversions, wire
+    from omni_polar_msgs.msg import PolarPose, WheelVoltages
+
+    return types.SimpleNamespace(Time=Time, ser=serialize_message, de=deserialize_message,
+                                 conv=conversions, wire=wire, PolarPose=PolarPose,
+                                 WheelVoltages=WheelVoltages)
+
+
+FRAMES = ["", "o", "od", "odm", "odom", "robot_1/odom", "base_link", "a" * 17]
+
+
+def _vec(rng, n=3):
+    return tuple(rng.uniform(-1e3, 1e3) for _ in range(n))
+
+
+def _stamp(ros, rng):
+    return ros.Time(sec=rng.randrange(0, 2**31), nanosec=rng.randrange(0, 10**9))
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+def test_pose_bytes_are_the_message_rclpy_serializes(ros, frame):
+    rng = random.Random(len(frame))
+    for carried in (True, False):
+        st, z, rates, xy = _stamp(ros, rng), _vec(rng), _vec(rng), _vec(rng, 2)
+        vel = _vec(rng) if carried else None
+        cycle, faults = rng.randrange(0, 2**64), rng.randrange(1, 2**32)
+        data = ros.wire.pose_bytes(st, frame, cycle, z, rates, xy, vel, faults)
+        msg = ros.conv.polar_pose_msg(0.0, z, rates, xy, frame, cycle, st, vel, faults)
+        # Equal but for the padding bytes, which rclpy leaves as they were in its buffer.
+        assert len(data) == len(ros.ser(msg))
+        assert ros.de(data, ros.PolarPose) == msg
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+def test_pose_read_from_bytes_is_the_conversion_of_the_message(ros, frame):
+    rng = random.Random(100 + len(frame))
+    for carried in (True, False):
+        st = _stamp(ros, rng)
+        msg = ros.conv.polar_pose_msg(0.0, _vec(rng), _vec(rng), _vec(rng, 2), frame,
+                                      rng.randrange(0, 2**64), st,
+                                      _vec(rng) if carried else None, rng.randrange(0, 2**32))
+        got = ros.wire.pose_sample(ros.ser(msg))
+        want = ros.conv.pose_sample_from_msg(msg)
+        assert got is not None
+        assert got._replace(stamp=None) == want._replace(stamp=None)
+        assert (got.stamp.sec, got.stamp.nanosec) == (st.sec, st.nanosec)
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+def test_command_bytes_are_the_message_rclpy_serializes(ros, frame):
+    rng = random.Random(200 + len(frame))
+    for reading in (_stamp(ros, rng), None):
+        t = rng.uniform(0.0, 2e9)
+        volts, cycle = _vec(rng), rng.randrange(0, 2**64)
+        data = ros.wire.command_bytes(t, volts, frame, reading, cycle)
+        msg = ros.conv.wheel_voltages_msg(t, volts, frame, reading, cycle)
+        assert len(data) == len(ros.ser(msg))
+        assert ros.de(data, ros.WheelVoltages) == msg
+        # And read back as the hardware reads the message.
+        assert ros.wire.answer(data) == ros.conv.answer_from_msg(msg)
+        assert ros.wire.answer(ros.ser(msg)) == ros.conv.answer_from_msg(msg)
+
+
+def test_a_reading_stamp_read_from_bytes_goes_into_the_command(ros):
+    w, c = ros.wire, ros.conv
+    st = ros.Time(sec=1_700_000_000, nanosec=123_456_789)
+    sample = w.pose_sample(w.pose_bytes(st, "odom", 7, (1.0, 0.0, 0.0), (0.0,) * 3,
+                                        (1.0, 0.0), (0.5, 0.5, 0.5), 0))
+    data = w.command_bytes(2.0, (1.0, 2.0, 3.0), "base_link", sample.stamp, sample.cycle)
+    msg = ros.de(data, ros.WheelVoltages)
+    assert msg.reading_stamp == st and msg.reading_cycle == 7
+    assert c.wheel_voltages_msg(2.0, (1.0, 2.0, 3.0), "base_link", sample.stamp, 7) == msg
+
+
+def test_a_zero_command_stamp_reads_as_none_and_non_finite_values_pass_through(ros):
+    # The hardware refuses a non-finite voltage itself (the gate): the reader passes it on.
+    data = ros.wire.command_bytes(0.0, (math.nan, math.inf, -1.0), "base_link", None, 3)
+    got = ros.wire.answer(data)
+    assert got.stamp_s is None and got.reading_cycle == 3
+    assert math.isnan(got.voltage[0]) and got.voltage[1:] == [math.inf, -1.0]
+
+
+def test_other_forms_are_left_to_rclpy(ros):
+    w, c = ros.wire, ros.conv
+    msg = c.wheel_voltages_msg(1.0, (1.0, 2.0), "base_link", None, 4)  # two voltages
+    data = ros.ser(msg)
+    assert w.answer(data) is None
+    assert w.answer_of(data, ros.WheelVoltages) == c.answer_from_msg(msg)
+    pose = c.polar_pose_msg(1.0, (1.0, 2.0, 3.0), (0.0,) * 3, (0.0, 0.0), "odom", 5)
+    good = ros.ser(pose)
+    big_endian = b"\x00\x00" + good[2:]  # CDR_BE: not read by hand
+    assert w.pose_sample(big_endian) is None
+    assert w.pose_sample(good[:40]) is None  # cut short
+    assert w.pose_sample_of(good[:40], ros.PolarPose) is None  # nor by rclpy: refused
+    assert w.answer_of(b"\x00\x01\x00\x00\xff", ros.WheelVoltages) is None
+    # A message object goes through the conversions.
+    assert w.pose_sample_of(pose, ros.PolarPose) == c.pose_sample_from_msg(pose)
