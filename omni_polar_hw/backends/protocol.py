@@ -83,7 +83,7 @@ class Frame:
 
     def values(self):
         """Unpack the payload with the layout of its type (tuple)."""
-        return LAYOUT[MsgType(self.type)].unpack(self.payload)
+        return _layout(self.type).unpack(self.payload)
 
 
 def encode(msg_type, seq, payload=b""):
@@ -97,7 +97,19 @@ def encode(msg_type, seq, payload=b""):
 
 def pack(msg_type, seq, *values):
     """Encode a frame whose payload is ``values`` in the type's layout."""
-    return encode(msg_type, seq, LAYOUT[MsgType(msg_type)].pack(*values))
+    return encode(msg_type, seq, _layout(msg_type).pack(*values))
+
+
+def _layout(msg_type):
+    """Return the payload layout of a type (an int or `MsgType`); ValueError if unknown.
+
+    Looked up by the number (an IntEnum hashes as its int): a frame is packed or
+    unpacked twice per sample on each side, and building the enum costs more.
+    """
+    try:
+        return LAYOUT[msg_type]
+    except KeyError:
+        raise ValueError(f"{msg_type!r} is not a message type") from None
 
 
 class FrameParser:

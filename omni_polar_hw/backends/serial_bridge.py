@@ -74,6 +74,7 @@ class SerialBackend(Backend):
         self._status = BackendStatus.CLOSED
         self._message = "not opened"
         self.board_status = Status.NONE
+        self._status_raw = None  # the status byte of the last answer
 
     def open(self):
         """Open the tty and configure the board (zero codes, watchdog)."""
@@ -151,6 +152,9 @@ class SerialBackend(Backend):
         raise BackendError(f"serial board on {c.port}: {self._message}")
 
     def _note_status(self, status):
+        if status == self._status_raw:  # the same bits as the last answer (nearly always)
+            return
+        self._status_raw = status
         st = Status(status & 0x03)
         if st & Status.WATCHDOG_TRIPPED and not self.board_status & Status.WATCHDOG_TRIPPED:
             self.stats["watchdog_trips"] += 1
@@ -160,8 +164,7 @@ class SerialBackend(Backend):
         """Return the three counts (the board's raw 32-bit values)."""
         if time.monotonic() - self._last_feed > self.config.heartbeat_s:
             self.heartbeat()
-        vals = self._request(MsgType.GET_COUNTS)
-        return tuple(int(v) for v in vals[:3])
+        return self._request(MsgType.GET_COUNTS)[:3]  # ints (struct's)
 
     def write_outputs(self, command):
         """Send the codes and direction bits (this also feeds the board's watchdog)."""

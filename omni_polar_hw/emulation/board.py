@@ -18,6 +18,8 @@ import tty
 from omni_polar_hw.backends.protocol import FrameParser, MsgType, NackCode, Status, pack
 
 _WRAP = 1 << 32
+_TYPES = {int(t): t for t in MsgType}
+_CONFIGURED, _TRIPPED = int(Status.CONFIGURED), int(Status.WATCHDOG_TRIPPED)
 
 
 class BoardEmulator:
@@ -136,17 +138,12 @@ class BoardEmulator:
                 * self.counts_per_code_s * dt
 
     def _status(self):
-        s = Status.NONE
-        if self.configured:
-            s |= Status.CONFIGURED
-        if self.tripped:
-            s |= Status.WATCHDOG_TRIPPED
-        return int(s)
+        # Plain ints: the board answers each request with it (IntFlag operations are slow).
+        return (_CONFIGURED if self.configured else 0) | (_TRIPPED if self.tripped else 0)
 
     def _handle(self, f):
-        try:
-            t = MsgType(f.type)
-        except ValueError:
+        t = _TYPES.get(f.type)
+        if t is None:
             return pack(MsgType.NACK, f.seq, f.type, NackCode.UNKNOWN_TYPE)
         self.received[t] += 1
         try:
