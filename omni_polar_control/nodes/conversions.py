@@ -83,6 +83,11 @@ def stamp_fields(t):
     return int(sec), min(int(round((t - sec) * 1e9)), 999_999_999)
 
 
+def _floats(v):
+    """A message's 3 floats as a tuple of Python floats."""
+    return tuple(np.asarray(v, dtype=float).tolist())
+
+
 def _finite(*values):
     return all(np.all(np.isfinite(np.asarray(v, dtype=float))) for v in values)
 
@@ -351,7 +356,11 @@ def reference_msg(t, sample, name, frame_id="odom"):
 
 
 def reference_from_msg(msg, frame_id="odom"):
-    """Return ``(t_stamp, ReferenceSample, name)`` or None if unusable."""
+    """Return ``(t_stamp, ReferenceSample, name)`` or None if unusable.
+
+    The sample's vectors are tuples of floats: the controller carries them to
+    each pose's instant on its sample path, where numpy's calls cost more.
+    """
     if msg.header.frame_id != frame_id or not _finite(msg.z_d, msg.z_d_dot, msg.z_d_ddot,
                                                        msg.reference_time):
         return None
@@ -359,9 +368,8 @@ def reference_from_msg(msg, frame_id="odom"):
         kind = ReferenceKind(msg.kind)
     except ValueError:
         return None
-    sample = ReferenceSample(float(msg.reference_time), np.array(msg.z_d, dtype=float),
-                             np.array(msg.z_d_dot, dtype=float),
-                             np.array(msg.z_d_ddot, dtype=float), kind,
+    sample = ReferenceSample(float(msg.reference_time), _floats(msg.z_d),
+                             _floats(msg.z_d_dot), _floats(msg.z_d_ddot), kind,
                              float(msg.path_parameter), bool(msg.feasible))
     return stamp_to_seconds(msg.header.stamp), sample, msg.name
 

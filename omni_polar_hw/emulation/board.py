@@ -106,7 +106,7 @@ class BoardEmulator:
     def _run(self):
         while not self._stop.is_set():
             try:
-                r, _, _ = select.select([self.master], [], [], 0.002)
+                r, _, _ = select.select([self.master], [], [], self._wait_s())
             except (OSError, ValueError):
                 return
             now = time.monotonic()
@@ -127,6 +127,19 @@ class BoardEmulator:
                 reply = self._handle(f)
                 if reply is not None and not self.silent:
                     self._send(reply)
+
+    def _wait_s(self):
+        """How long to wait for bytes [s]: until the watchdog's deadline, at most 50 ms.
+
+        A board does nothing between requests but watch that deadline; waking
+        only for it (not every few ms) keeps this thread off the cores the
+        process under test runs on. Counts are integrated at each wake (the
+        codes are constant in between, so the counts are the same).
+        """
+        if not self.configured or self.tripped:
+            return 0.05
+        left = self._last_feed + self.watchdog_s - time.monotonic()
+        return min(0.05, max(left, 0.0) + 1e-4)
 
     def _integrate(self, now):
         dt, self._last_t = now - self._last_t, now
