@@ -165,30 +165,25 @@ def pose_sample_of(data, msg_type):
     Bytes in another form are deserialized by rclpy (as ``msg_type``); None if
     even that fails (the caller refuses the input, as an invalid one).
     """
-    if not isinstance(data, bytes):
-        return pose_sample_from_msg(data)
-    got = pose_sample(data)
-    if got is not None:
-        return got
-    msg = _deserialize(data, msg_type)
-    return None if msg is None else pose_sample_from_msg(msg)
+    return _read(data, msg_type, pose_sample, pose_sample_from_msg)
 
 
 def answer_of(data, msg_type):
     """Return the `conversions.Answer` of a command subscription's bytes or message (or None)."""
+    return _read(data, msg_type, answer, answer_from_msg)
+
+
+def _read(data, msg_type, from_bytes, from_msg):
+    """``from_bytes(data)``, else rclpy's message of the bytes through ``from_msg``."""
     if not isinstance(data, bytes):
-        return answer_from_msg(data)
-    got = answer(data)
+        return from_msg(data)
+    got = from_bytes(data)
     if got is not None:
         return got
-    msg = _deserialize(data, msg_type)
-    return None if msg is None else answer_from_msg(msg)
-
-
-def _deserialize(data, msg_type):
     from rclpy.serialization import deserialize_message
 
     try:
-        return deserialize_message(data, msg_type)
+        msg = deserialize_message(data, msg_type)
     except Exception:  # noqa: BLE001 - rclpy raises its own errors for malformed bytes
         return None
+    return from_msg(msg)
