@@ -84,7 +84,7 @@ def stamp_fields(t):
 
 
 def _floats(v):
-    """A message's 3 floats as a tuple of Python floats."""
+    """Return a message's 3 floats as a tuple of Python floats."""
     return tuple(np.asarray(v, dtype=float).tolist())
 
 
