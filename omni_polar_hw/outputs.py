@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from omni_polar_control.core.errors import ParameterError, require_range
+from omni_polar_control.core.types import floats3_or_none
 
 
 class OutputMode(enum.Enum):
@@ -289,11 +290,8 @@ class SlewLimiter:
 
 
 def _floats3(values):
-    """Return 3 values as a new list of Python floats (ParameterError if not 3)."""
-    if isinstance(values, np.ndarray):
-        out = np.asarray(values, dtype=float).reshape(-1).tolist()
-    else:
-        out = [float(v) for v in values]
-    if len(out) != 3:
+    """Return 3 values as a new list of Python floats (ParameterError if not 3 numbers)."""
+    out = floats3_or_none(np.ravel(values) if isinstance(values, np.ndarray) else values)
+    if out is None:
         raise ParameterError("values", values, "must be 3 numbers")
     return out

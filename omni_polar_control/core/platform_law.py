@@ -53,7 +53,7 @@ from omni_polar_control.core.platform_integral import PoseIntegral
 from omni_polar_control.core.platform_model import InputMap, mat_vec, smooth_sign
 from omni_polar_control.core.platform_observer import WheelObserver, advance_pose, predict
 from omni_polar_control.core.platform_speed import PathSpeed, position_gap
-from omni_polar_control.core.types import ControllerKind, LimitFlags, ReferenceKind
+from omni_polar_control.core.types import ControllerKind, LimitFlags, ReferenceKind, floats3
 
 _ZERO3 = (0.0, 0.0, 0.0)
 
@@ -240,8 +240,9 @@ class PlatformController(ControllerBase):
         if not frozen and dt > 0.0 and self._learn(a_model, dt):
             flags |= LimitFlags.ALPHA_PROJECTED.value
         z_p, w_p, horizon = self._predict(z_m, dt)
-        (p0, p1, p2), (v0, v1, v2) = _floats(ref.z_d), _floats(ref.z_d_dot)
-        zd2 = a0, a1, a2 = _floats(ref.z_d_ddot)
+        (p0, p1, p2), (v0, v1, v2) = floats3(ref.z_d), floats3(ref.z_d_dot)
+        a0, a1, a2 = floats3(ref.z_d_ddot)
+        zd2 = (a0, a1, a2)
         # The reference carried over the horizon, to second order.
         half_h2 = 0.5 * horizon * horizon
         zd = (p0 + horizon * v0 + half_h2 * a0, p1 + horizon * v1 + half_h2 * a1,
@@ -283,15 +284,8 @@ class PlatformController(ControllerBase):
         """
         geo, model = self.config.geometry, self.pcfg.model
         frame = PolarFrame(max(z[0], self.config.r_min), z[2] - z[1], geo.L)
-        ff = max(abs(x) for x in frame.t(_floats(ref.z_d_dot))) / geo.R
+        ff = max(abs(x) for x in frame.t(floats3(ref.z_d_dot))) / geo.R
         damping = model.emf_damping + self._est.value[2]
         steady = (self.config.voltage_limit_value * model.drive_gain / damping
                   if damping > 0.0 else math.inf)
         return ff > min(self.config.omega_star_limit_value, steady)
-
-
-def _floats(v):
-    """Return a 3-vector as a tuple of Python floats (ndarray.tolist is the fast path)."""
-    if isinstance(v, np.ndarray):
-        return tuple(v.tolist())
-    return float(v[0]), float(v[1]), float(v[2])

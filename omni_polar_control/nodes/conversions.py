@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from omni_polar_control.core.types import LimitFlags, ReferenceKind, ReferenceSample
+from omni_polar_control.core.types import LimitFlags, ReferenceKind, ReferenceSample, floats3
 
 
 def stamp_to_seconds(stamp):
@@ -81,11 +81,6 @@ def stamp_fields(t):
     """Float seconds → ``(sec, nanosec)`` of its ``builtin_interfaces/Time`` (ints)."""
     sec = math.floor(t)
     return int(sec), min(int(round((t - sec) * 1e9)), 999_999_999)
-
-
-def _floats(v):
-    """Return a message's 3 floats as a tuple of Python floats."""
-    return tuple(np.asarray(v, dtype=float).tolist())
 
 
 def _finite(*values):
@@ -358,7 +353,7 @@ def reference_msg(t, sample, name, frame_id="odom"):
 def reference_from_msg(msg, frame_id="odom"):
     """Return ``(t_stamp, ReferenceSample, name)`` or None if unusable.
 
-    The sample's vectors are tuples of floats: the controller carries them to
+    The sample's vectors are lists of floats: the controller carries them to
     each pose's instant on its sample path, where numpy's calls cost more.
     """
     if msg.header.frame_id != frame_id or not _finite(msg.z_d, msg.z_d_dot, msg.z_d_ddot,
@@ -368,8 +363,8 @@ def reference_from_msg(msg, frame_id="odom"):
         kind = ReferenceKind(msg.kind)
     except ValueError:
         return None
-    sample = ReferenceSample(float(msg.reference_time), _floats(msg.z_d),
-                             _floats(msg.z_d_dot), _floats(msg.z_d_ddot), kind,
+    sample = ReferenceSample(float(msg.reference_time), floats3(msg.z_d),
+                             floats3(msg.z_d_dot), floats3(msg.z_d_ddot), kind,
                              float(msg.path_parameter), bool(msg.feasible))
     return stamp_to_seconds(msg.header.stamp), sample, msg.name
 
