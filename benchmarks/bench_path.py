@@ -7,14 +7,16 @@ Run from the repository root in the built environment::
 The four nodes of ``bringup --single-process`` in this process, wired as it
 wires them (`omni_polar_control.cli.bringup_single.link_direct`), on
 config/sim.yaml (sim backend, platform law). No executor runs the hardware
-timer: each 10 ms this script runs the trajectory's tick, delivers the
-reference (the controller's subscription), then calls the hardware cycle, and
-between two cycles calls the backend's idle work at its phase, as the node's
-timers do. The figure is the time from the start of the cycle (the reading's
-stamp) to the end of the DAC write answering it, the path the graph's
-``answer_latency`` measures without the executor's wake-up and with no other
-process on the cores. Two waits between cycles: ``sleep`` (the graph's: caches
-go cold in between) and ``busy`` (they stay warm: the code's own cost).
+timer: each 10 ms this script calls the hardware cycle, then runs the
+trajectory's tick and delivers the reference (the controller's subscription),
+as the trajectory ticks between samples in the graph, and calls the backend's
+idle work at its phase, as the node's timers do (the next read's instant is
+this loop's: `HardwareNode._next_read`). The figure is the time from the start
+of the cycle (the reading's stamp) to the end of the DAC write answering it,
+the path the graph's ``answer_latency`` measures without the executor's
+wake-up and with no other process on the cores. Two waits between cycles:
+``sleep`` (the graph's: caches go cold in between) and ``busy`` (they stay
+warm: the code's own cost).
 
 ``--stages`` also prints the median inclusive time of the path's pieces
 (wrapped, so each carries about 1 us of the wrapper). ``--doc LABEL`` writes
@@ -63,11 +65,10 @@ def run(nodes, cycles, busy, warm=300):
     phase = getattr(sys.modules[type(hw).__module__], "IDLE_PHASE", 0.0)
     out = []
     t_next = time.monotonic()
+    if hasattr(hw, "_next_read"):  # the next read is this loop's, not the (idle) timer's
+        hw._next_read = lambda: t_next + PERIOD_S if hw._writes.quiet() else None
     try:
         for k in range(warm + cycles):
-            traj.tick()
-            for _ in range(3):
-                ex.spin_once(timeout_sec=0)  # the reference reaches the controller
             _wait(t_next, busy)
             n = len(written)
             start = time.perf_counter()
@@ -75,6 +76,10 @@ def run(nodes, cycles, busy, warm=300):
             if k >= warm and len(written) > n:
                 out.append((written[-1] - start) * 1e6)
             hw.run_later()
+            # Between samples, as the trajectory ticks in the graph (after the answer).
+            traj.tick()
+            for _ in range(3):
+                ex.spin_once(timeout_sec=0)  # the reference reaches the controller
             if idle is not None:  # code before the idle call had none
                 _wait(t_next + phase * PERIOD_S, busy)
                 idle()

@@ -396,16 +396,27 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self.pub_state.publish(msg)
 
     def _idle(self):
-        """Let the backend work off the sample's path (the sim: its plant to now)."""
+        """Let the backend work off the sample's path (the sim: its plant to the next read)."""
         if self.gate is None or not self.gate.active:
             return
         try:
-            self.backend.idle()
+            self.backend.idle(self._next_read())
         except BackendError as e:
             self._stats.counts["backend_errors"] += 1
             self._fault(Fault.BACKEND, f"backend error: {e}")
         except Exception as e:  # a bug must still stop the motors, as in the loop
             self._fault(Fault.BACKEND, f"exception in the idle call: {e!r}")
+
+    def _next_read(self):
+        """Return the next read's monotonic instant [s] if only a stop can come before it.
+
+        Else None. Given it, the sim takes its plant there (`SimBackend.idle`), so the
+        read has no integration left on the sample's path.
+        """
+        if self._timer is None or not self._writes.quiet():
+            return None
+        ns = self._timer.time_until_next_call()
+        return time.monotonic() + ns * 1e-9 if ns is not None and ns > 0 else None
 
     def later(self, fn, first=False):
         """Run ``fn`` (monitoring work) now, or with ``defer_monitoring`` after the answer.

@@ -132,14 +132,14 @@ class DacCommand:
         DAC codes, each in ``[0, 2**bits - 1]``.
     directions : tuple of 3 bool
         Direction bits (always False in BIPOLAR mode).
-    volts : numpy.ndarray, shape (3,)
+    volts : tuple of 3 float
         Model voltages [V] these codes represent (after clamping and
         quantisation): what is reported as applied.
     """
 
     codes: tuple
     directions: tuple
-    volts: np.ndarray
+    volts: tuple
 
 
 class OutputStage:
@@ -187,7 +187,7 @@ class OutputStage:
             codes.append(int(code))
             dirs.append(bool(d))
             applied.append(sign * out)
-        return DacCommand(tuple(codes), tuple(dirs), np.array(applied))
+        return DacCommand(tuple(codes), tuple(dirs), tuple(applied))
 
     def decode_channel(self, i, code, direction):
         """Return the model voltage [V] that ``code`` and ``direction`` apply on wheel ``i``."""
@@ -207,7 +207,7 @@ class OutputStage:
 
     def zero(self):
         """Return the command for 0 V on every wheel."""
-        return self.encode(np.zeros(3))
+        return self.encode((0.0, 0.0, 0.0))
 
 
 def validate_command(values, n=3):

@@ -275,5 +275,5 @@ class CommandGate:
             # Clamp before the slew so it never winds up; plain floats, as in check_frozen.
             u = [min(max(x, -m), m) for x, m in zip(self._cmd, self._limits)]
             cmd = self.stage.encode(self.slew.step(u, dt))
-        self._last_volts = cmd.volts.tolist()
+        self._last_volts = cmd.volts
         return CycleOutput(cmd, faults, stop)

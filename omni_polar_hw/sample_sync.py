@@ -215,6 +215,16 @@ class SampledWrites:
         self._pending = 0 if out.safety_stop else self._reading
         return out.command
 
+    def quiet(self):
+        """Whether only a stop can be written before the next read.
+
+        Free-running the cycle writes, right after its read; sample-triggered once
+        the newest reading's answer is written (a late answer to it may still come
+        while it is not).
+        """
+        t = self.tracker
+        return not t.triggered or t.last_written >= t.newest
+
     def written(self, t):
         """Note that the command last returned was written at ``t`` [s]; book its latency."""
         self._last_write = t

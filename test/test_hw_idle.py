@@ -1,8 +1,9 @@
 """The backend's idle call runs between reads, at its phase of the period after one.
 
-The sim backend integrates its plant there, so the read on the sample's path
-integrates only the rest of the period. The hardware node at 50 Hz on the
-sim backend, spun by an executor of its own context for 0.7 s.
+The sim backend integrates its plant there, to the next read's instant when only
+a stop can be written before it, so the read on the sample's path has nothing
+left to integrate. The hardware node at 50 Hz on the sim backend, spun by an
+executor of its own context for 0.7 s.
 """
 
 import time
@@ -13,7 +14,8 @@ pytestmark = pytest.mark.ros
 RATE_HZ = 50.0
 
 
-def test_idle_runs_once_between_reads_at_its_phase():
+@pytest.mark.parametrize("sync", ["free_running", "sample_triggered"])
+def test_idle_runs_once_between_reads_at_its_phase(sync):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
@@ -23,7 +25,8 @@ def test_idle_runs_once_between_reads_at_its_phase():
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=59)
     hw = HardwareNode(context=ctx, parameter_overrides=[
-        Parameter("backend", value="sim"), Parameter("rate_hz", value=RATE_HZ)])
+        Parameter("backend", value="sim"), Parameter("rate_hz", value=RATE_HZ),
+        Parameter("sync", value=sync)])
     events = []
     try:
         assert hw.trigger_configure() == OK
@@ -34,9 +37,9 @@ def test_idle_runs_once_between_reads_at_its_phase():
             events.append(("read", time.monotonic()))
             return read()
 
-        def logged_idle():
-            events.append(("idle", time.monotonic(), backend.t))
-            idle()
+        def logged_idle(next_read=None):
+            events.append(("idle", time.monotonic(), backend.t, next_read))
+            idle(next_read)
 
         backend.read_counts, backend.idle = logged_read, logged_idle
         assert hw.trigger_activate() == OK
@@ -68,6 +71,22 @@ def test_idle_runs_once_between_reads_at_its_phase():
     # At its phase: 0.92 of 20 ms is 18.4 ms after the read (median; a stall moves a few).
     phases.sort()
     assert IDLE_PHASE - 0.15 < phases[len(phases) // 2] < IDLE_PHASE + 0.15
+    given = [(e[1], e[3]) for e in events if e[0] == "idle" and e[1] > reads[0]]
+    if sync == "sample_triggered":
+        # No controller: after the first read the newest reading is never answered, so
+        # an answer may still come before the next read: the plant goes to now only.
+        assert all(nxt is None for _, nxt in given)
+        return
+    # Free-running only the cycle writes (after its read): the next read's instant is
+    # given, 1 - IDLE_PHASE of a period on (1.6 ms), and the read comes at it, or a
+    # wake-up later (median; within 1 ms but where a stall moved one).
+    known = [(t, nxt) for t, nxt in given if nxt is not None]
+    assert len(known) >= 0.8 * len(given)  # not before the loop's timer exists
+    ahead = sorted(nxt - t for t, nxt in known)
+    assert ahead[len(ahead) // 2] == pytest.approx((1.0 - IDLE_PHASE) / RATE_HZ, abs=0.001)
+    late = sorted(min((r - nxt for r in reads if r >= nxt - 1e-4), default=1.0)
+                  for _, nxt in known)
+    assert -1e-4 <= late[len(late) // 2] < 0.001
 
 
 def test_an_exception_in_the_idle_call_stops_the_motors():
@@ -87,10 +106,10 @@ def test_an_exception_in_the_idle_call_stops_the_motors():
         write = hw.backend.write_outputs
 
         def logged(cmd):
-            written.append(tuple(cmd.volts.tolist()))
+            written.append(tuple(cmd.volts))
             write(cmd)
 
-        def broken():
+        def broken(next_read=None):
             raise ZeroDivisionError("a bug in the plant")
 
         hw.backend.write_outputs, hw.backend.idle = logged, broken

@@ -44,7 +44,7 @@ def test_magnitude_direction_map():
     # |12| V of 24 -> 2.5 V of 5 V full scale on a 0-10 V card: 2.5/10 * 16384 = 4096.
     assert cmd.codes == (4096, 4096, 0)
     assert cmd.directions == (False, True, False)
-    assert cmd.volts.tolist() == pytest.approx([12.0, -12.0, 0.0])
+    assert list(cmd.volts) == pytest.approx([12.0, -12.0, 0.0])
     inv = ChannelMap(mode=OutputMode.MAGNITUDE_DIRECTION, card_min=0.0, card_max=10.0,
                      direction_high_is_negative=False)
     st2 = OutputStage([inv] * 3)

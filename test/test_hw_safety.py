@@ -23,7 +23,7 @@ def test_fresh_command_applied_then_timeout_zeroes_within_one_cycle():
     g = gate(command_timeout_s=0.2, slew_rate=0.0)
     g.submit([6.0, -6.0, 1.5], now=0.0)  # multiples of one DAC step (24 V / 8192)
     out = g.step(0.0, DT)
-    assert out.command.volts.tolist() == [6.0, -6.0, 1.5] and not out.safety_stop
+    assert out.command.volts == (6.0, -6.0, 1.5) and not out.safety_stop
     assert g.step(0.2, DT).command.volts[0] == 6.0  # exactly at the timeout: still fresh
     late = g.step(0.2 + DT, DT)  # the first cycle past it: 0 V
     assert late.command.codes == ZERO and late.faults & Fault.COMMAND_TIMEOUT

@@ -203,6 +203,117 @@ def test_a_write_acts_from_its_instant_and_the_plant_moves_at_the_next_read():
     assert np.all(sim.omega != 0.0)  # the volts did act
 
 
+def _look_ahead_run(cfg, lateness, look_ahead, periods=300, dt=0.01):
+    """Return the backend and its counts, angles and true poses at each read.
+
+    Reads ``lateness`` [s] after each scheduled instant k dt, an answer 2 ms after
+    each; with ``look_ahead`` the idle call at 0.92 dt takes the plant to the next
+    scheduled read.
+    """
+    clk = FakeClock()
+    sim = SimBackend(cfg, STAGE, clock=clk)
+    sim.open()
+    raws, angles, poses = [], [], []
+    for k in range(periods):
+        clk.t = k * dt + lateness
+        raws.append(sim.read_counts())
+        poses.append(sim.true_pose())
+        angles.append(sim.angle + sim.omega * sim._lead)
+        clk.t += 0.002
+        sim.write_outputs(STAGE.encode([12.0 * math.sin(k / 15), 9.0, -10.0 * math.cos(k / 9)]))
+        clk.t = k * dt + 0.92 * dt
+        sim.idle((k + 1) * dt if look_ahead else None)
+    return sim, raws, np.array(angles), np.array(poses)
+
+
+def test_look_ahead_takes_the_plant_to_the_next_read_and_the_counts_stay_the_same():
+    # An idle call given the next read's instant takes the plant there; a read on time
+    # has nothing left to integrate and its counts equal those of the plant integrated
+    # up to the read (the same held-voltage physics split at other instants).
+    cfg = SimConfig(f=(0.0, 0.0, 0.0), coulomb_friction=False)
+    exact = _look_ahead_run(cfg, 0.0, False)
+    ahead = _look_ahead_run(cfg, 0.0, True)
+    assert ahead[0].t == pytest.approx(300 * 0.01, abs=1e-12)  # at the next read already
+    assert ahead[1] == exact[1]
+    assert np.allclose(ahead[3], exact[3], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("lateness, bound", [(0.0003, 1e-6), (0.0009, 1e-5)])
+def test_a_late_read_after_look_ahead_carries_the_angles_by_the_wheel_speeds(lateness, bound):
+    # The timer wakes the read late: its angles are the plant's at the scheduled
+    # instant plus speed * lateness. The error is accel * lateness**2 / 2: about 5
+    # rad/s² here gives 2.3e-7 rad at 0.3 ms and 2e-6 at 0.9 ms, a thousandth and a
+    # hundredth of a count (2.6e-4 rad): a count differs from the exact run's only
+    # where the exact angle lies that close to an edge, and then by one.
+    cfg = SimConfig(f=(0.0, 0.0, 0.0), coulomb_friction=False)
+    exact = _look_ahead_run(cfg, lateness, False)
+    ahead = _look_ahead_run(cfg, lateness, True)
+    err = np.abs(ahead[2] - exact[2])
+    assert 0.0 < err.max() < bound
+    assert np.max(np.abs(ahead[3] - exact[3])) < 1e-6  # the true pose, carried alike [m]
+    rpc, phase = cfg.encoder.rad_per_count, cfg.encoder_phase
+    a = (np.array(ahead[1], dtype=np.int64) + 2**31) % 2**32 - 2**31
+    e = (np.array(exact[1], dtype=np.int64) + 2**31) % 2**32 - 2**31
+    differ = a != e
+    assert np.all(np.abs(a - e) <= 1) and differ.mean() < 0.02
+    edge = np.abs((exact[2] / rpc + phase) - np.round(exact[2] / rpc + phase))  # to an edge
+    assert np.all(edge[differ] <= err[differ] / rpc + 1e-9)
+    assert ahead[0].late_writes == 0
+
+
+def test_a_read_later_than_the_tolerance_integrates_the_rest():
+    from omni_polar_hw.backends.sim import LOOK_AHEAD_TOLERANCE_S
+
+    cfg = SimConfig(f=(0.0, 0.0, 0.0), coulomb_friction=False)
+    late = LOOK_AHEAD_TOLERANCE_S + 0.0005
+    exact = _look_ahead_run(cfg, late, False, periods=50)
+    ahead = _look_ahead_run(cfg, late, True, periods=50)
+    assert ahead[0]._lead == 0.0  # integrated to the read, not carried
+    assert ahead[1] == exact[1]
+    assert np.allclose(ahead[2], exact[2], rtol=0, atol=1e-9)
+
+
+def test_a_write_after_look_ahead_acts_from_the_plants_time_and_is_counted():
+    # A stop written between the idle call and the read (the plant already at the read's
+    # instant) cannot act before it: it acts from there and is counted.
+    cfg = SimConfig(f=(0.0, 0.0, 0.0), coulomb_friction=False)
+    clk = FakeClock()
+    sim = SimBackend(cfg, STAGE, clock=clk)
+    sim.open()
+    sim.write_outputs(STAGE.encode([6.0, -3.0, 1.5]))
+    clk.t = 0.0092
+    sim.idle(0.010)
+    assert sim.t == pytest.approx(0.010, abs=1e-12)
+    clk.t = 0.0095
+    sim.write_outputs(STAGE.zero())
+    clk.t = 0.010
+    sim.read_counts()
+    assert sim.late_writes == 1 and sim.health().details["late_writes"] == "1"
+    assert sim.t == pytest.approx(0.010, abs=1e-12) and np.all(sim.u == 0.0)
+    clk.t = 0.020  # from 10 ms on at 0 V
+    sim.read_counts()
+    hand = SimBackend(cfg, STAGE, clock=FakeClock())
+    hand.open()
+    hand.u = STAGE.decode(STAGE.encode([6.0, -3.0, 1.5]))
+    hand.advance(0.010)
+    hand.u = np.zeros(3)
+    hand.advance(0.010)
+    assert np.allclose(sim.angle, hand.angle, rtol=0, atol=1e-12)
+
+
+def test_look_ahead_is_bounded():
+    from omni_polar_hw.backends.sim import LOOK_AHEAD_MAX_S
+
+    clk = FakeClock()
+    sim = SimBackend(SimConfig(), STAGE, clock=clk)
+    sim.open()
+    clk.t = 0.001
+    sim.idle(0.001 + 2 * LOOK_AHEAD_MAX_S)  # too far: only to now
+    assert sim.t == pytest.approx(0.001, abs=1e-12)
+    sim.idle(0.0005)  # in the past: nothing more
+    assert sim.t == pytest.approx(0.001, abs=1e-12)
+
+
 def test_idle_is_a_no_op_when_closed():
     clk = FakeClock()
     sim = SimBackend(SimConfig(), STAGE, clock=clk)

@@ -45,7 +45,7 @@ def test_messages_after_the_write_say_what_the_reading_saw(graph):
 
     def logged_write(cmd):
         write(cmd)
-        written.append((hw._stats.counts["cycles"], tuple(cmd.volts.tolist())))
+        written.append((hw._stats.counts["cycles"], tuple(cmd.volts)))
 
     hw._write = logged_write
     for _ in range(120):
@@ -97,7 +97,7 @@ def test_the_law_finishes_after_the_write_and_a_failure_there_commands_0_v(graph
 
     def logged_write(cmd):
         write(cmd)
-        events.append(("write", hw._stats.counts["cycles"], tuple(cmd.volts.tolist())))
+        events.append(("write", hw._stats.counts["cycles"], tuple(cmd.volts)))
 
     def logged_complete(*a):
         events.append(("complete", hw._stats.counts["cycles"], None))

@@ -88,12 +88,14 @@ class Backend(abc.ABC):
         """Return the true pose ``(x, y, theta)`` [m, m, rad], or None off the simulator."""
         return None
 
-    def idle(self):
+    def idle(self, next_read=None):
         """Use a quiet moment between an answer and the next read (no-op on hardware).
 
-        The sim advances its plant to now here, so the next `read_counts`, which
-        is on the sample's path, integrates only what is left. The hardware node
-        calls it only for a backend that overrides it.
+        ``next_read``: the monotonic instant [s] of the next read when nothing but a
+        stop can be written before it, else None. The sim advances its plant here
+        (to that instant when given, else to now), so the next `read_counts`, which
+        is on the sample's path, has no integration left. The hardware node calls
+        it only for a backend that overrides it.
         """
         return None
 

@@ -34,6 +34,13 @@ from omni_polar_hw.backends.base import Backend, BackendError, BackendHealth, Ba
 from omni_polar_hw.encoders import EncoderConfig
 
 _WRAP = 1 << 32
+#: A read at most this long [s] after the instant an idle call took the plant to (the
+#: timer's wake-up) takes its counts from there to first order: angle + speed * lead.
+#: Its error, acceleration * lead**2 / 2, is under 3e-5 rad at 50 rad/s² (a hundredth
+#: of a count of a 2000-count encoder). A later read integrates the rest, as without.
+LOOK_AHEAD_TOLERANCE_S = 0.001
+#: An idle call takes the plant ahead to the next read only if that is this close [s].
+LOOK_AHEAD_MAX_S = 0.005
 
 
 @dataclass(frozen=True)
@@ -132,6 +139,9 @@ class SimBackend(Backend):
         self.u = np.zeros(3)
         self._last = None
         self._written = []  # (instant, DacCommand) written since the plant's time
+        self._ahead = False  # an idle call took the plant to the next read's instant
+        self._lead = 0.0     # the last read's instant minus the plant's time then [s]
+        self.late_writes = 0  # writes dated before the plant's time (see `idle`)
 
     def _make_plant(self):
         c = self.config
@@ -150,6 +160,8 @@ class SimBackend(Backend):
         self.u = np.zeros(3)
         self._last = None
         self._written = []
+        self._ahead = False
+        self._lead = 0.0
 
     # The plant's state, as the node and tests read it.
     @property
@@ -187,46 +199,86 @@ class SimBackend(Backend):
         """Advance the plant by ``dt`` [s] with the held voltages."""
         self.plant.step(self.u, dt)
 
-    def _sync(self):
+    def _sync(self, now=None):
         """Bring the plant to now: each voltage written since acts from its own instant."""
         if not self._open:
             raise BackendError("sim backend not open")
+        self._apply_written()
+        self._advance_to(self.clock() if now is None else now)
+
+    def _apply_written(self):
         for t_w, command in self._written:
+            if t_w < self._last:  # the plant was taken ahead past it (see `idle`)
+                self.late_writes += 1
             self._advance_to(t_w)
             self.u = self.stage.decode(command)
         self._written.clear()
-        self._advance_to(self.clock())
 
     def _advance_to(self, t):
         dt = t - self._last
+        if dt <= 0.0:
+            return  # already there (or ahead): the plant's time never goes back
         self._last = t
         if dt > self.config.max_step_s:
             self.lagged_s += dt - self.config.max_step_s
             dt = self.config.max_step_s
-        if dt > 0:
-            self.advance(dt)
+        self.advance(dt)
 
     apply_fraction = 0.0  # the written voltage acts from the instant write_outputs reads the clock
 
-    def idle(self):
-        """Advance the plant to now with the held voltages (off the sample's path).
+    def idle(self, next_read=None):
+        """Advance the plant with the held voltages, off the sample's path.
 
         The same integration as the read's, split at another instant: the voltage
         is held between writes either way, and the voltages written since the last
         advance act from their own instants.
+
+        Parameters
+        ----------
+        next_read : float, optional
+            Monotonic instant [s] of the next read, when nothing but a stop can be
+            written before it (the hardware node: the newest reading answered). The
+            plant is then taken on to that instant (at most `LOOK_AHEAD_MAX_S` ahead),
+            and a read up to `LOOK_AHEAD_TOLERANCE_S` after it takes its counts from
+            there (see `read_counts`): no integration is left on the sample's path. A
+            write that comes in between all the same (an e-stop, a deactivation's 0 V)
+            acts from the instant the plant was taken to, at most ``next_read - now``
+            late, and is counted (``late_writes`` in `health`). Without it: to now.
         """
-        if self._open:
-            self._sync()
+        if not self._open:
+            return
+        self._sync()
+        if next_read is not None and 0.0 < next_read - self._last <= LOOK_AHEAD_MAX_S:
+            self._advance_to(next_read)
+            self._ahead = True
 
     def read_counts(self):
-        """Advance to now and return the quantised counters (uint32, chip signs)."""
-        self._sync()
+        """Advance to now and return the quantised counters (uint32, chip signs).
+
+        After an idle call that took the plant to this read's expected instant, the
+        counts are of the plant's angles carried to now by its wheel speeds, to first
+        order (a read later than `LOOK_AHEAD_TOLERANCE_S` integrates the rest first).
+        """
+        if not self._open:
+            raise BackendError("sim backend not open")
+        now = self.clock()
+        if self._ahead:
+            self._apply_written()
+            if now - self._last > LOOK_AHEAD_TOLERANCE_S:
+                self._advance_to(now)
+        else:
+            self._sync(now)
+        self._ahead = False
+        lead = self._lead = now - self._last  # 0 unless the plant was taken ahead
+        st = self.plant.state()
         c = self.config
         rpc, phase = c.encoder.rad_per_count, c.encoder_phase
         # Plain floats on the sample's path (numpy's calls on 3 values cost more); the
-        # counts are the same: floor(angle / rpc + phase), signed, then wrapped.
-        counts = [math.floor(a / rpc + phase) * s
-                  for a, s in zip(self.angle.tolist(), self._sign_list)]
+        # counts are floor(angle / rpc + phase), signed, then wrapped.
+        s1, s2, s3 = self._sign_list
+        counts = [math.floor((st.q1 + st.w1 * lead) / rpc + phase) * s1,
+                  math.floor((st.q2 + st.w2 * lead) / rpc + phase) * s2,
+                  math.floor((st.q3 + st.w3 * lead) / rpc + phase) * s3]
         k = c.count_noise
         if k:
             counts = [v + int(n) for v, n in zip(counts, self._rng.integers(-k, k + 1, 3))]
@@ -244,14 +296,22 @@ class SimBackend(Backend):
         self._written.append((self.clock(), command))  # decoded when it is applied
 
     def true_pose(self):
-        """Return the true ``(x, y, theta)`` [m, m, rad] (theta unwrapped)."""
-        return tuple(float(v) for v in self.pose)
+        """Return the true ``(x, y, theta)`` [m, m, rad] (theta unwrapped) of the last read.
+
+        Carried from the plant's time to the read's instant by the body velocity, as
+        the counts are (`read_counts`).
+        """
+        lead = self._lead
+        if lead == 0.0:
+            return tuple(float(v) for v in self.pose)
+        return tuple(float(p + v * lead) for p, v in zip(self.pose, self.body_velocity))
 
     def health(self):
         """Report OK while open, and the time lost to stalls."""
         st = BackendStatus.OK if self._open else BackendStatus.CLOSED
         return BackendHealth(st, f"sim t = {self.t:.3f} s", 0,
-                             {"sim_time_s": f"{self.t:.3f}", "lagged_s": f"{self.lagged_s:.3f}"})
+                             {"sim_time_s": f"{self.t:.3f}", "lagged_s": f"{self.lagged_s:.3f}",
+                              "late_writes": str(self.late_writes)})
 
     def close(self):
         """Stop the simulated clock."""
