@@ -34,6 +34,11 @@ log check p50
     The same from outside the node: the write log's wall time of each DAC
     write (``write_log_path``) minus the ``reading_stamp`` of the command it
     wrote (matched by value within one DAC step; first write of each reading).
+board check p50
+    Serial, sample-triggered: the emulated board's own clock
+    (`BoardEmulator.journal`) from each counter latch to the next outputs set
+    (the answer, before the next latch): the instants themselves, where the
+    node can only take half of each round trip.
 answered
     Readings whose own answer was written, % of hardware cycles.
 missed / stale
@@ -103,21 +108,53 @@ BOARD = """
 import signal, sys, time
 sys.path.insert(0, sys.argv[1])
 from omni_polar_hw.emulation.board import BoardEmulator
-board = BoardEmulator(counts_per_code_s=10.0).start()
+board = BoardEmulator(counts_per_code_s=10.0)
+board.journal = []
+board.start()
 print(board.port, flush=True)
-signal.signal(signal.SIGTERM, lambda *a: sys.exit(0))
+
+def done(*a):
+    offset = time.time() - time.monotonic()  # the journal's monotonic times as wall time
+    with open(sys.argv[2], "w") as f:
+        f.writelines(f"{t + offset:.7f} {k}\\n" for t, k in list(board.journal))
+    sys.exit(0)
+
+signal.signal(signal.SIGTERM, done)
 while True:
     time.sleep(1.0)
 """
 
 
-def start_board():
-    """Start the emulated board in its own process; return ``(process, tty path)``."""
+def start_board(journal):
+    """Start the emulated board in its own process; return ``(process, tty path)``.
+
+    At SIGTERM it writes its journal to ``journal``: wall time and type of each
+    counter latch and outputs set (`BoardEmulator.journal`).
+    """
     import subprocess
 
-    proc = subprocess.Popen([sys.executable, "-c", BOARD, str(REPO)], stdout=subprocess.PIPE,
-                            text=True, start_new_session=True)
+    proc = subprocess.Popen([sys.executable, "-c", BOARD, str(REPO), str(journal)],
+                            stdout=subprocess.PIPE, text=True, start_new_session=True)
     return proc, proc.stdout.readline().strip()
+
+
+def board_check(path, t_a, t_b):
+    """Return, per counter latch in [t_a, t_b], the time to the board's next outputs set.
+
+    The board's own clock (`BoardEmulator.journal`), for the sample-triggered
+    runs: the next SET_OUTPUTS after a GET_COUNTS, if it comes before the next
+    GET_COUNTS, answers that reading (a stop would too: none in these runs).
+    """
+    from omni_polar_hw.backends.protocol import MsgType
+
+    try:
+        rows = [line.split() for line in pathlib.Path(path).read_text().splitlines()]
+    except OSError:
+        return []
+    events = [(float(t), int(k)) for t, k in rows]
+    latch, apply = int(MsgType.GET_COUNTS), int(MsgType.SET_OUTPUTS)
+    return [t1 - t0 for (t0, k0), (t1, k1) in zip(events, events[1:])
+            if k0 == latch and k1 == apply and t_a <= t0 <= t_b]
 
 
 def bringup_cmd(case, seconds, wlog, port):
@@ -148,7 +185,8 @@ def run_case(case, seconds, domain, workdir, listener_nice=19):
 
     tag = _tag(case)
     wlog = workdir / f"writes_{tag}.log"
-    board, port = start_board() if case["backend"] == "serial" else (None, None)
+    journal = workdir / f"board_{tag}.txt"
+    board, port = start_board(journal) if case["backend"] == "serial" else (None, None)
     lis = Listener(domain, {"wheel_states": WheelState, "controller_state": ControllerState,
                             "wheel_voltage_cmd": WheelVoltages})
     quiet_listener(listener_nice)
@@ -175,6 +213,7 @@ def run_case(case, seconds, domain, workdir, listener_nice=19):
         stop(proc)
         if board is not None:
             stop(board, sig=signal.SIGTERM)
+            board.wait(10)
     if code != 0:
         raise RuntimeError(f"{tag}: bringup exited {code}; see {workdir}")
     probe.append(host_probe_us())
@@ -189,6 +228,8 @@ def run_case(case, seconds, domain, workdir, listener_nice=19):
     return {**case, "tag": tag, "cpu": cpu, "cycles": cycles, "probe": probe,
             "lat50": pct(lat, 0.5), "lat99": pct(lat, 0.99),
             "log50": pct(log_check(cmds, read_writes(wlog), t_a, t_b), 0.5),
+            "board50": pct(board_check(journal, t_a, t_b), 0.5)
+            if board is not None and case["sync"] == "sample_triggered" else math.nan,
             "answered": 100.0 * len(lat) / max(1, len(ws)),
             "missed": 100.0 * (ws[-1].missed_samples - ws[0].missed_samples) / cycles,
             "stale": ws[-1].stale_commands - ws[0].stale_commands,
@@ -241,13 +282,16 @@ def _graph(case):
 
 def table(results):
     lines = ["| backend | graph | rate | sync | latency p50 / p99 [ms] | log check p50 [ms] "
-             "| answered [%] | missed [%] / stale | overruns ctrl / hw [%] | CPU [% core] "
-             "| host probe [us] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| board check p50 [ms] | answered [%] | missed [%] / stale "
+             "| overruns ctrl / hw [%] | CPU [% core] | host probe [us] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
+        board = r.get("board50", math.nan)
+        board = f"{board * 1e3:.2f}" if math.isfinite(board) else "-"
         lines.append(
             f"| {r['backend']} | {_graph(r)} | {r['rate']:.0f} Hz | {r['sync']} "
             f"| {r['lat50'] * 1e3:.2f} / {r['lat99'] * 1e3:.2f} | {r['log50'] * 1e3:.2f} "
+            f"| {board} "
             f"| {r['answered']:.1f} | {r['missed']:.2f} / {r['stale']} "
             f"| {r['ctrl_over']:.2f} / {r['hw_over']:.2f} | {r['cpu']:.0f} "
             f"| {r['probe'][0]:.0f} / {r['probe'][1]:.0f} |")
@@ -272,7 +316,9 @@ def doc_section(results, args, load):
         "command answering that reading); log check: the write log's time of that write "
         "minus the command's `reading_stamp`, seen from outside the node; both instants "
         "are where the backend says (`latch_fraction`, `apply_fraction`): at the start of "
-        "the sim's read and write, half-way through each serial request. `wake N us`: "
+        "the sim's read and write, half-way through each serial request. Board check "
+        "(serial, sample-triggered): the emulated board's own clock from a counter latch "
+        "to the next outputs set, no half round trip assumed. `wake N us`: "
         "`cpu_dma_latency_us` set to N (a PM QoS request: no CPU idles deeper than it wakes "
         "from in N us). The listener's threads run at nice "
         f"{args.listener_nice} (they hear each sample's messages when the graph is busy with "

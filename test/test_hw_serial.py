@@ -107,6 +107,27 @@ def test_configure_counts_and_outputs(board):
         be.close()
 
 
+def test_the_journal_notes_each_latch_and_outputs_set_inside_its_round_trip(board):
+    # The board's side of a request: a counter latch or an outputs set happens after the
+    # request was sent and before its answer arrived. Heartbeats are not noted.
+    board.journal = []
+    be = backend(board)
+    try:
+        spans = []
+        for k in range(5):
+            t0 = time.monotonic()
+            be.read_counts()
+            t1 = time.monotonic()
+            be.write_outputs(STAGE.encode([float(k), 0.0, 0.0]))
+            t2 = time.monotonic()
+            be.heartbeat()
+            spans += [(t0, t1, int(MsgType.GET_COUNTS)), (t1, t2, int(MsgType.SET_OUTPUTS))]
+    finally:
+        be.close()
+    assert [k for _, k in board.journal] == [k for _, _, k in spans]
+    assert all(a <= t <= b for (t, _), (a, b, _) in zip(board.journal, spans))
+
+
 def test_line_noise_and_dropped_bytes_are_survived(board):
     board.noise_prob = 0.3
     board.drop_prob = 0.01

@@ -41,6 +41,11 @@ class BoardEmulator:
         byte: probability of dropping it / flipping one of its bits.
     silent : bool
         When True the board reads but never answers.
+    journal : list or None
+        When a list, each counter latch and outputs set is noted in it as
+        ``(monotonic time [s], type)`` (``MsgType.GET_COUNTS`` / ``SET_OUTPUTS``
+        as ints): the instants themselves, on the board's side of the link,
+        where the host sees only the round trips. None (default): nothing noted.
     """
 
     def __init__(self, counts_per_code_s=10.0, seed=1):
@@ -53,6 +58,7 @@ class BoardEmulator:
         self.drop_prob = 0.0
         self.flip_prob = 0.0
         self.silent = False
+        self.journal = None
         self.counts = [0.0, 0.0, 0.0]
         self.zero_codes = (0, 0, 0)
         self.zero_dirs = 0
@@ -68,7 +74,7 @@ class BoardEmulator:
         self._stop = threading.Event()
         self._parser = FrameParser()
         self._thread = threading.Thread(target=self._run, daemon=True)
-        self._last_t = time.monotonic()
+        self._last_t = self._now = time.monotonic()
 
     def start(self):
         """Start the board's thread."""
@@ -109,7 +115,7 @@ class BoardEmulator:
                 r, _, _ = select.select([self.master], [], [], self._wait_s())
             except (OSError, ValueError):
                 return
-            now = time.monotonic()
+            now = self._now = time.monotonic()
             with self._lock:
                 self._integrate(now)
                 if self.configured and now - self._last_feed > self.watchdog_s:
@@ -174,12 +180,16 @@ class BoardEmulator:
             if not self.configured:
                 return pack(MsgType.NACK, f.seq, f.type, NackCode.NOT_CONFIGURED)
             if t is MsgType.GET_COUNTS:
+                if self.journal is not None:  # latched when the counts were integrated
+                    self.journal.append((self._now, f.type))
                 c = [int(x) % _WRAP for x in self.counts]
                 return pack(MsgType.COUNTS, f.seq, *c, self._status())
             if t is MsgType.SET_OUTPUTS:
                 self.codes, self.dirs = tuple(vals[:3]), vals[3]
                 self.tripped = False
                 self._last_feed = time.monotonic()
+                if self.journal is not None:
+                    self.journal.append((self._last_feed, f.type))
                 return pack(MsgType.OUTPUTS_ACK, f.seq, self._status())
             if t is MsgType.HEARTBEAT:
                 self._last_feed = time.monotonic()
