@@ -160,5 +160,11 @@ def test_link_restored_resumes_without_a_lurch(link_cut):
     # The no-lurch rule.
     print(f"after the link came back: peak true speed {peak:.3f} m/s, "
           f"{peak / path_speed:.2f}x the path speed {path_speed:.3f} m/s")
-    assert peak <= 1.5 * path_speed, (f"peak {peak:.3f} m/s = {peak / path_speed:.1f}x the "
-                                      f"path speed {path_speed:.3f} m/s")
+    t_peak = next(t for t, v in window if v == peak)
+    # On failure, what the law was doing around the peak (a rare one seen: 1.55x).
+    around = [(round(t - t_up, 3), m.status, m.hold_reason) for t, m in bag["controller_state"]
+              if t_peak - 0.3 <= t <= t_peak + 0.05][::5]
+    assert peak <= 1.5 * path_speed, (f"peak {peak:.3f} m/s = {peak / path_speed:.2f}x the "
+                                      f"path speed {path_speed:.3f} m/s, {t_peak - t_up:.3f} s "
+                                      f"after the link came back; controller (t, status, "
+                                      f"hold) before it: {around}")
