@@ -111,9 +111,10 @@ def test_the_law_sees_each_sample_once_with_dt_from_the_stamps(node):
 
 def test_no_sample_for_the_input_timeout_gives_zero_volts(node):
     from omni_polar_msgs.msg import ControllerState
+    from rosproc import decoded
 
     states = []
-    node.state_pub.publish = states.append  # what it would publish, seen here
+    node.state_pub.publish = decoded(ControllerState, states.append)  # as heard
     now = time.time()
     reference(node, now)
     feed(node, 1, now, 0.2)
@@ -140,9 +141,10 @@ def carrying(cycle, t, r, faults=0, velocity=(0.0, 0.0, 0.0)):
 
 def test_a_pose_carrying_its_wheel_state_steps_alone(node):
     from omni_polar_msgs.msg import ControllerState, WheelState
+    from rosproc import decoded
 
     states = []
-    node.state_pub.publish = states.append
+    node.state_pub.publish = decoded(ControllerState, states.append)
     now = time.time()
     reference(node, now)
     t0 = now - 0.05

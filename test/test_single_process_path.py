@@ -85,12 +85,12 @@ def test_the_law_finishes_after_the_write_and_a_failure_there_commands_0_v(graph
     # (ControllerBase.finish_step). If that work fails, the voltage already written
     # is taken back: a 0 V stop follows at once (the gate's slew limit applies, as to
     # any command), its message after the answer's, and the state says ERROR.
-    from omni_polar_msgs.msg import WheelVoltages
+    from omni_polar_msgs.msg import ControllerState, WheelVoltages
     from rosproc import decoded
 
     hw, odo, traj, ctl, ex = graph
     events, states, commands = [], [], []
-    ctl.state_pub.publish = states.append
+    ctl.state_pub.publish = decoded(ControllerState, states.append)
     ctl.cmd_pub.publish = decoded(WheelVoltages, commands.append)
     write, complete = hw._write, ctl.controller._complete
     fail_at = [None]
@@ -130,7 +130,5 @@ def test_the_law_finishes_after_the_write_and_a_failure_there_commands_0_v(graph
     assert tuple(commands[i].voltage) == pytest.approx(answer, abs=0.01)
     stop_msg = commands[i + 1]  # a stop answers no reading: the hardware takes it anyway
     assert stop_msg.reading_cycle == 0 and tuple(stop_msg.voltage) == (0.0, 0.0, 0.0)
-    from omni_polar_msgs.msg import ControllerState
-
     assert ControllerState.STATUS_ERROR in [m.status for m in states]
     assert [w for w, _ in by_cycle[f + 1]] == ["write", "complete"]  # and it goes on

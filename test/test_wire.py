@@ -1,5 +1,7 @@
 """The sample path's two messages packed and read by hand (nodes/wire.py), against rclpy.
 
+(And the monitoring's ``nav_msgs/Odometry`` and ``ControllerState``, packed only.)
+
 Both ways: bytes `wire` packs deserialize with ``rclpy.serialization`` into the
 message the conversions would have built, and bytes rclpy serializes read back
 as the conversions read the message. The frame_id's length moves every field
@@ -19,14 +21,16 @@ pytestmark = pytest.mark.ros
 def ros():
     """Return rclpy's serialization and the message types (imported here: ROS only)."""
     from builtin_interfaces.msg import Time
+    from nav_msgs.msg import Odometry
     from rclpy.serialization import deserialize_message, serialize_message
 
     from omni_polar_control.nodes import conversions, wire
-    from omni_polar_msgs.msg import PolarPose, WheelVoltages
+    from omni_polar_msgs.msg import ControllerState, PolarPose, WheelVoltages
 
     return types.SimpleNamespace(Time=Time, ser=serialize_message, de=deserialize_message,
                                  conv=conversions, wire=wire, PolarPose=PolarPose,
-                                 WheelVoltages=WheelVoltages)
+                                 WheelVoltages=WheelVoltages, Odometry=Odometry,
+                                 ControllerState=ControllerState)
 
 
 FRAMES = ["", "o", "od", "odm", "odom", "robot_1/odom", "base_link", "a" * 17]
@@ -52,6 +56,45 @@ def test_pose_bytes_are_the_message_rclpy_serializes(ros, frame):
         # Equal but for the padding bytes, which rclpy leaves as they were in its buffer.
         assert len(data) == len(ros.ser(msg))
         assert ros.de(data, ros.PolarPose) == msg
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+def test_odometry_bytes_are_the_message_rclpy_serializes(ros, frame):
+    # Both frame names move what follows them: each length against a few of the other.
+    rng = random.Random(100 + len(frame))
+    for child in ("", "b", "base_link", "robot_1/base_link_xy"):
+        t = rng.uniform(0.0, 2e9)
+        pose, twist = _vec(rng), _vec(rng)
+        a = [_vec(rng) for _ in range(3)]
+        cov = [[sum(a[i][k] * a[j][k] for k in range(3)) for j in range(3)] for i in range(3)]
+        data = ros.wire.odometry_bytes(t, pose, twist, cov, frame, child, 2e-4)
+        msg = ros.conv.odometry_msg(t, pose, None, twist, cov, frame, child, 2e-4)
+        assert len(data) == len(ros.ser(msg))
+        assert ros.de(data, ros.Odometry) == msg
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+def test_controller_state_bytes_are_the_message_rclpy_serializes(ros, frame):
+    # Every string and the estimates' count move what follows: lengths 0-17 of each in
+    # turn, estimates from none to three, the output absent (zeros), the flags replaced.
+    rng = random.Random(200 + len(frame))
+    names = ["mass_hat", "j", "coulomb_hat_long_n", "ab"]
+    for k in range(6):
+        controller, preset = "x" * rng.randrange(18), "p" * rng.randrange(18)
+        est = {n: rng.uniform(-10, 10) for n in names[:k % 4]}
+        out = None if k == 5 else types.SimpleNamespace(
+            pose_error=_vec(rng), eta=_vec(rng), omega_star=_vec(rng), voltage=_vec(rng),
+            estimates=est, flags=rng.randrange(2**32), speed_scale=rng.random())
+        args = (rng.uniform(0.0, 2e9), controller, preset, rng.randrange(4), out,
+                rng.random(), rng.randrange(2**64), rng.randrange(2**64), frame,
+                rng.randrange(7))
+        msg = ros.conv.controller_state_msg(*args)
+        flags = 128 if k in (1, 5) else None
+        if flags is not None:
+            msg.flags = flags
+        data = ros.wire.controller_state_bytes(*args, flags=flags)
+        assert len(data) == len(ros.ser(msg))
+        assert ros.de(data, ros.ControllerState) == msg
 
 
 @pytest.mark.parametrize("frame", FRAMES)

@@ -459,13 +459,12 @@ class ControllerNode(Node):
         compute = time.perf_counter() - t_start
         if skipped > 0 or compute > self.clock.period:
             self.overruns += 1
-        state = conv.controller_state_msg(out_t, self.kind_name, self.preset.name.lower(),
-                                          status, out, compute, self.overruns, self.cycle,
-                                          self.frame, hold_reason=hold)
         self.hold = hold
-        if stale:
-            state.flags = int(LimitFlags.INPUT_STALE)
-        self.state_pub.publish(state)
+        # Its bytes packed here (wire): the same message, a fraction of the CPU.
+        self.state_pub.publish(wire.controller_state_bytes(
+            out_t, self.kind_name, self.preset.name.lower(), status, out, compute,
+            self.overruns, self.cycle, self.frame, hold_reason=hold,
+            flags=int(LimitFlags.INPUT_STALE) if stale else None))
 
     def _command(self, voltage, cycle, stamp, out_t):
         """Hand the hardware a voltage answering reading ``cycle`` (0: none), then publish it.

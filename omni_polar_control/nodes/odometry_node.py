@@ -135,9 +135,10 @@ class OdometryNode(Node):
 
         Run before the next wheel state is integrated, so the twist is this one's.
         """
-        self.odom_pub.publish(conv.odometry_msg(t, pose, self.odo.world_twist(),
-                                                self.odo.twist_body, self.odo.covariance,
-                                                self.odom_frame, self.base_frame))
+        # Its bytes packed here (wire): the same message, a fraction of the CPU.
+        self.odom_pub.publish(wire.odometry_bytes(t, pose, self.odo.twist_body,
+                                                  self.odo.covariance, self.odom_frame,
+                                                  self.base_frame))
         if self.tf is not None:
             self.tf.sendTransform(conv.transform_msg(t, pose, self.odom_frame, self.base_frame))
 

@@ -1,5 +1,9 @@
 """The serialized form of the two messages on the sample path, packed and read by hand.
 
+(And the two heaviest the nodes publish with each sample for monitoring,
+``nav_msgs/Odometry`` and ``ControllerState``: packed only, `odometry_bytes`
+and `controller_state_bytes`.)
+
 Between processes a reading's answer crosses two messages: its pose
 (``omni_polar_msgs/PolarPose``, the hardware process → the controller) and its
 command (``WheelVoltages``, back). rclpy turns a message object into bytes field
@@ -25,6 +29,7 @@ other form (big-endian, XCDR2 from another middleware, another length of
 `answer_of`).
 """
 
+import math
 import struct
 
 from omni_polar_control.nodes.conversions import (
@@ -46,6 +51,11 @@ _POSE_REST = struct.Struct("<Q8d?7x3dI")
 # reading_stamp sec, nanosec, reading_cycle.
 _COMMAND_REST = struct.Struct("<3diIQ")
 _COUNT = struct.Struct("<I")
+_LENGTH = struct.Struct("<I")
+# nav_msgs/Odometry after child_frame_id (from an 8-aligned offset): pose.pose (position
+# x, y, z; orientation x, y, z, w), pose.covariance[36], twist.twist (linear, angular),
+# twist.covariance[36].
+_ODOM_REST = struct.Struct("<85d")
 _ZERO3 = (0.0, 0.0, 0.0)
 
 
@@ -107,6 +117,120 @@ def command_bytes(t, voltage, frame_id, reading_stamp=None, reading_cycle=0):
         _COUNT.pack(3), _pad(count + 4, 8),
         _COMMAND_REST.pack(float(voltage[0]), float(voltage[1]), float(voltage[2]),
                            rs[0], rs[1], int(reading_cycle))))
+
+
+def odometry_bytes(t, pose, body_twist, covariance, frame_id="odom",
+                   child_frame_id="base_link", twist_variance=1e-4):
+    """Return the serialized ``nav_msgs/Odometry`` of `conversions.odometry_msg`'s arguments.
+
+    The same bytes rclpy makes of that message (test_wire.py), for a fraction of
+    the cost: built as an object and converted on publish it took ~300 us of each
+    sample's CPU, with every sample starting cold.
+
+    Parameters
+    ----------
+    t : float
+        Stamp [s].
+    pose : sequence of 3 float
+        ``[x, y, theta]`` [m, m, rad].
+    body_twist : sequence of 3 float
+        ``[v_x, v_y, w]`` in base_link [m/s, m/s, rad/s].
+    covariance : array_like, shape (3, 3)
+        Of ``[x, y, theta]``: rows and columns 0, 1 and 5 of the pose's 6 x 6.
+    """
+    sec, nanosec = stamp_fields(t)
+    frame, child = _frame_bytes(frame_id), _frame_bytes(child_frame_id)
+    end = 16 + len(frame)
+    at = end + (4 - end) % 4      # child_frame_id's length, 4-aligned
+    rest = at + 4 + len(child)
+    c = [[float(v) for v in row] for row in covariance]
+    theta = float(pose[2])
+    z, n = 0.0, 1e-9  # the planar robot's z, roll and pitch: known, a tiny variance
+    tv = float(twist_variance)
+    return b"".join((
+        _HEAD, _STAMP_AND_LENGTH.pack(sec, nanosec, len(frame)), frame, _pad(end, 4),
+        _LENGTH.pack(len(child)), child, _pad(rest, 8),
+        _ODOM_REST.pack(
+            float(pose[0]), float(pose[1]), 0.0, 0.0, 0.0, math.sin(0.5 * theta),
+            math.cos(0.5 * theta),
+            c[0][0], c[0][1], z, z, z, c[0][2],
+            c[1][0], c[1][1], z, z, z, c[1][2],
+            z, z, n, z, z, z,
+            z, z, z, n, z, z,
+            z, z, z, z, n, z,
+            c[2][0], c[2][1], z, z, z, c[2][2],
+            float(body_twist[0]), float(body_twist[1]), 0.0, 0.0, 0.0, float(body_twist[2]),
+            tv, z, z, z, z, z,
+            z, tv, z, z, z, z,
+            z, z, n, z, z, z,
+            z, z, z, n, z, z,
+            z, z, z, z, n, z,
+            z, z, z, z, z, tv)))
+
+
+class _Cdr:
+    """Plain little-endian CDR, built field by field (offsets from the body's start)."""
+
+    def __init__(self):
+        self.parts, self.n = [_HEAD], 0
+
+    def align(self, size):
+        pad = (-self.n) % size
+        if pad:
+            self.parts.append(b"\0" * pad)
+            self.n += pad
+
+    def put(self, fmt, *values, align):
+        self.align(align)
+        b = struct.pack("<" + fmt, *values)
+        self.parts.append(b)
+        self.n += len(b)
+
+    def string(self, text):
+        b = _frame_bytes(text)
+        self.put("I", len(b), align=4)
+        self.parts.append(b)
+        self.n += len(b)
+
+    def bytes(self):
+        return b"".join(self.parts)
+
+
+def controller_state_bytes(t, controller, preset, status, out, compute_time, overruns, cycle,
+                           frame_id="odom", hold_reason=0, flags=None):
+    """Return the serialized ``ControllerState`` of `conversions.controller_state_msg`'s arguments.
+
+    The same bytes rclpy makes of that message (test_wire.py); built as an object
+    and converted on publish it took ~270 us of the controller's CPU per sample.
+    ``flags`` (int) replaces the output's flags when given (an input went stale).
+    """
+    w = _Cdr()
+    sec, nanosec = stamp_fields(t)
+    w.put("iI", sec, nanosec, align=4)
+    w.string(frame_id)
+    w.string(controller)
+    w.string(preset)
+    w.put("B", int(status), align=1)
+    if out is not None:
+        names = list(out.estimates)
+        values = [float(v) for v in out.estimates.values()]
+        arrays = [float(v) for a in (out.pose_error, out.eta, out.omega_star, out.voltage)
+                  for v in a]
+        got_flags, speed = int(out.flags), float(out.speed_scale)
+    else:
+        names, values, arrays, got_flags, speed = [], [], [0.0] * 12, 0, 0.0
+    w.put("12d", *arrays, align=8)
+    w.put("I", len(names), align=4)
+    for name in names:
+        w.string(name)
+    w.put("I", len(values), align=4)
+    if values:
+        w.put(f"{len(values)}d", *values, align=8)
+    w.put("I", got_flags if flags is None else int(flags), align=4)
+    w.put("dd", speed, float(compute_time), align=8)
+    w.put("QQ", int(overruns), int(cycle), align=8)
+    w.put("B", int(hold_reason), align=1)
+    return w.bytes()
 
 
 def _frame_at(data):
