@@ -64,9 +64,10 @@ from omni_polar_hw.sample_sync import AnswerTracker, SampledWrites
 #: Where between two reads the backend's `Backend.idle` runs, as a fraction of the
 #: period after the read: after the answer has normally been written (a fifth to a
 #: half of a period in), early enough that the idle work (the sim: about 20-40 us per
-#: ms of plant, 0.2-0.4 ms at 100 Hz) is done before the next read, late enough that
-#: little is left for it: the sim's read integrates 0.8 ms at 100 Hz, 0.4 ms at 200 Hz,
-#: one substep of its plant's 1 ms (at 0.85 it was 1.5 ms at 100 Hz: two).
+#: ms of plant, 0.2-0.4 ms at 100 Hz) is done before the next read. The sim then takes
+#: its plant on to the next read's instant (`_next_read`) once the answer is written;
+#: while it is not, only to now, and the read integrates the rest (0.8 ms at 100 Hz,
+#: one substep of its plant's 1 ms; at 0.85 it was 1.5 ms: two).
 IDLE_PHASE = 0.92
 #: Above this period the loop is not about latency, and activation would wait too long
 #: to phase the idle call (1 - IDLE_PHASE of a period).

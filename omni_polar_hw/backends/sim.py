@@ -36,8 +36,9 @@ from omni_polar_hw.encoders import EncoderConfig
 _WRAP = 1 << 32
 #: A read at most this long [s] after the instant an idle call took the plant to (the
 #: timer's wake-up) takes its counts from there to first order: angle + speed * lead.
-#: Its error, acceleration * lead**2 / 2, is under 3e-5 rad at 50 rad/s² (a hundredth
-#: of a count of a 2000-count encoder). A later read integrates the rest, as without.
+#: Its error, acceleration * lead**2 / 2, is 2.5e-5 rad at 50 rad/s² and 1 ms, a tenth
+#: of a count of the default encoder (2.6e-4 rad); the timer wakes ~0.1 ms late, a
+#: thousandth. A later read integrates the rest, as without.
 LOOK_AHEAD_TOLERANCE_S = 0.001
 #: An idle call takes the plant ahead to the next read only if that is this close [s].
 LOOK_AHEAD_MAX_S = 0.005
