@@ -63,7 +63,7 @@ class DeadReckoning:
         self._last_angles = None
         self._last_t = None
         self._pending = []  # covariance steps not taken yet: (cos, sin, dx, dy, dq) each
-        self._twist = (0.0, 0.0, 0.0)  # the body twist as floats (`twist_body`)
+        self._twist = (0.0, 0.0, 0.0)  # `twist_body`
         self.set_pose(*initial_pose)
 
     # ------------------------------------------------------------------ state
@@ -91,8 +91,8 @@ class DeadReckoning:
 
     @property
     def twist_body(self):
-        """``[v_x, v_y, w]`` of the last update, in ``base_link`` [m/s, m/s, rad/s], shape (3,)."""
-        return np.array(self._twist)
+        """``(v_x, v_y, w)`` of the last update, in ``base_link`` [m/s, m/s, rad/s] (3 floats)."""
+        return self._twist
 
     @twist_body.setter
     def twist_body(self, value):

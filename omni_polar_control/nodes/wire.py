@@ -51,11 +51,6 @@ _POSE_REST = struct.Struct("<Q8d?7x3dI")
 # reading_stamp sec, nanosec, reading_cycle.
 _COMMAND_REST = struct.Struct("<3diIQ")
 _COUNT = struct.Struct("<I")
-_LENGTH = struct.Struct("<I")
-# nav_msgs/Odometry after child_frame_id (from an 8-aligned offset): pose.pose (position
-# x, y, z; orientation x, y, z, w), pose.covariance[36], twist.twist (linear, angular),
-# twist.covariance[36].
-_ODOM_REST = struct.Struct("<85d")
 _ZERO3 = (0.0, 0.0, 0.0)
 
 
@@ -119,55 +114,6 @@ def command_bytes(t, voltage, frame_id, reading_stamp=None, reading_cycle=0):
                            rs[0], rs[1], int(reading_cycle))))
 
 
-def odometry_bytes(t, pose, body_twist, covariance, frame_id="odom",
-                   child_frame_id="base_link", twist_variance=1e-4):
-    """Return the serialized ``nav_msgs/Odometry`` of `conversions.odometry_msg`'s arguments.
-
-    The same bytes rclpy makes of that message (test_wire.py), for a fraction of
-    the cost: built as an object and converted on publish it took ~300 us of each
-    sample's CPU, with every sample starting cold.
-
-    Parameters
-    ----------
-    t : float
-        Stamp [s].
-    pose : sequence of 3 float
-        ``[x, y, theta]`` [m, m, rad].
-    body_twist : sequence of 3 float
-        ``[v_x, v_y, w]`` in base_link [m/s, m/s, rad/s].
-    covariance : array_like, shape (3, 3)
-        Of ``[x, y, theta]``: rows and columns 0, 1 and 5 of the pose's 6 x 6.
-    """
-    sec, nanosec = stamp_fields(t)
-    frame, child = _frame_bytes(frame_id), _frame_bytes(child_frame_id)
-    end = 16 + len(frame)
-    at = end + (4 - end) % 4      # child_frame_id's length, 4-aligned
-    rest = at + 4 + len(child)
-    c = [[float(v) for v in row] for row in covariance]
-    theta = float(pose[2])
-    z, n = 0.0, 1e-9  # the planar robot's z, roll and pitch: known, a tiny variance
-    tv = float(twist_variance)
-    return b"".join((
-        _HEAD, _STAMP_AND_LENGTH.pack(sec, nanosec, len(frame)), frame, _pad(end, 4),
-        _LENGTH.pack(len(child)), child, _pad(rest, 8),
-        _ODOM_REST.pack(
-            float(pose[0]), float(pose[1]), 0.0, 0.0, 0.0, math.sin(0.5 * theta),
-            math.cos(0.5 * theta),
-            c[0][0], c[0][1], z, z, z, c[0][2],
-            c[1][0], c[1][1], z, z, z, c[1][2],
-            z, z, n, z, z, z,
-            z, z, z, n, z, z,
-            z, z, z, z, n, z,
-            c[2][0], c[2][1], z, z, z, c[2][2],
-            float(body_twist[0]), float(body_twist[1]), 0.0, 0.0, 0.0, float(body_twist[2]),
-            tv, z, z, z, z, z,
-            z, tv, z, z, z, z,
-            z, z, n, z, z, z,
-            z, z, z, n, z, z,
-            z, z, z, z, n, z,
-            z, z, z, z, z, tv)))
-
-
 class _Cdr:
     """Plain little-endian CDR, built field by field (offsets from the body's start)."""
 
@@ -194,6 +140,54 @@ class _Cdr:
 
     def bytes(self):
         return b"".join(self.parts)
+
+
+def odometry_bytes(t, pose, body_twist, covariance, frame_id="odom",
+                   child_frame_id="base_link", twist_variance=1e-4):
+    """Return the serialized ``nav_msgs/Odometry`` of `conversions.odometry_msg`'s arguments.
+
+    The same bytes rclpy makes of that message (test_wire.py), for a fraction of
+    the cost: built as an object and converted on publish it took ~300 us of each
+    sample's CPU, with every sample starting cold.
+
+    Parameters
+    ----------
+    t : float
+        Stamp [s].
+    pose : sequence of 3 float
+        ``[x, y, theta]`` [m, m, rad].
+    body_twist : sequence of 3 float
+        ``[v_x, v_y, w]`` in base_link [m/s, m/s, rad/s].
+    covariance : array_like, shape (3, 3)
+        Of ``[x, y, theta]``: rows and columns 0, 1 and 5 of the pose's 6 x 6.
+    """
+    w = _Cdr()
+    w.put("iI", *stamp_fields(t), align=4)
+    w.string(frame_id)
+    w.string(child_frame_id)
+    c = [[float(v) for v in row] for row in covariance]
+    theta = float(pose[2])
+    z, n = 0.0, 1e-9  # the planar robot's z, roll and pitch: known, a tiny variance
+    tv = float(twist_variance)
+    # pose.pose (position x, y, z; orientation x, y, z, w), pose.covariance[36],
+    # twist.twist (linear, angular), twist.covariance[36].
+    w.put("85d",
+        float(pose[0]), float(pose[1]), 0.0, 0.0, 0.0, math.sin(0.5 * theta),
+        math.cos(0.5 * theta),
+        c[0][0], c[0][1], z, z, z, c[0][2],
+        c[1][0], c[1][1], z, z, z, c[1][2],
+        z, z, n, z, z, z,
+        z, z, z, n, z, z,
+        z, z, z, z, n, z,
+        c[2][0], c[2][1], z, z, z, c[2][2],
+        float(body_twist[0]), float(body_twist[1]), 0.0, 0.0, 0.0, float(body_twist[2]),
+        tv, z, z, z, z, z,
+        z, tv, z, z, z, z,
+        z, z, n, z, z, z,
+        z, z, z, n, z, z,
+        z, z, z, z, n, z,
+        z, z, z, z, z, tv, align=8)
+    return w.bytes()
 
 
 def controller_state_bytes(t, controller, preset, status, out, compute_time, overruns, cycle,
