@@ -85,9 +85,10 @@ def test_controller_state_bytes_are_the_message_rclpy_serializes(ros, frame):
         out = None if k == 5 else types.SimpleNamespace(
             pose_error=_vec(rng), eta=_vec(rng), omega_star=_vec(rng), voltage=_vec(rng),
             estimates=est, flags=rng.randrange(2**32), speed_scale=rng.random())
+        pose = None if k % 3 == 0 else (rng.uniform(0.0, 2e9), _vec(rng))
         args = (rng.uniform(0.0, 2e9), controller, preset, rng.randrange(4), out,
                 rng.random(), rng.randrange(2**64), rng.randrange(2**64), frame,
-                rng.randrange(7))
+                rng.randrange(7), pose)
         msg = ros.conv.controller_state_msg(*args)
         flags = 128 if k in (1, 5) else None
         if flags is not None:
@@ -95,6 +96,24 @@ def test_controller_state_bytes_are_the_message_rclpy_serializes(ros, frame):
         data = ros.wire.controller_state_bytes(*args, flags=flags)
         assert len(data) == len(ros.ser(msg))
         assert ros.de(data, ros.ControllerState) == msg
+
+
+def test_the_pose_a_controller_state_carries_reads_back_or_is_none(ros):
+    # What the trajectory rejoins on: the pose and its stamp, through the bytes.
+    z = (0.25, -7.5, 1.5)
+    data = ros.wire.controller_state_bytes(5.0, "adaptive", "practical", 1, None, 1e-4, 0,
+                                           3, "odom", 0, (1234.5, z))
+    msg = ros.de(data, ros.ControllerState)
+    t, got = ros.conv.state_pose_from_msg(msg, "odom")
+    assert t == pytest.approx(1234.5, abs=1e-9) and got == z
+    assert ros.conv.state_pose_from_msg(msg, "robot_1/odom") is None  # another frame
+    msg.pose[1] = math.nan
+    assert ros.conv.state_pose_from_msg(msg, "odom") is None
+    none_yet = ros.wire.controller_state_bytes(5.0, "adaptive", "practical", 1, None, 1e-4,
+                                               0, 3, "odom", 0, None)
+    msg = ros.de(none_yet, ros.ControllerState)
+    assert (msg.pose_stamp.sec, msg.pose_stamp.nanosec) == (0, 0)
+    assert ros.conv.state_pose_from_msg(msg, "odom") is None
 
 
 @pytest.mark.parametrize("frame", FRAMES)

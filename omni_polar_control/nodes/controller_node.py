@@ -463,7 +463,7 @@ class ControllerNode(Node):
         # Its bytes packed here (wire): the same message, a fraction of the CPU.
         self.state_pub.publish(wire.controller_state_bytes(
             out_t, self.kind_name, self.preset.name.lower(), status, out, compute,
-            self.overruns, self.cycle, self.frame, hold_reason=hold,
+            self.overruns, self.cycle, self.frame, hold_reason=hold, pose=self.pose,
             flags=int(LimitFlags.INPUT_STALE) if stale else None))
 
     def _command(self, voltage, cycle, stamp, out_t):

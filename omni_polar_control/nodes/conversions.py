@@ -371,10 +371,12 @@ def reference_from_msg(msg, frame_id="odom"):
 
 # ------------------------------------------------------------- controller state
 def controller_state_msg(t, controller, preset, status, out, compute_time, overruns, cycle,
-                         frame_id="odom", hold_reason=0):
+                         frame_id="odom", hold_reason=0, pose=None):
     """Return ``omni_polar_msgs/ControllerState`` of a `ControlOutput` (or None → zeros).
 
-    ``hold_reason`` is a `omni_polar_control.core.types.HoldReason` (its number).
+    ``hold_reason`` is a `omni_polar_control.core.types.HoldReason` (its number);
+    ``pose`` ``(stamp [s], z (3,) [m, rad, rad])`` the pose the cycle stepped on
+    (None: none yet, a zero stamp).
     """
     from omni_polar_msgs.msg import ControllerState
 
@@ -392,7 +394,25 @@ def controller_state_msg(t, controller, preset, status, out, compute_time, overr
         msg.estimate_values = [float(v) for v in out.estimates.values()]
         msg.flags = int(out.flags)
         msg.speed_scale = float(out.speed_scale)
+    if pose is not None:
+        msg.pose_stamp = seconds_to_stamp(pose[0])
+        msg.pose = [float(v) for v in pose[1]]
     return msg
+
+
+def state_pose_from_msg(msg, frame_id):
+    """Return ``(stamp [s], z)`` of the pose a ``ControllerState`` carries, or None.
+
+    None: no pose yet (zero stamp), another frame than ``frame_id``, or a
+    non-finite value.
+    """
+    stamp = msg.pose_stamp
+    if (stamp.sec == 0 and stamp.nanosec == 0) or msg.header.frame_id != frame_id:
+        return None
+    z = tuple(float(v) for v in msg.pose)
+    if not all(math.isfinite(v) for v in z):
+        return None
+    return stamp.sec + stamp.nanosec * 1e-9, z
 
 
 def flags_from_msg(msg):

@@ -46,7 +46,11 @@ import threading
 from omni_polar_control.core.errors import ParameterError
 from omni_polar_control.core.param_table import Param
 
-#: The rows each node appends to its parameter table.
+#: The executor of a node's loop: also a row of the nodes off the critical path.
+EXECUTOR = Param("executor", "events", "events: rclpy's EventsExecutor (about 0.3 ms less "
+                 "CPU per message); single_threaded: the SingleThreadedExecutor", "-",
+                 read_only=True, choices=("events", "single_threaded"))
+#: The rows each node on the critical path appends to its parameter table.
 REALTIME = (
     Param("realtime_priority", 0, "SCHED_FIFO priority of the process; 0 = normal scheduling "
           "(needs ulimit -r or CAP_SYS_NICE)", "-", 0, 99, True),
@@ -57,9 +61,7 @@ REALTIME = (
     Param("cpu_dma_latency_us", -1, "PM QoS: CPUs wake from idle within this while the "
           "process runs (/dev/cpu_dma_latency; 0 = no deep idle states); -1 = off (needs "
           "write access to /dev/cpu_dma_latency)", "us", -1, 10000, True),
-    Param("executor", "events", "events: rclpy's EventsExecutor (about 0.3 ms less per "
-          "message); single_threaded: the SingleThreadedExecutor", "-", read_only=True,
-          choices=("events", "single_threaded")),
+    EXECUTOR,
 )
 #: The rows `apply` acts on (``executor`` is the node's main loop's choice).
 NAMES = ("realtime_priority", "cpu_affinity", "lock_memory", "cpu_dma_latency_us")

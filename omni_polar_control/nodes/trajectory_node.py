@@ -21,10 +21,10 @@ grows by the hold time, a path's parameter waits). When the controller drives
 again the reference resumes by itself, from rest (``start_ramp_s``), while the
 controller soft-starts from the pose the robot then has. With the drives off the
 robot coasts on past the held point (30-60 mm on the robot ellipse), so the
-reference first rejoins its path at the point nearest the robot's pose
-(``polar_pose``; `omni_polar_control.core.rejoin`), no further on than it would
-have gone without the hold: resumed behind the robot, the soft start pulled it
-back and the reversal asked for 10-13.6 V. After an e-stop,
+reference first rejoins its path at the point nearest the robot's pose (the
+pose each ``controller_state`` carries; `omni_polar_control.core.rejoin`), no
+further on than it would have gone without the hold: resumed behind the robot,
+the soft start pulled it back and the reversal asked for 10-13.6 V. After an e-stop,
 ``resume_after_estop: wait_for_start`` (default) leaves it PAUSED until
 ``~/start``, as a person releasing an e-stop expects; ``resume`` goes on by
 itself. A tick far later than planned (this node was stopped or starved) counts
@@ -68,10 +68,11 @@ from omni_polar_control.core.rejoin import rejoin
 from omni_polar_control.core.start_ramp import StartRamp
 from omni_polar_control.core.types import ReferenceKind, ReferenceSample
 from omni_polar_control.nodes import conversions as conv
+from omni_polar_control.nodes import realtime
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_control.sim.scenarios import SCENARIOS
-from omni_polar_msgs.msg import ControllerState, PolarPose, PolarReference
+from omni_polar_msgs.msg import ControllerState, PolarReference
 
 MODES = ("tracking", "path_following", "regulation")
 FRESH_S = 0.05  # [s] a pose later than the quickest by more than this is an old one
@@ -113,6 +114,7 @@ PARAMS = (
     Param("resume_after_estop", "wait_for_start",
           "after an e-stop: stay paused until ~/start, or resume by itself", "-",
           choices=("wait_for_start", "resume")),
+    realtime.EXECUTOR,
 ) + robot_description.ROBOT  # declared as in every node (config/platform.yaml is for all)
 
 
@@ -182,7 +184,6 @@ class TrajectoryNode(Node):
         self.period = 1.0 / self.params["rate_hz"]
         self.pub = self.create_publisher(PolarReference, "reference", 10)
         self.create_subscription(ControllerState, "controller_state", self.on_state, 10)
-        self.create_subscription(PolarPose, "polar_pose", self.on_pose, 10)
         self.create_service(Trigger, "~/start", self.on_start)
         self.create_service(Trigger, "~/pause", self.on_pause)
         self.create_service(Trigger, "~/restart", self.on_restart)
@@ -278,11 +279,13 @@ class TrajectoryNode(Node):
         self.get_logger().info(f"reference switched to {name}")
         return result
 
-    def on_pose(self, msg):
-        """Keep the robot's pose: where a held reference rejoins its path."""
-        got = conv.polar_pose_from_msg(msg, self.params["frame_id"])
-        if got is None:
-            return
+    def on_pose(self, got):
+        """Keep the robot's pose ``(stamp [s], z)``: where a held reference rejoins its path.
+
+        It comes with each ``controller_state`` (the pose that cycle stepped on), not
+        from ``polar_pose``: a subscriber there woke with the controller at each
+        sample and delayed its command (p99 2.6 against 2.0 ms, docs/results.md).
+        """
         self.pose_z = got[1]
         # Fresh: arrived as soon as the quickest pose did (arrival minus stamp, the clock
         # offset between hosts cancelling). After a stall here the socket still holds
@@ -320,6 +323,9 @@ class TrajectoryNode(Node):
         if self.params["tick_between_samples"]:
             self._phase_after_state()
         self._state_arrival = time.monotonic()
+        pose = conv.state_pose_from_msg(msg, self.params["frame_id"])
+        if pose is not None:
+            self.on_pose(pose)
         if math.isfinite(msg.speed_scale):
             self.speed_scale = min(1.0, max(0.0, msg.speed_scale))
         holds = msg.status == ControllerState.STATUS_HOLD_ZERO \
@@ -455,7 +461,7 @@ def main(args=None):
     node = None
     try:
         node = TrajectoryNode()
-        spin(node, stop)
+        spin(node, stop, executor=node.get_parameter("executor").value)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -191,7 +191,7 @@ def odometry_bytes(t, pose, body_twist, covariance, frame_id="odom",
 
 
 def controller_state_bytes(t, controller, preset, status, out, compute_time, overruns, cycle,
-                           frame_id="odom", hold_reason=0, flags=None):
+                           frame_id="odom", hold_reason=0, pose=None, flags=None):
     """Return the serialized ``ControllerState`` of `conversions.controller_state_msg`'s arguments.
 
     The same bytes rclpy makes of that message (test_wire.py); built as an object
@@ -224,6 +224,9 @@ def controller_state_bytes(t, controller, preset, status, out, compute_time, ove
     w.put("dd", speed, float(compute_time), align=8)
     w.put("QQ", int(overruns), int(cycle), align=8)
     w.put("B", int(hold_reason), align=1)
+    t_pose, z = pose if pose is not None else (None, _ZERO3)
+    w.put("iI", *(stamp_fields(t_pose) if t_pose is not None else (0, 0)), align=4)
+    w.put("3d", *(float(v) for v in z), align=8)
     return w.bytes()
 
 

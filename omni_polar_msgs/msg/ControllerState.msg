@@ -38,3 +38,6 @@ float64 compute_time       # [s] time spent in the law this cycle
 uint64 overruns            # cycles that started late by more than one period, since start
 uint64 cycle               # cycles since start
 uint8 hold_reason          # one of HOLD_* (HOLD_NONE unless status is HOLD_ZERO)
+builtin_interfaces/Time pose_stamp  # stamp of the pose this cycle stepped on (zero: none yet)
+float64[3] pose            # that pose z = (r, phi, theta) [m, rad, rad] (the reference
+                           # rejoins its path there after a hold: trajectory_node)
