@@ -36,8 +36,9 @@ class Monitor(Node):
         self.last_wheels = None
         self.create_subscription(WheelState, "wheel_states", self._on_wheels,
                                  qos_profile_sensor_data)
-        self.create_subscription(PolarPose, "polar_pose",
-                                 lambda m: self._count("polar_pose"), 10)
+        self.pose_sub = self.create_subscription(PolarPose, "polar_pose",
+                                                 lambda m: self._count("polar_pose"), 10)
+        self._pose_stamp = None  # that of the last controller_state (poses once running)
         self.create_subscription(ControllerState, "controller_state", self._on_state, 10)
         # The clients are made now, before the nodes come up: by the first call both the
         # request and the reply path are matched (a fresh client per call lost replies).
@@ -56,6 +57,21 @@ class Monitor(Node):
     def _on_state(self, msg):
         self.counts["controller_state"] += 1
         self.last_state = msg
+        if self.pose_sub is None:  # running: the poses the controller stepped on
+            stamp = (msg.pose_stamp.sec, msg.pose_stamp.nanosec)
+            if stamp != self._pose_stamp and stamp != (0, 0):
+                self.counts["polar_pose"] += 1
+            self._pose_stamp = stamp
+
+    def count_poses_from_states(self):
+        """From now on count ``polar_pose`` by the poses ``controller_state`` carries.
+
+        A ``polar_pose`` subscriber in this process woke with the controller at every
+        sample, and on 2 cores that delays the command; the startup check is done.
+        """
+        if self.pose_sub is not None:
+            self.destroy_subscription(self.pose_sub)
+            self.pose_sub = None
 
 
 class Graph:
@@ -171,6 +187,8 @@ class Graph:
             # sample path (on 2 cores every process that wakes per sample delays it).
             for sub in list(self.monitor.subscriptions):
                 self.monitor.destroy_subscription(sub)
+        else:
+            self.monitor.count_poses_from_states()
         next_status = time.monotonic() + a.status_period
         last_counts = dict(self.monitor.counts)
         last_t = time.monotonic()
