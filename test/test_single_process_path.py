@@ -48,6 +48,14 @@ def test_messages_after_the_write_say_what_the_reading_saw(graph):
         written.append((hw._stats.counts["cycles"], tuple(cmd.volts)))
 
     hw._write = logged_write
+    handed = {}  # reading cycle -> the volts the controller handed the hardware (first)
+    on_answer = hw.on_answer
+
+    def logged_answer(answer):
+        handed.setdefault(answer.reading_cycle, tuple(answer.voltage))
+        on_answer(answer)
+
+    ctl.command_sinks[:] = [logged_answer if f == on_answer else f for f in ctl.command_sinks]
     for _ in range(120):
         traj.tick()
         for _ in range(3):
@@ -75,7 +83,9 @@ def test_messages_after_the_write_say_what_the_reading_saw(graph):
     for c in range(20, 120):
         st = by_cycle[c].header.stamp
         assert cmd_by_cycle[c].reading_stamp == st and pose_by_cycle[c].header.stamp == st
-        assert tuple(cmd_by_cycle[c].voltage) == pytest.approx(answers[c], abs=0.01), c
+        # The command's voltage is the one handed over (the gate may slew-limit the
+        # write: after a stall of this process the law soft-starts from a hold).
+        assert tuple(cmd_by_cycle[c].voltage) == pytest.approx(handed[c], abs=1e-9), c
     # And it answered every reading at once (one write per cycle, for its own reading).
     assert [c for c, _ in written if c >= 20] == list(range(20, 121))
 
