@@ -53,6 +53,9 @@ host probe
     `tools.host_probe.host_probe_us` right before / after the run: 3 ms of a fixed
     pure-Python workload, how fast these shared cores ran Python at those instants
     (it flips between about 190 and 320-450 us within seconds here).
+steal
+    The share of all CPU time over the window that the hypervisor gave other
+    guests (`host_times`, /proc/stat's steal column).
 
 The listener's threads run at nice 19 (``--listener-nice``): they hear each
 sample's messages at the instants the graph works on them, and on two cores
@@ -92,6 +95,27 @@ def pct(values, q):
     """Return the ``q`` quantile (0..1) of ``values`` (nearest rank), NaN if empty."""
     s = sorted(values)
     return s[min(len(s) - 1, max(0, round(q * (len(s) - 1))))] if s else math.nan
+
+
+def host_times():
+    """Return ``(steal, total)`` jiffies of all CPUs (/proc/stat), or None off Linux.
+
+    Steal: time a virtual CPU was ready to run but its hypervisor ran another
+    guest: the machine's share of these shared cores that this one did not get.
+    """
+    try:
+        fields = [int(v) for v in pathlib.Path("/proc/stat").read_text().split("\n", 1)[0]
+                  .split()[1:9]]
+    except (OSError, ValueError):
+        return None
+    return fields[7], sum(fields)  # user nice system idle iowait irq softirq steal
+
+
+def steal_percent(a, b):
+    """Return the % of CPU time stolen between two `host_times` readings (nan: unknown)."""
+    if a is None or b is None or b[1] <= a[1]:
+        return math.nan
+    return 100.0 * (b[0] - a[0]) / (b[1] - a[1])
 
 
 def cpu_ticks(pid):
@@ -204,9 +228,9 @@ def run_case(case, seconds, domain, workdir, listener_nice=19):
         time.sleep(2.0)
         pids = {proc.pid: "bringup"}
         pids.update(dict.fromkeys(children_of(proc.pid), "child"))
-        t_a, ticks_a = time.time(), {p: cpu_ticks(p) for p in pids}
+        t_a, ticks_a, host_a = time.time(), {p: cpu_ticks(p) for p in pids}, host_times()
         time.sleep(max(1.0, t_run + seconds - 1.0 - time.monotonic()))
-        t_b, ticks_b = time.time(), {p: cpu_ticks(p) for p in pids}
+        t_b, ticks_b, host_b = time.time(), {p: cpu_ticks(p) for p in pids}, host_times()
         code = proc.wait(60)
     finally:
         lis.close()
@@ -226,6 +250,7 @@ def run_case(case, seconds, domain, workdir, listener_nice=19):
     lat = [m.answer_latency for m in ws if math.isfinite(m.answer_latency)]
     cycles = ws[-1].cycle - ws[0].cycle
     return {**case, "tag": tag, "cpu": cpu, "cycles": cycles, "probe": probe,
+            "steal": steal_percent(host_a, host_b),
             "lat50": pct(lat, 0.5), "lat99": pct(lat, 0.99),
             "log50": pct(log_check(cmds, read_writes(wlog), t_a, t_b), 0.5),
             "board50": pct(board_check(journal, t_a, t_b), 0.5)
@@ -283,8 +308,8 @@ def _graph(case):
 def table(results):
     lines = ["| backend | graph | rate | sync | latency p50 / p99 [ms] | log check p50 [ms] "
              "| board check p50 [ms] | answered [%] | missed [%] / stale "
-             "| overruns ctrl / hw [%] | CPU [% core] | host probe [us] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| overruns ctrl / hw [%] | CPU [% core] | host probe [us] | steal [%] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         board = r.get("board50", math.nan)
         board = f"{board * 1e3:.2f}" if math.isfinite(board) else "-"
@@ -294,7 +319,7 @@ def table(results):
             f"| {board} "
             f"| {r['answered']:.1f} | {r['missed']:.2f} / {r['stale']} "
             f"| {r['ctrl_over']:.2f} / {r['hw_over']:.2f} | {r['cpu']:.0f} "
-            f"| {r['probe'][0]:.0f} / {r['probe'][1]:.0f} |")
+            f"| {r['probe'][0]:.0f} / {r['probe'][1]:.0f} | {r.get('steal', math.nan):.1f} |")
     return "\n".join(lines)
 
 
@@ -324,7 +349,9 @@ def doc_section(results, args, load):
         f"{args.listener_nice} (they hear each sample's messages when the graph is busy with "
         "them). Host probe: 3 ms of a fixed pure-Python workload right before / after the "
         "run (`tools/host_probe.py`): how fast these shared cores ran Python at those "
-        "instants (it flips between about 190 and 320-450 us within seconds). " + TARGETS,
+        "instants (it flips between about 190 and 320-450 us within seconds). Steal: the "
+        "share of the machine's CPU time its hypervisor gave other guests over the window "
+        "(/proc/stat). " + TARGETS,
         "", table(results)])
 
 
@@ -373,7 +400,8 @@ def main(argv=None):
                 continue
             print(f"# {r['tag']}: {time.monotonic() - t0:.0f} s wall, {r['cycles']} cycles, "
                   f"{r['heard']} wheel states heard, p50 {r['lat50'] * 1e3:.2f} ms, host probe "
-                  f"{r['probe'][0]:.0f} / {r['probe'][1]:.0f} us", flush=True)
+                  f"{r['probe'][0]:.0f} / {r['probe'][1]:.0f} us, steal {r['steal']:.1f} %",
+                  flush=True)
             results.append(r)
     load = (load0, os.getloadavg()[0])
     print()
