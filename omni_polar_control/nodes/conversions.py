@@ -202,13 +202,6 @@ def polar_pose_msg(t, z, z_dot, xy, frame_id="odom", cycle=0, stamp=None,
     return msg
 
 
-def polar_pose_from_msg(msg, frame_id="odom"):
-    """Return ``(t, z (3,) array)`` or None if non-finite, r < 0 or in another frame."""
-    got = _usable_pose(stamp_to_seconds(msg.header.stamp), (msg.r, msg.phi, msg.theta),
-                       (msg.r_dot, msg.phi_dot, msg.theta_dot), msg.header.frame_id, frame_id)
-    return None if got is None else (got[0], np.array(got[1], dtype=float))
-
-
 def _usable_pose(t, z, rates, frame, frame_id):
     r = z[0]
     if frame != frame_id or not _all_finite((*z, *rates)) or r < 0:
@@ -255,7 +248,10 @@ def wheels_of_pose(sample):
 
 
 def pose_from_sample(sample, frame_id="odom"):
-    """`polar_pose_from_msg` of a `PoseSample`, ``z`` as 3 floats: ``(t, z)`` or None."""
+    """Return ``(t, z)`` of a `PoseSample` (``z`` 3 floats), or None.
+
+    None if non-finite, r < 0 or in another frame than ``frame_id``.
+    """
     return _usable_pose(sample.t, sample.z, sample.rates, sample.frame_id, frame_id)
 
 
