@@ -406,9 +406,7 @@ def state_pose_from_msg(msg, frame_id):
     if (stamp.sec == 0 and stamp.nanosec == 0) or msg.header.frame_id != frame_id:
         return None
     z = tuple(float(v) for v in msg.pose)
-    if not all(math.isfinite(v) for v in z):
-        return None
-    return stamp.sec + stamp.nanosec * 1e-9, z
+    return (stamp_to_seconds(stamp), z) if _all_finite(z) else None
 
 
 def flags_from_msg(msg):

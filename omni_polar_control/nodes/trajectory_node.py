@@ -279,7 +279,7 @@ class TrajectoryNode(Node):
         self.get_logger().info(f"reference switched to {name}")
         return result
 
-    def on_pose(self, got):
+    def _keep_pose(self, got):
         """Keep the robot's pose ``(stamp [s], z)``: where a held reference rejoins its path.
 
         It comes with each ``controller_state`` (the pose that cycle stepped on), not
@@ -325,7 +325,7 @@ class TrajectoryNode(Node):
         self._state_arrival = time.monotonic()
         pose = conv.state_pose_from_msg(msg, self.params["frame_id"])
         if pose is not None:
-            self.on_pose(pose)
+            self._keep_pose(pose)
         if math.isfinite(msg.speed_scale):
             self.speed_scale = min(1.0, max(0.0, msg.speed_scale))
         holds = msg.status == ControllerState.STATUS_HOLD_ZERO \

@@ -196,11 +196,11 @@ def controller_state_bytes(t, controller, preset, status, out, compute_time, ove
 
     The same bytes rclpy makes of that message (test_wire.py); built as an object
     and converted on publish it took ~270 us of the controller's CPU per sample.
-    ``flags`` (int) replaces the output's flags when given (an input went stale).
+    ``flags`` (int) replaces the output's flags when given (an input went stale);
+    ``pose`` ``(stamp [s], z)`` the pose the cycle stepped on (None: a zero stamp).
     """
     w = _Cdr()
-    sec, nanosec = stamp_fields(t)
-    w.put("iI", sec, nanosec, align=4)
+    w.put("iI", *stamp_fields(t), align=4)
     w.string(frame_id)
     w.string(controller)
     w.string(preset)
@@ -224,8 +224,8 @@ def controller_state_bytes(t, controller, preset, status, out, compute_time, ove
     w.put("dd", speed, float(compute_time), align=8)
     w.put("QQ", int(overruns), int(cycle), align=8)
     w.put("B", int(hold_reason), align=1)
-    t_pose, z = pose if pose is not None else (None, _ZERO3)
-    w.put("iI", *(stamp_fields(t_pose) if t_pose is not None else (0, 0)), align=4)
+    stamp, z = (stamp_fields(pose[0]), pose[1]) if pose is not None else ((0, 0), _ZERO3)
+    w.put("iI", *stamp, align=4)
     w.put("3d", *(float(v) for v in z), align=8)
     return w.bytes()
 
