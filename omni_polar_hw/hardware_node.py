@@ -38,9 +38,8 @@ from omni_polar_control.core.sampling import SyncMode
 from omni_polar_control.nodes import realtime, wire
 from omni_polar_control.nodes.conversions import (
     Answer,
+    NodeClock,
     WheelSample,
-    clock_ns,
-    clock_seconds,
     ns_to_fields,
     ns_to_stamp,
     stamp_to_seconds,
@@ -104,6 +103,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         self._estopped = False
         self._log = None
         self._stats = hw_messages.CycleStats()
+        self._clock_now = NodeClock(self)  # the stamps' clock (ROS time if use_sim_time)
         self._fault_text = ""
         self._writes = None        # sample_sync.SampledWrites: what to write, when
         self._last_cmd = None      # the DacCommand last written
@@ -254,7 +254,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         if self.gate.estopped:
             faults |= Fault.ESTOP
         # A new reading (same counts, now, 0 V), so a controller steps on it at once.
-        msg.header.stamp = ns_to_stamp(clock_ns(self.get_clock()) + self._stamp_offset_ns)
+        msg.header.stamp = ns_to_stamp(self._clock_now.ns() + self._stamp_offset_ns)
         msg.cycle = msg.cycle + 1
         msg.applied_voltage = [0.0, 0.0, 0.0]
         msg.faults = int(msg.faults) | int(faults)
@@ -337,17 +337,19 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         # computes). Stamped after the read, a preemption inside it on a loaded machine
         # made the stamp ms late for the pose: the law carried its reference past the
         # robot (0.26 mm spikes in a 0.04 mm RMS).
+        # Both clocks are read last before the read, so the stamp is the latch's instant
+        # and not the bookkeeping's before it.
+        stamp_ns = self._clock_now.ns() + self._stamp_offset_ns
         now = t_read = time.monotonic()
-        stamp_ns = clock_ns(self.get_clock()) + self._stamp_offset_ns
-        dt, extra = self._stats.tick(now, self._period)
         raw = self.backend.read_counts()
         if self._latch:
             lag = (time.monotonic() - now) * self._latch
             t_read += lag
             stamp_ns += int(lag * 1e9)
+        dt, extra = self._stats.tick(now, self._period)
         stamp = ns_to_fields(stamp_ns)  # a Time is built with the message (after the write)
         reading = self.decoder.update(raw, dt)
-        if reading.faults & EncoderFault.JUMP:
+        if reading.faults and reading.faults & EncoderFault.JUMP:  # flag ops cost ~1 us each
             self._stats.counts["jumps"] += 1
             extra |= Fault.COUNTER_JUMP
         frozen = self.gate.check_frozen(reading.delta)
@@ -357,7 +359,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         if out.command is not None:
             self._write(out.command)
         self._stats.counts["cycles"] = cycle
-        faults = out.faults | extra
+        faults = out.faults | extra if extra else out.faults
         held = self._last_cmd  # what the DAC held over the reading, whenever the message is built
 
         def message():
@@ -460,7 +462,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
             # Arrival minus stamp: not an age (the stamp is the controller's clock, maybe
             # another host's); the gate ages commands from arrival and refuses only a gap
             # beyond stamp_tolerance_s. A gap beyond the timeout is a clock offset: say so once.
-            age = clock_seconds(self.get_clock()) - answer.stamp_s
+            age = self._clock_now.seconds() - answer.stamp_s
             if abs(age) > self.cfg.safety.command_timeout_s and not self._offset_warned:
                 self._offset_warned = True
                 self.get_logger().warn(

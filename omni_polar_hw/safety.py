@@ -222,7 +222,7 @@ class CommandGate:
         run = self._frozen_run
         for i in range(3):
             run[i] = run[i] + 1 if abs(volts[i]) >= level and delta[i] == 0 else 0
-        frozen = tuple(n > 0 and r >= n for r in run)
+        frozen = (n > 0 and run[0] >= n, n > 0 and run[1] >= n, n > 0 and run[2] >= n)
         if True in frozen:
             self.latch_fault(Fault.COUNTER_FROZEN)
         return frozen

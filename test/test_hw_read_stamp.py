@@ -101,3 +101,23 @@ def test_each_backend_says_when_its_outputs_take_a_write():
 def test_a_write_is_booked_when_the_outputs_take_it(node, fraction):
     # 20 ms of write: booked at the fraction of it, give or take the Python around it.
     assert abs(_applied_within_write(node, fraction) - fraction) < 0.15
+
+
+def test_stamps_follow_use_sim_time_set_while_running(node):
+    from rclpy.parameter import Parameter
+
+    sent = []
+    node.pub_state.publish = sent.append
+
+    def stamp_s():
+        node._cycle()
+        st = sent[-1].header.stamp
+        return st.sec + st.nanosec * 1e-9
+
+    # The node keeps whether ROS time is active (conversions.NodeClock): it must see
+    # the switch. With no /clock message yet, ROS time reads 0.
+    assert abs(stamp_s() - time.time()) < 1.0
+    assert node.set_parameters([Parameter("use_sim_time", value=True)])[0].successful
+    assert stamp_s() == 0.0
+    assert node.set_parameters([Parameter("use_sim_time", value=False)])[0].successful
+    assert abs(stamp_s() - time.time()) < 1.0

@@ -235,12 +235,23 @@ def cartesian_to_polar(x, y, origin=(0.0, 0.0), phi_near=None):
     """
     dx = require_finite("x", x) - require_finite("origin[0]", origin[0])
     dy = require_finite("y", y) - require_finite("origin[1]", origin[1])
-    r = math.hypot(dx, dy)
     if phi_near is None:
-        return r, math.atan2(dy, dx)
+        return math.hypot(dx, dy), math.atan2(dy, dx)
+    return polar_of_offset(dx, dy, require_finite("phi_near", phi_near))
+
+
+def polar_of_offset(dx, dy, phi_near):
+    """`cartesian_to_polar` of the offset ``(dx, dy)`` [m] from the pole, unchecked.
+
+    For callers whose three floats are finite by construction (the odometry,
+    once per sample: the checks cost more than the arithmetic); ``phi`` is the
+    branch nearest ``phi_near`` [rad], and ``phi_near`` itself at the pole.
+    """
+    r = math.hypot(dx, dy)
     if r == 0.0:
-        return r, require_finite("phi_near", phi_near)
-    return r, unwrap_near(math.atan2(dy, dx), phi_near)
+        return r, phi_near
+    angle = math.atan2(dy, dx)
+    return r, angle + TWO_PI * math.floor((phi_near - angle) / TWO_PI + 0.5)
 
 
 def polar_to_cartesian(r, phi, origin=(0.0, 0.0)):

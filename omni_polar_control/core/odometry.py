@@ -28,7 +28,12 @@ import math
 import numpy as np
 
 from omni_polar_control.core.errors import ParameterError, require_finite, require_range
-from omni_polar_control.core.kinematics import Geometry, cartesian_to_polar, p_inverse
+from omni_polar_control.core.kinematics import (
+    Geometry,
+    cartesian_to_polar,
+    p_inverse,
+    polar_of_offset,
+)
 from omni_polar_control.core.types import floats3_or_none
 
 
@@ -137,7 +142,7 @@ class DeadReckoning:
         # Plain floats, once per sample on the way to the pose: numpy's calls on 3 values
         # cost more than the arithmetic (the matrix product written out).
         q = floats3_or_none(wheel_angles)  # a copy: callers reuse their arrays
-        if q is None or not all(math.isfinite(v) for v in q):
+        if q is None or not (math.isfinite(q[0]) and math.isfinite(q[1]) and math.isfinite(q[2])):
             raise ParameterError("wheel_angles", wheel_angles, "must be 3 finite angles")
         t = require_finite("t", t)
         if self._last_angles is None:
@@ -174,7 +179,9 @@ class DeadReckoning:
         self.y += dy
         self.theta += a
         # Track phi every step so it stays on the continuous branch.
-        r, self._phi = cartesian_to_polar(self.x, self.y, self.polar_origin, self._phi)
+        # x, y and phi are finite here (update checked the angles): no checks again.
+        origin = self.polar_origin
+        r, self._phi = polar_of_offset(self.x - origin[0], self.y - origin[1], self._phi)
         self._polar_at = (self.x, self.y, r, self._phi)
 
     @property

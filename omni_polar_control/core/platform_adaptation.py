@@ -141,7 +141,8 @@ class ParameterEstimator:
         if not math.isfinite(clipped[0] + clipped[1] + clipped[2] + clipped[3]):
             return False  # keep the last finite estimates (a nan or inf makes the sum one)
         self.value = clipped
-        return any(b and a for b, a in zip(self.at_bound, self._active))
+        (b0, b1, b2, b3), (a0, a1, a2, a3) = self.at_bound, self._active
+        return bool(b0 and a0 or b1 and a1 or b2 and a2 or b3 and a3)
 
 def _clip(x, low, high):
     """Return ``x`` clipped to ``[low, high]`` (nan stays nan, as `numpy.clip`)."""

@@ -93,7 +93,9 @@ class PoseIntegral:
         if self.hold <= 0.0:
             return e
         hold = self.hold
-        return tuple(soft_threshold(x, hold / k) for x, k in zip(e, self.rim(r)))
+        k0, k1, k2 = self.rim(r)
+        return (soft_threshold(e[0], hold / k0), soft_threshold(e[1], hold / k1),
+                soft_threshold(e[2], hold / k2))
 
     def advance(self, e, r, dt):
         """Integrate ``e`` (the raw pose error, 3 floats) over ``dt`` [s] when no limit acted."""

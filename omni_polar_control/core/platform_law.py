@@ -197,7 +197,7 @@ class PlatformController(ControllerBase):
         through the body).
         """
         omega, d = self._obs.omega, self._obs.d
-        if min(abs(w) for w in omega) < self.pcfg.adaptation_min_speed:
+        if min(abs(omega[0]), abs(omega[1]), abs(omega[2])) < self.pcfg.adaptation_min_speed:
             return False
         m, i_c = self._est.value[0], self._est.value[1]
         accel = (a_model[0] + d[0], a_model[1] + d[1], a_model[2] + d[2])
@@ -249,7 +249,8 @@ class PlatformController(ControllerBase):
               p2 + horizon * v2 + half_h2 * a2)
         zd1 = (v0 + horizon * a0, v1 + horizon * a1, v2 + horizon * a2)
         # At rest when no rate is nonzero (x != 0.0 is True for nan, as numpy's any).
-        self._int.start_period(not any(x != 0.0 for x in zd1 + zd2), dt)
+        self._int.start_period(not (zd1[0] != 0.0 or zd1[1] != 0.0 or zd1[2] != 0.0
+                                    or a0 != 0.0 or a1 != 0.0 or a2 != 0.0), dt)
         u, w_star, eta, e, law_flags, s_w = backstep(self, z_p, w_p, zd, zd1, zd2)
         flags |= law_flags
         s_u, peak = uniform_factor(u, cfg.voltage_limit_value)

@@ -201,8 +201,9 @@ def advance_pose(z, body_displacement):
     tuple of 3 float
         ``[r, phi, theta]`` [m, rad, rad].
     """
-    r, phi, th = (float(v) for v in z)
-    bx, by, dth = (float(v) for v in body_displacement)
+    r, phi, th = float(z[0]), float(z[1]), float(z[2])  # no generators: once per period
+    bx, by, dth = (float(body_displacement[0]), float(body_displacement[1]),
+                   float(body_displacement[2]))
     mid = th + 0.5 * dth
     c, s = math.cos(mid), math.sin(mid)
     x = r * math.cos(phi) + c * bx - s * by

@@ -83,7 +83,13 @@ from omni_polar_control.core.errors import OmniPolarError
 from omni_polar_control.core.platform_model import PlatformModel
 from omni_polar_control.core.references import carry
 from omni_polar_control.core.sampling import SYNC_CHOICES, SampleClock, SamplePairer, SyncMode
-from omni_polar_control.core.types import HoldReason, LimitFlags, Measurement, ReferenceSample
+from omni_polar_control.core.types import (
+    HoldReason,
+    LimitFlags,
+    Measurement,
+    ReferenceSample,
+    fast_frozen,
+)
 from omni_polar_control.nodes import conversions as conv
 from omni_polar_control.nodes import realtime, wire
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
@@ -168,6 +174,7 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("controller_node", **kwargs)
+        self._clock_now = conv.NodeClock(self)  # the arrival times' clock
         fixed = declare_all(self, FIXED)
         # excite: not a law of the paper, so not a ControllerKind (sim, tables iterate those).
         self.kind_name = fixed["controller"]
@@ -345,7 +352,7 @@ class ControllerNode(Node):
                 + ("beyond stamp_tolerance_s: refused, 0 V" if refused else "still taken"))
 
     def _now(self):
-        return conv.clock_seconds(self.get_clock())
+        return self._clock_now.seconds()
 
     # ----------------------------------------------------------------- loop
     def _stale(self, now):
@@ -389,9 +396,10 @@ class ControllerNode(Node):
         self.pose, self.wheels = got, wheels
         now = self._now()
         self._sample_arrival = self._arrived["pose"] = self._arrived["wheels"] = now
+        self._control(now, step.dt, (sample.stamp, sample.cycle), step.skipped)
+        # Only warnings: after the command is out (`_stale` judges the same gaps for it).
         self._check_offset("pose", got[0])
         self._check_offset("wheels", wheels[0])
-        self._control(now, step.dt, (sample.stamp, sample.cycle), step.skipped)
         if step.cycle % 500 == 1 and abs(self.clock.rate_error()) > 0.2:  # rate_hz: a check
             self.get_logger().warn(
                 f"rate_hz is {1.0 / self.period:.1f} Hz but the hardware's readings come at "
@@ -491,9 +499,11 @@ class ControllerNode(Node):
         self._ref_key = key
         d = self.pose[0] - ref_stamp  # both fresh (checked), so |d| < 2 input_timeout_s
         z_d, z_d_dot = carry(raw.z_d, raw.z_d_dot, raw.z_d_ddot, d)
-        sample = ReferenceSample(raw.t + d, z_d, z_d_dot, raw.z_d_ddot, raw.kind,
-                                 raw.path_parameter, raw.feasible)
-        meas = Measurement(now, self.pose[1], self.wheels[1])
+        # Without the dataclasses' __init__ (fast_frozen): about 3 us each on a cold path.
+        sample = fast_frozen(ReferenceSample, t=raw.t + d, z_d=z_d, z_d_dot=z_d_dot,
+                             z_d_ddot=raw.z_d_ddot, kind=raw.kind,
+                             path_parameter=raw.path_parameter, feasible=raw.feasible)
+        meas = fast_frozen(Measurement, t=now, z=self.pose[1], omega=self.wheels[1])
         if not self.running or restarted:
             self.controller.reset(meas, keep_estimates=True)
             self._resume_law()

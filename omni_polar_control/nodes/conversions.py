@@ -20,22 +20,39 @@ def stamp_to_seconds(stamp):
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def clock_ns(clock):
-    """Return the now of a node's ``clock`` (an ``rclpy`` ROS clock) [ns].
+class NodeClock:
+    """A node's ROS clock, read as the sample path needs it.
 
     Unless ROS time is active (``use_sim_time``) that clock reads the system
     clock, CLOCK_REALTIME, as `time.time_ns` does: read directly, it costs a
-    tenth of ``clock.now()``, which builds a ``Time`` (~4 us on the sample path,
-    where the nodes read it a few times per reading).
+    tenth of ``clock.now()``, which builds a ``Time``. Whether ROS time is
+    active is kept here: asking the clock takes its handle's lock (~1 us, ~3 on
+    a cold sample path, where the nodes read the time three times per reading).
+    rclpy switches it only when the node's ``use_sim_time`` is set, and a
+    post-set callback reads it again then.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
     """
-    if clock.ros_time_is_active:
-        return clock.now().nanoseconds
-    return time.time_ns()
 
+    def __init__(self, node):
+        self._clock = node.get_clock()
+        self._ros_time = self._clock.ros_time_is_active
+        node.add_post_set_parameters_callback(self._refresh)
 
-def clock_seconds(clock):
-    """`clock_ns` in seconds."""
-    return clock_ns(clock) * 1e-9
+    def _refresh(self, _parameters):
+        self._ros_time = self._clock.ros_time_is_active
+
+    def ns(self):
+        """Return the clock's now [ns]."""
+        if self._ros_time:
+            return self._clock.now().nanoseconds
+        return time.time_ns()
+
+    def seconds(self):
+        """Return the clock's now [s]."""
+        return self.ns() * 1e-9
 
 
 class Stamp(NamedTuple):

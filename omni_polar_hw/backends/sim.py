@@ -283,7 +283,7 @@ class SimBackend(Backend):
         k = c.count_noise
         if k:
             counts = [v + int(n) for v, n in zip(counts, self._rng.integers(-k, k + 1, 3))]
-        return tuple(v % _WRAP for v in counts)
+        return counts[0] % _WRAP, counts[1] % _WRAP, counts[2] % _WRAP
 
     def write_outputs(self, command):
         """Hold the model voltages the codes represent until the next write.
