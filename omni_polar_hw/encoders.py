@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from omni_polar_control.core.errors import ParameterError, require_range
+from omni_polar_control.core.types import fast_frozen
 
 _WRAP = 1 << 32
 _HALF = 1 << 31
@@ -206,7 +207,9 @@ class EncoderDecoder:
                 speed = vel[i] if jump[i] else delta[i] * rpc / dt
                 vel[i] = vel[i] + a * (speed - vel[i]) if tau > 0 else speed
         self._prev = new
-        return EncoderReading(
+        # fast_frozen: the dataclass's __init__ sets each field through object.__setattr__.
+        return fast_frozen(
+            EncoderReading,
             raw=tuple(new),
             counts=tuple(counts),
             angle=(counts[0] * rpc, counts[1] * rpc, counts[2] * rpc),

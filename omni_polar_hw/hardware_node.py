@@ -470,7 +470,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
                     f"controller's host?): ages count from arrival; beyond "
                     f"{self.cfg.safety.stamp_tolerance_s} s they are not taken "
                     "(/diagnostics: command_stamp_gap_s)")
-        cmd = self._writes.on_command(list(answer.voltage), answer.reading_cycle,
+        cmd = self._writes.on_command(answer.voltage, answer.reading_cycle,
                                       time.monotonic(), age)
         try:
             if cmd is not None:

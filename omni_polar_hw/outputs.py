@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from omni_polar_control.core.errors import ParameterError, require_range
-from omni_polar_control.core.types import floats3_or_none
+from omni_polar_control.core.types import fast_frozen, floats3_or_none
 
 
 class OutputMode(enum.Enum):
@@ -187,7 +187,8 @@ class OutputStage:
             codes.append(int(code))
             dirs.append(bool(d))
             applied.append(sign * out)
-        return DacCommand(tuple(codes), tuple(dirs), tuple(applied))
+        return fast_frozen(DacCommand, codes=tuple(codes), directions=tuple(dirs),
+                           volts=tuple(applied))  # no __init__ per field on the command path
 
     def decode_channel(self, i, code, direction):
         """Return the model voltage [V] that ``code`` and ``direction`` apply on wheel ``i``."""

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from omni_polar_control.core.errors import require_range
+from omni_polar_control.core.types import fast_frozen
 from omni_polar_hw.outputs import CommandRefusal, OutputStage, SlewLimiter, validate_command
 
 
@@ -269,11 +270,12 @@ class CommandGate:
             self.slew.reset()
             cmd = self.stage.zero()
         elif hold:
-            return CycleOutput(None, faults, False)
+            return fast_frozen(CycleOutput, command=None, faults=faults, safety_stop=False)
         else:
             dt = float(dt) if math.isfinite(dt) and dt > 0 else 0.0
             # Clamp before the slew so it never winds up; plain floats, as in check_frozen.
             u = [min(max(x, -m), m) for x, m in zip(self._cmd, self._limits)]
             cmd = self.stage.encode(self.slew.step(u, dt))
         self._last_volts = cmd.volts
-        return CycleOutput(cmd, faults, stop)
+        # fast_frozen: twice per sample on the way to the write (no __init__ per field).
+        return fast_frozen(CycleOutput, command=cmd, faults=faults, safety_stop=stop)

@@ -149,14 +149,13 @@ def backstep(ctl, z, w, zd, zd1, zd2):
     # a = omega*' - T [(T^-1)' omega~ + R Z_e + k1 eta + k2 tanh(eta / w)]
     accel = ((a0 + b0) / big_r - c0, (a1 + b1) / big_r - c1, (a2 + b2) / big_r - c2)
     m, i_c, b, tau_c = ctl._est.value
-    model = pc.model
     # Coulomb friction is compensated on the reference's own wheel speeds: feedback
     # (a pose error of a count, the integral) then never flips it, and at rest it is 0.
     d0, d1, d2 = frame.t(zd1)
     cs0, cs1, cs2 = smooth_sign((s_w * d0 / big_r, s_w * d1 / big_r, s_w * d2 / big_r),
                                 pc.friction_compensation_width)
-    damping = model.emf_damping + b
-    gain = model.drive_gain
+    gain, emf = ctl.drive  # the model's drive_gain and emf_damping
+    damping = emf + b
     tq0, tq1, tq2 = ctl._map.torque(accel, w, m, i_c)
     u = ((tq0 + damping * ws0 + tau_c * cs0) / gain, (tq1 + damping * ws1 + tau_c * cs1) / gain,
          (tq2 + damping * ws2 + tau_c * cs2) / gain)

@@ -98,6 +98,8 @@ class PlatformController(ControllerBase):
         # The scale is smoothed by PathSpeed (it needs the published value), not the base.
         self._config = replace(config, speed_scale_time_constant=0.0)
         self._map = InputMap(pc.model, config.geometry)
+        # g and d_emf [N·m/V, N·m·s/rad]: properties that compute, read three times a period.
+        self.drive = (pc.model.drive_gain, pc.model.emf_damping)
         margin_v = pc.speed_voltage_margin * config.voltage_limit_value
         if first:
             self._est = ParameterEstimator(pc.nominal(), pc.bounds(), pc.adaptation_rate,
@@ -176,8 +178,8 @@ class PlatformController(ControllerBase):
     def _accel(self, omega, volts):
         """Return the model's wheel accelerations [rad/s²] at ``omega`` under ``volts``."""
         m, i_c, b, tau_c = self._est.value
-        model = self.pcfg.model
-        gain, damping = model.drive_gain, model.emf_damping + b
+        gain, emf = self.drive
+        damping = emf + b
         u0, u1, u2 = volts
         w0, w1, w2 = omega
         s0, s1, s2 = smooth_sign(omega, self.pcfg.friction_width)

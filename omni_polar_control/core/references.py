@@ -282,6 +282,7 @@ def carry(z_d, z_d_dot, z_d_ddot, d):
     """
     # Plain floats (the controller node does this once per sample, before the law):
     # the same IEEE operations in the same order as on arrays, so the same values.
-    p, v, a = floats3(z_d), floats3(z_d_dot), floats3(z_d_ddot)
-    return (tuple([p[i] + v[i] * d + 0.5 * a[i] * d * d for i in range(3)]),
-            tuple([v[i] + a[i] * d for i in range(3)]))
+    (p0, p1, p2), (v0, v1, v2), (a0, a1, a2) = floats3(z_d), floats3(z_d_dot), floats3(z_d_ddot)
+    return ((p0 + v0 * d + 0.5 * a0 * d * d, p1 + v1 * d + 0.5 * a1 * d * d,
+             p2 + v2 * d + 0.5 * a2 * d * d),
+            (v0 + a0 * d, v1 + a1 * d, v2 + a2 * d))
