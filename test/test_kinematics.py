@@ -149,6 +149,18 @@ def test_cartesian_polar_round_trip_and_continuity():
     assert km.cartesian_to_polar(1.0, -1.0, (1.0, -1.0), 4.2) == (0.0, 4.2)
 
 
+
+def test_the_unchecked_offset_conversion_is_the_checked_one():
+    # polar_of_offset (the odometry's per-sample call) skips the checks only: the same
+    # (r, phi) as cartesian_to_polar with phi_near, to the bit, on either side of a wrap,
+    # and phi_near at the pole. The checked one still names a bad phi_near.
+    for x, y, near in RNG.uniform(-3, 3, size=(200, 3)) * (1.0, 1.0, 10.0):
+        assert km.polar_of_offset(x - 0.5, y + 0.25, near) == \
+            km.cartesian_to_polar(x, y, (0.5, -0.25), near)
+    assert km.polar_of_offset(0.0, 0.0, 4.2) == (0.0, 4.2)
+    with pytest.raises(ParameterError, match="phi_near"):
+        km.cartesian_to_polar(1.0, 0.0, (0.0, 0.0), float("nan"))
+
 def test_geometry_validation_names_field():
     assert km.Geometry().L == 0.23 and km.Geometry().R == 0.0508
     with pytest.raises(ParameterError, match=r"geometry\.L .*-1"):
