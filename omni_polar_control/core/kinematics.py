@@ -207,8 +207,11 @@ def wheel_speeds_from_polar_rates(z, z_dot, geometry):
 
 def unwrap_near(angle, near):
     """Return ``angle + 2 pi k`` nearest to ``near`` [rad] (ties go to the larger value)."""
-    angle = require_finite("angle", angle)
-    near = require_finite("near", near)
+    return _nearest_branch(require_finite("angle", angle), require_finite("near", near))
+
+
+def _nearest_branch(angle, near):
+    """`unwrap_near` of two finite floats, unchecked."""
     return angle + TWO_PI * math.floor((near - angle) / TWO_PI + 0.5)
 
 
@@ -250,8 +253,7 @@ def polar_of_offset(dx, dy, phi_near):
     r = math.hypot(dx, dy)
     if r == 0.0:
         return r, phi_near
-    angle = math.atan2(dy, dx)
-    return r, angle + TWO_PI * math.floor((phi_near - angle) / TWO_PI + 0.5)
+    return r, _nearest_branch(math.atan2(dy, dx), phi_near)
 
 
 def polar_to_cartesian(r, phi, origin=(0.0, 0.0)):

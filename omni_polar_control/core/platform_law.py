@@ -285,10 +285,11 @@ class PlatformController(ControllerBase):
         That is ``max |T z_d'| / R`` above the ``omega*`` limit or the steady
         speed ``U_max g / (d_emf + b^)``.
         """
-        geo, model = self.config.geometry, self.pcfg.model
+        geo = self.config.geometry
         frame = PolarFrame(max(z[0], self.config.r_min), z[2] - z[1], geo.L)
         ff = max(abs(x) for x in frame.t(floats3(ref.z_d_dot))) / geo.R
-        damping = model.emf_damping + self._est.value[2]
-        steady = (self.config.voltage_limit_value * model.drive_gain / damping
+        gain, emf = self.drive
+        damping = emf + self._est.value[2]
+        steady = (self.config.voltage_limit_value * gain / damping
                   if damping > 0.0 else math.inf)
         return ff > min(self.config.omega_star_limit_value, steady)
