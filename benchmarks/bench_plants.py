@@ -188,6 +188,8 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=2024, help="seed of the sweep's platforms")
     ap.add_argument("--out", default="docs/results.md")
     ap.add_argument("--no-write", action="store_true")
+    ap.add_argument("--hash", action="store_true",
+                    help="print each case's time-series hash (plant_runs.arrays_hash), no write")
     args = ap.parse_args(argv)
     controllers = args.controllers or [k.value for k in ControllerKind
                                        if k is not ControllerKind.KINEMATIC]
@@ -208,6 +210,10 @@ def main(argv=None):
     wall = time.perf_counter() - t0
     text = section(results[:len(table)], results[len(table):], controllers, args.preset,
                    platforms, spec, wall)
+    if args.hash:
+        for case, m in results:
+            print(f"{case[0]} {case[2]} {case[3]} {case[8]} {m['hash']}")
+        return 0
     print(text)
     if not (args.quick or args.no_write):
         print(f"wrote {write_section(args.out, SECTION, text)}")

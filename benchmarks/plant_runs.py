@@ -5,6 +5,7 @@ into one `simulate` call and returns only the figures the tables need (no
 arrays cross the process boundary).
 """
 
+import hashlib
 import math
 from dataclasses import replace
 
@@ -190,7 +191,24 @@ def run_case(case):
                          own() if own is not None else None)
     m["wall_s"] = res.wall_time_s
     m["lost"] = not res.metrics["rms_position_error_m"] < LOST_M  # NaN counts as lost
+    m["hash"] = arrays_hash(res)
     return case, m
+
+
+def arrays_hash(res):
+    """Return a short SHA-256 of a run's time series: the same hash, the same numbers.
+
+    Covers the true and measured pose, the reference, the wheel speeds, both
+    voltages and every estimate, as raw float64 bytes: a refactoring that is
+    meant to change nothing shows here to the last bit.
+    """
+    h = hashlib.sha256()
+    for name in ("t", "z", "z_meas", "z_d", "omega", "omega_meas", "voltage", "voltage_cmd"):
+        h.update(np.ascontiguousarray(getattr(res, name), dtype=np.float64).tobytes())
+    for name in sorted(res.estimates):
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(res.estimates[name], dtype=np.float64).tobytes())
+    return h.hexdigest()[:16]
 
 
 def lifted_wheel_range(platforms):
