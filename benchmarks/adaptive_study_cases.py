@@ -6,8 +6,12 @@ A job is ``(scenario, kind, preset, overrides, realism, rate, duration)``;
 `benchmarks/adaptive_study_page.py` writes their page.
 """
 
-from omni_polar_control.core.adaptation_options import AdaptationRule, EstimateWindup, Leakage
 from omni_polar_control.core.controllers import ControllerKind, Preset
+from omni_polar_control.core.paper.adaptation_options import (
+    AdaptationRule,
+    EstimateWindup,
+    Leakage,
+)
 from omni_polar_control.sim.scenarios import SCENARIOS
 
 A, R, PI = ControllerKind.ADAPTIVE, ControllerKind.ROBUST, ControllerKind.CARTESIAN_PI

@@ -12,7 +12,7 @@ encoders, the practical preset, 30 s with errors from 10 s on, 100 Hz) with
 command delays of 0.5 and 2 ms (sub-period, as sample-triggered) and one
 period (as free-running), and the law at ``delay_periods`` 0 and 1, and
 prints the true position RMS error of each: the figures behind the node's
-default (`omni_polar_control.core.platform_params.delay_periods_for`).
+default (`omni_polar_control.core.params.platform_params.delay_periods_for`).
 ``--doc`` writes the table into section `SECTION` of docs/results.md.
 """
 
@@ -36,7 +36,7 @@ def run(scenario, delay, law_delay):
     from plant_runs import controller_config, nominal_platform
 
     from omni_polar_control.core.controllers import ControllerKind, make_controller
-    from omni_polar_control.core.platform_law import platform_config
+    from omni_polar_control.core.platform.law import platform_config
     from omni_polar_control.plants.base import PlantKind
     from omni_polar_control.sim.options import SimOptions
     from omni_polar_control.sim.scenarios import SCENARIOS as ALL

@@ -28,9 +28,9 @@ import numpy as np
 import yaml
 
 from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
-from omni_polar_control.core.excitation import ExcitationConfig
-from omni_polar_control.core.identification_output import yaml_text
-from omni_polar_control.core.identification_result import identify
+from omni_polar_control.core.identification.excitation import ExcitationConfig
+from omni_polar_control.core.identification.output import yaml_text
+from omni_polar_control.core.identification.result import identify
 from omni_polar_control.plants.base import PlantKind
 from omni_polar_control.plants.rigid_body import RigidBodyPlant
 from omni_polar_control.sim.excite_run import (

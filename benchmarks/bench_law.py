@@ -37,13 +37,13 @@ import numpy as np
 
 import omni_polar_control
 from omni_polar_control.core import kinematics as km
-from omni_polar_control.core import law
 from omni_polar_control.core.controllers import (
     ControllerConfig,
     ControllerKind,
     Preset,
     make_controller,
 )
+from omni_polar_control.core.paper import law
 from omni_polar_control.core.types import Measurement, ReferenceSample
 
 REPO = pathlib.Path(__file__).resolve().parents[1]

@@ -51,7 +51,7 @@ START_OFFSET = (0.003, 0.01, 0.02)
 
 def hold_scenario(duration_s, settle_s):
     """Return a regulation `Scenario` that starts on its goal."""
-    from omni_polar_control.core.references import RegulationReference
+    from omni_polar_control.core.reference.references import RegulationReference
     from omni_polar_control.core.types import ReferenceKind
     from omni_polar_control.sim.scenarios import ROBOT_VOLTAGE, Scenario
 

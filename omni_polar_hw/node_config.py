@@ -1,14 +1,14 @@
 """The hardware node's parameter table and what it builds, free of ROS.
 
 `PARAMETERS` is the one table, rows of the shared
-`omni_polar_control.core.param_table.Param` (name, default, description, unit,
+`omni_polar_control.core.params.param_table.Param` (name, default, description, unit,
 range, choices). The node declares each with the ParameterDescriptor made
 from it and checks run-time changes with it; `build` turns
 a ``{name: value}`` dict into the configured objects (and raises
 `ParameterError` naming the parameter), so the mapping is tested without
 ROS. Register offsets are plain integers (ROS parameters have no hex).
 
-The robot description (`omni_polar_control.core.robot_description.ROBOT`:
+The robot description (`omni_polar_control.core.params.robot_description.ROBOT`:
 geometry, encoder resolution, drives) is part of the table, as in every
 node. The sim backend's plant truth (``sim.alpha``, ``sim.beta``,
 ``sim.wheel_radius``, ``sim.wheel_base``) defaults to -1, meaning "the robot
@@ -21,8 +21,12 @@ from dataclasses import dataclass, field
 
 from omni_polar_control.core.errors import ParameterError
 from omni_polar_control.core.kinematics import Geometry
-from omni_polar_control.core.param_table import Param
-from omni_polar_control.core.robot_description import PLATFORM_FIELDS, ROBOT, platform_fields
+from omni_polar_control.core.params.param_table import Param
+from omni_polar_control.core.params.robot_description import (
+    PLATFORM_FIELDS,
+    ROBOT,
+    platform_fields,
+)
 from omni_polar_control.core.sampling import SYNC_CHOICES, SyncMode
 from omni_polar_control.nodes.realtime import NAMES as REALTIME_NAMES
 from omni_polar_control.nodes.realtime import REALTIME

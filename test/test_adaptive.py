@@ -7,16 +7,20 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from omni_polar_control.core import law_engine
-from omni_polar_control.core.adaptation import (
+from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
+from omni_polar_control.core.paper import law_engine
+from omni_polar_control.core.paper.adaptation import (
     Estimates,
     adaptation_update,
     discrete_rule,
     gradient_rule,
     regressors,
 )
-from omni_polar_control.core.adaptation_options import AdaptationRule, EstimateWindup, Leakage
-from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
+from omni_polar_control.core.paper.adaptation_options import (
+    AdaptationRule,
+    EstimateWindup,
+    Leakage,
+)
 from omni_polar_control.plants.motor import MotorParams
 from omni_polar_control.sim.scenarios import SCENARIOS
 from omni_polar_control.sim.simulate import SimOptions, simulate

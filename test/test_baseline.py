@@ -1,4 +1,4 @@
-"""Tests of the Cartesian PI baseline (omni_polar_control.core.baseline)."""
+"""Tests of the Cartesian PI baseline (omni_polar_control.core.control.baseline)."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from omni_polar_control.core import kinematics as km
-from omni_polar_control.core.baseline import CartesianPIController, cartesian_reference
+from omni_polar_control.core.control.baseline import CartesianPIController, cartesian_reference
 from omni_polar_control.core.controllers import (
     ControllerConfig,
     ControllerKind,

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from omni_polar_control.core import kinematics as km
-from omni_polar_control.core import law
+from omni_polar_control.core.control.limits import quintic_weight, soft_start
 from omni_polar_control.core.controllers import (
     ControllerConfig,
     ControllerKind,
@@ -19,8 +19,8 @@ from omni_polar_control.core.controllers import (
     robustness_check,
 )
 from omni_polar_control.core.errors import ParameterError
-from omni_polar_control.core.limits import quintic_weight, soft_start
-from omni_polar_control.core.platform_config import PlatformLawConfig
+from omni_polar_control.core.paper import law
+from omni_polar_control.core.platform.config import PlatformLawConfig
 from omni_polar_control.core.types import LimitFlags, Measurement, ReferenceKind, ReferenceSample
 
 PAPER = ControllerConfig.preset(Preset.PAPER)
@@ -393,7 +393,7 @@ def test_practical_controllers_converge_on_circle(kind, tol):
 @given(st.lists(st.lists(st.one_of(huge, st.sampled_from([math.nan, math.inf, -math.inf])),
                          min_size=3, max_size=3), min_size=1, max_size=4))
 def test_all_finite_agrees_with_an_element_test_on_the_safe_side(vectors):
-    from omni_polar_control.core.limits import all_finite
+    from omni_polar_control.core.control.limits import all_finite
 
     arrays = [np.array(v) for v in vectors]
     exact = all(np.all(np.isfinite(a)) for a in arrays)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from omni_polar_control.core.errors import ExpressionError, ParameterError
-from omni_polar_control.core.expression import parse_curve
-from omni_polar_control.core.expression_parser import MAX_DEPTH, MAX_LENGTH
+from omni_polar_control.core.reference.expression import parse_curve
+from omni_polar_control.core.reference.expression_parser import MAX_DEPTH, MAX_LENGTH
 
 CURVES = [
     "r = 5*cos(phi/3) + 6",

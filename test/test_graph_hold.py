@@ -25,7 +25,7 @@ HOLD = 3.0
 HOLD_BY_CASE = {"estop": 5.0}
 # The goal. The robot coasts 30-60 mm past the point where the reference waits; resumed
 # there, the reference lay behind it and the reversal asked 10-13.6 V. Rejoining the path
-# where the robot stands (trajectory_node, core.rejoin): 7-10.1 V in bench_recovery quiet,
+# where it stands (trajectory_node, core.reference.rejoin): 7-10.1 V in bench_recovery quiet,
 # 6.9-9.7 V with two busy loops on both cores (7.0-9.3 V in this file so), the rest being
 # the start from rest against friction plus load stalls of 60-80 ms: a margin of ~2 V.
 U_MAX = 12.0

@@ -43,8 +43,8 @@ DURATION_S, SETTLE_S = 12.0, 6.0
 def test_one_law_step_per_reading_and_the_offline_run_agrees(tmp_path):
     from omni_polar_control.cli.report import read_bag, run_from_bag, sample_clock
     from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
-    from omni_polar_control.core.platform_law import platform_config
-    from omni_polar_control.core.platform_params import delay_periods_for
+    from omni_polar_control.core.params.platform_params import delay_periods_for
+    from omni_polar_control.core.platform.law import platform_config
     from omni_polar_control.core.sampling import SyncMode
     from omni_polar_control.plants.base import PlantKind
     from omni_polar_control.plants.eq11 import Friction

@@ -18,11 +18,14 @@ import numpy as np
 import pytest
 import yaml
 
-from omni_polar_control.core.excitation import ExcitationConfig, ExcitationController
-from omni_polar_control.core.identification import Recording, RecordingError, check_recording
-from omni_polar_control.core.identification_models import FrictionModel
-from omni_polar_control.core.identification_output import yaml_text
-from omni_polar_control.core.identification_result import identify
+from omni_polar_control.core.identification.excitation import (
+    ExcitationConfig,
+    ExcitationController,
+)
+from omni_polar_control.core.identification.fit import Recording, RecordingError, check_recording
+from omni_polar_control.core.identification.models import FrictionModel
+from omni_polar_control.core.identification.output import yaml_text
+from omni_polar_control.core.identification.result import identify
 from omni_polar_control.core.kinematics import Geometry, p_matrix
 from omni_polar_control.core.types import Measurement
 from omni_polar_control.plants.eq11 import Eq11Config, Eq11Plant, Friction

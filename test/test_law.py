@@ -1,4 +1,4 @@
-"""Tests of omni_polar_control.core.law (Eqs. 14, 20, 21, 22, 26, 33, 34)."""
+"""Tests of omni_polar_control.core.paper.law (Eqs. 14, 20, 21, 22, 26, 33, 34)."""
 
 import dataclasses
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from omni_polar_control.core import kinematics as km
-from omni_polar_control.core import law, law_engine
+from omni_polar_control.core.paper import law, law_engine
 
 L, R = 0.23, 0.0508
 KP = np.array([7.5, 6.0, 5.0])

@@ -5,6 +5,11 @@ The layer of a module is its folder: ``omni_polar_control/<layer>/...``;
 a lower one, never a higher one; the module graph has no circle; nothing under
 ``core``, ``plants`` or ``sim`` imports rclpy or a message package; matplotlib
 only inside functions (the drawing ones), never at a module's top.
+
+Inside ``core`` the same rule holds between its units (``core/__init__.py``):
+the foundation modules, then ``control``, then ``paper`` / ``platform`` /
+``reference`` (which never import each other), ``params``,
+``identification``, and the factory at the top.
 """
 
 import ast
@@ -29,6 +34,42 @@ def module_name(path):
     if parts[-1] == "__init__":
         parts.pop()
     return ".".join(parts)
+
+
+#: Unit of the core -> its rank; a module imports its own unit or a lower rank.
+CORE_UNITS = {"foundation": 0, "control": 1, "paper": 2, "platform": 2, "reference": 2,
+              "params": 3, "identification": 4, "top": 5}
+FOUNDATION = {"errors", "types", "kinematics", "odometry", "sampling"}
+TOP = {"presets", "controllers"}
+
+
+def core_unit(module):
+    """Return the core unit of ``module`` (None outside the core or for the package itself)."""
+    parts = module.split(".")
+    if parts[:2] != ["omni_polar_control", "core"] or len(parts) < 3:
+        return None
+    head = parts[2]
+    if head in FOUNDATION:
+        return "foundation"
+    if head in TOP:
+        return "top"
+    return head
+
+
+def core_violations(edges):
+    """Return the imports inside the core that go up or sideways between its units."""
+    bad = []
+    for mod, targets in edges.items():
+        src = core_unit(mod)
+        if src is None:
+            continue
+        for target, line in targets:
+            dst = core_unit(target)
+            if dst is None or dst == src:
+                continue
+            if CORE_UNITS[dst] >= CORE_UNITS[src]:
+                bad.append(f"{mod}:{line} ({src}) imports {target} ({dst})")
+    return bad
 
 
 def layer_of(module):
@@ -105,6 +146,24 @@ def test_no_upward_import():
             if RANK[dst] > RANK[src] or (src == "nodes" and dst == "hw"):
                 bad.append(f"{mod}:{line} ({src}) imports {target} ({dst})")
     assert bad == [], "\n".join(bad)
+
+
+def test_core_units_import_downward_only():
+    mods, edges = project_edges()
+    units = {core_unit(m) for m in mods} - {None}
+    assert units <= set(CORE_UNITS), units - set(CORE_UNITS)
+    assert core_violations(edges) == []
+
+
+def test_the_core_check_sees_a_sideways_and_an_upward_import():
+    # paper and platform share a rank: one importing the other is refused, as
+    # is identification reaching up to the factory; a downward import passes.
+    edges = {"omni_polar_control.core.paper.law": {("omni_polar_control.core.platform.model", 3)},
+             "omni_polar_control.core.identification.fit": {
+                 ("omni_polar_control.core.controllers", 5),
+                 ("omni_polar_control.core.kinematics", 6)}}
+    bad = core_violations(edges)
+    assert len(bad) == 2 and "platform.model" in bad[0] and "controllers" in bad[1]
 
 
 def test_no_import_circle():

@@ -1,6 +1,6 @@
 """The platform controller (core.platform_*): input map, rest, quantisation, freeze, a win.
 
-Notation of ``omni_polar_control/core/platform_model.py``: ``M_w`` the
+Notation of ``omni_polar_control/core/platform/model.py``: ``M_w`` the
 wheel-space inertia, ``g = N k_t / R_a`` the drive's torque per volt.
 """
 
@@ -10,7 +10,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from omni_polar_control.core import robot_description
 from omni_polar_control.core.controllers import (
     ControllerConfig,
     ControllerKind,
@@ -19,11 +18,12 @@ from omni_polar_control.core.controllers import (
 )
 from omni_polar_control.core.errors import ParameterError
 from omni_polar_control.core.kinematics import Geometry
-from omni_polar_control.core.platform_adaptation import ParameterEstimator
-from omni_polar_control.core.platform_config import PlatformLawConfig
-from omni_polar_control.core.platform_model import InputMap, PlatformModel, modal_inertias
-from omni_polar_control.core.platform_observer import observer_gains
-from omni_polar_control.core.platform_speed import PathSpeed
+from omni_polar_control.core.params import robot_description
+from omni_polar_control.core.platform.adaptation import ParameterEstimator
+from omni_polar_control.core.platform.config import PlatformLawConfig
+from omni_polar_control.core.platform.model import InputMap, PlatformModel, modal_inertias
+from omni_polar_control.core.platform.observer import observer_gains
+from omni_polar_control.core.platform.speed import PathSpeed
 from omni_polar_control.core.types import LimitFlags, Measurement, ReferenceKind, ReferenceSample
 from omni_polar_control.plants.base import PlantKind
 from omni_polar_control.plants.platform import PlatformParams
@@ -48,7 +48,7 @@ def hold_ref(z, t):
 def test_model_defaults_are_the_platform_and_the_robot_description():
     # One description of the robot: the controller's model, the plants' platform and the
     # core's dataclass are the same class.
-    from omni_polar_control.core.platform_description import PlatformParams as Core
+    from omni_polar_control.core.platform.description import PlatformParams as Core
 
     assert PlatformModel is Core and PlatformParams is Core
     # The controller's nominal platform is the plants' default one, field by field.
@@ -256,7 +256,7 @@ def test_soft_start_stretches_for_a_long_way_and_flags():
 
 
 def test_node_parameter_table_gives_the_defaults_and_reconfigures_in_place():
-    from omni_polar_control.core.platform_params import NAMES, PARAMS, config_from_values
+    from omni_polar_control.core.params.platform_params import NAMES, PARAMS, config_from_values
     from omni_polar_control.core.sampling import SyncMode
 
     values = {p.name: p.default for p in PARAMS}
@@ -290,12 +290,12 @@ def test_shipped_configs_give_the_node_the_law_the_offline_runs_use(node_file):
 
     import yaml
 
-    from omni_polar_control.core.platform_law import platform_config
-    from omni_polar_control.core.platform_params import (
+    from omni_polar_control.core.params.platform_params import (
         PARAMS,
         config_from_values,
         delay_periods_for,
     )
+    from omni_polar_control.core.platform.law import platform_config
     from omni_polar_control.core.sampling import SyncMode
 
     config = pathlib.Path(__file__).resolve().parents[1] / "config"

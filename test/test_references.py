@@ -5,10 +5,20 @@ import math
 import numpy as np
 import pytest
 
-from omni_polar_control.core.curves import circle, curve_from_text, ellipse, limacon, rose
 from omni_polar_control.core.errors import ParameterError
-from omni_polar_control.core.feasibility import exceeds_wheel_limit, peak_speed, peak_wheel_speed
-from omni_polar_control.core.references import (
+from omni_polar_control.core.reference.curves import (
+    circle,
+    curve_from_text,
+    ellipse,
+    limacon,
+    rose,
+)
+from omni_polar_control.core.reference.feasibility import (
+    exceeds_wheel_limit,
+    peak_speed,
+    peak_wheel_speed,
+)
+from omni_polar_control.core.reference.references import (
     PathFollowingReference,
     RegulationReference,
     ThetaMode,

@@ -1,19 +1,19 @@
-"""A held reference rejoins its path where the robot coasted to (core/rejoin.py)."""
+"""A held reference rejoins its path where the robot coasted to (core/reference/rejoin.py)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from omni_polar_control.core.curves import ellipse, limacon
 from omni_polar_control.core.errors import ParameterError
-from omni_polar_control.core.references import (
+from omni_polar_control.core.reference.curves import ellipse, limacon
+from omni_polar_control.core.reference.references import (
     PathFollowingReference,
     RegulationReference,
     TrackingReference,
 )
-from omni_polar_control.core.rejoin import first_minimum, rejoin
-from omni_polar_control.core.start_ramp import StartRamp
+from omni_polar_control.core.reference.rejoin import first_minimum, rejoin
+from omni_polar_control.core.reference.start_ramp import StartRamp
 
 # The robot ellipse (r1 = 0.2 m, r2 = 0.3 m, phi_d' = 0.2 rad/s): 0.04-0.06 m/s on the path.
 ELLIPSE = ellipse(0.2, 0.3)

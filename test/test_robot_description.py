@@ -18,8 +18,8 @@ from omni_polar_control.cli.bringup_args import (
     params_file_args,
     parse_args,
 )
-from omni_polar_control.core import robot_description as rd
 from omni_polar_control.core.errors import ParameterError
+from omni_polar_control.core.params import robot_description as rd
 from omni_polar_control.plants.platform import PlatformParams
 from omni_polar_hw.node_config import PARAMETERS, build
 

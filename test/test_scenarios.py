@@ -6,8 +6,12 @@ import numpy as np
 import pytest
 
 from omni_polar_control.core.errors import ExpressionError, ParameterError
-from omni_polar_control.core.feasibility import peak_speed
-from omni_polar_control.core.references import PathFollowingReference, ThetaMode, TrackingReference
+from omni_polar_control.core.reference.feasibility import peak_speed
+from omni_polar_control.core.reference.references import (
+    PathFollowingReference,
+    ThetaMode,
+    TrackingReference,
+)
 from omni_polar_control.core.types import ReferenceKind
 from omni_polar_control.sim.scenarios import SCENARIOS, get_scenario, scenario_from_curve
 

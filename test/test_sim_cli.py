@@ -70,7 +70,7 @@ def test_platform_law_predicts_over_the_whole_periods_the_run_delays(monkeypatch
     # At 100 Hz: no delay or 2 ms is within the period (0); --delay is one period; 25 ms is
     # two whole periods and a half (2), as the node's law follows its sync mode's delay.
     import omni_polar_control.sim.simulate as simulate_module
-    from omni_polar_control.core.platform_law import platform_config
+    from omni_polar_control.core.platform.law import platform_config
 
     seen = []
     real = simulate_module.simulate

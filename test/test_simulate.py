@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
-from omni_polar_control.core.curves import circle, limacon
 from omni_polar_control.core.errors import ParameterError
 from omni_polar_control.core.kinematics import Geometry
 from omni_polar_control.core.odometry import DeadReckoning
+from omni_polar_control.core.reference.curves import circle, limacon
 from omni_polar_control.core.types import ControlOutput, LimitFlags, ReferenceKind
 from omni_polar_control.plants.motor import MotorParams
 from omni_polar_control.sim.analysis import SimResult, metrics

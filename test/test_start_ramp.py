@@ -1,4 +1,4 @@
-"""The start ramp: a reference that starts from rest (start_ramp.py)."""
+"""The start ramp: a reference that starts from rest (reference/start_ramp.py)."""
 
 import math
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
-from omni_polar_control.core.curves import rose
 from omni_polar_control.core.errors import ParameterError
-from omni_polar_control.core.references import PathFollowingReference, TrackingReference
-from omni_polar_control.core.start_ramp import StartRamp, ramp_time
+from omni_polar_control.core.reference.curves import rose
+from omni_polar_control.core.reference.references import PathFollowingReference, TrackingReference
+from omni_polar_control.core.reference.start_ramp import StartRamp, ramp_time
 from omni_polar_control.sim.scenarios import SCENARIOS
 from omni_polar_control.sim.simulate import SimOptions, simulate
 

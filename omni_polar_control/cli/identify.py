@@ -3,7 +3,7 @@
 ``identify BAG --out params.yaml`` reads ``wheel_states`` (stamps, wheel
 angles from the counts, applied volts, the switching latency, faults) and,
 if recorded, ``excitation`` (the injected part of each command), fits the
-models of `omni_polar_control.core.identification_result.identify`, and
+models of `omni_polar_control.core.identification.result.identify`, and
 writes next to ``params.yaml``: ``params.json`` (every estimate with its
 95 % interval, the lumped matrices, the fit quality, the warnings) and
 ``params_validation.png`` (measured against simulated wheel speeds on the
@@ -26,11 +26,11 @@ import sys
 
 import numpy as np
 
-from omni_polar_control.core import robot_description
-from omni_polar_control.core.identification import Recording, RecordingError
-from omni_polar_control.core.identification_body import MotorConstants
-from omni_polar_control.core.identification_output import summary_lines, to_dict, yaml_text
-from omni_polar_control.core.identification_result import identify
+from omni_polar_control.core.identification.body import MotorConstants
+from omni_polar_control.core.identification.fit import Recording, RecordingError
+from omni_polar_control.core.identification.output import summary_lines, to_dict, yaml_text
+from omni_polar_control.core.identification.result import identify
+from omni_polar_control.core.params import robot_description
 
 WHEEL_STATE = "omni_polar_msgs/msg/WheelState"
 VOLTAGES = "omni_polar_msgs/msg/WheelVoltages"

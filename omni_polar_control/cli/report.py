@@ -32,7 +32,7 @@ import sys
 import numpy as np
 
 from omni_polar_control.core.kinematics import cartesian_to_polar
-from omni_polar_control.core.references import carry
+from omni_polar_control.core.reference.references import carry
 from omni_polar_control.core.types import ReferenceKind
 from omni_polar_control.sim.analysis import SimResult
 from omni_polar_control.sim.run_files import (
@@ -102,7 +102,7 @@ def reference_at(msg, t_msg, t):
 
 def curve_of(name):
     """Return the curve a reference name stands for (a scenario or ``r = ...``), or None."""
-    from omni_polar_control.core.curves import curve_from_text
+    from omni_polar_control.core.reference.curves import curve_from_text
     from omni_polar_control.sim.scenarios import SCENARIOS
 
     if name in SCENARIOS:

@@ -2,14 +2,14 @@
 
 Each controller has ``reset(measurement)`` and ``step(measurement, reference,
 dt) -> ControlOutput``. The shared machinery (soft start, input/output guards,
-the limit rules and ``speed_scale``) is in `omni_polar_control.core.limits`; the
+the limit rules and ``speed_scale``) is in `omni_polar_control.core.control.limits`; the
 configuration and presets in `omni_polar_control.core.presets`; the estimate
-update in `omni_polar_control.core.adaptation`.
+update in `omni_polar_control.core.paper.adaptation`.
 
 Per step of a polar controller:
 
 1. soft start of the reference (``SOFT_START`` while blending);
-2. the law (`omni_polar_control.core.law_engine.evaluate`) with the small-r guard
+2. the law (`omni_polar_control.core.paper.law_engine.evaluate`) with the small-r guard
    (``T``, ``T^-1`` and their rates at ``max(r, r_min)``, ``SMALL_R_GUARD``
    when ``r < r_min``; so ``phi'`` is estimated as if ``r = r_min`` and the
    ``1/r`` terms stay bounded by ``1/r_min``)
@@ -27,15 +27,15 @@ Per step of a polar controller:
 
 import math
 
-from omni_polar_control.core.adaptation import Estimates, adaptation_update
-from omni_polar_control.core.adaptation_options import AdaptationRule  # noqa: F401
-from omni_polar_control.core.baseline import CartesianPIController
+from omni_polar_control.core.control.baseline import CartesianPIController
+from omni_polar_control.core.control.limits import ControllerBase, uniform_factor
 from omni_polar_control.core.errors import ParameterError
-from omni_polar_control.core.law_engine import evaluate
-from omni_polar_control.core.limits import ControllerBase, uniform_factor
-from omni_polar_control.core.platform_law import PlatformController
+from omni_polar_control.core.paper.adaptation import Estimates, adaptation_update
+from omni_polar_control.core.paper.adaptation_options import AdaptationRule  # noqa: F401
+from omni_polar_control.core.paper.law_engine import evaluate
+from omni_polar_control.core.paper.robustness import RobustnessReport, robustness_check  # noqa: F401
+from omni_polar_control.core.platform.law import PlatformController
 from omni_polar_control.core.presets import ControllerConfig, Preset  # noqa: F401
-from omni_polar_control.core.robustness import RobustnessReport, robustness_check  # noqa: F401
 from omni_polar_control.core.types import ControllerKind, LimitFlags, ReferenceKind
 
 # Re-exported (F401 above): this module is the contract's home for these names.

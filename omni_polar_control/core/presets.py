@@ -14,18 +14,22 @@
   5 cm, a smoothed path slowdown (0.1 s) with 20 % voltage headroom.
 
 The options of the estimate update are in
-`omni_polar_control.core.adaptation_options`; Theorem 1's condition
-``k2 >= k_max / alpha`` is checked by `omni_polar_control.core.robustness`.
+`omni_polar_control.core.paper.adaptation_options`; Theorem 1's condition
+``k2 >= k_max / alpha`` is checked by `omni_polar_control.core.paper.robustness`.
 """
 
 import enum
 import math
 from dataclasses import dataclass, field, fields, replace
 
-from omni_polar_control.core.adaptation_options import AdaptationRule, EstimateWindup, Leakage
 from omni_polar_control.core.errors import ParameterError, require_finite, require_range
 from omni_polar_control.core.kinematics import Geometry
-from omni_polar_control.core.platform_config import PlatformLawConfig
+from omni_polar_control.core.paper.adaptation_options import (
+    AdaptationRule,
+    EstimateWindup,
+    Leakage,
+)
+from omni_polar_control.core.platform.config import PlatformLawConfig
 
 
 class Preset(enum.Enum):
@@ -59,7 +63,7 @@ class ControllerConfig:
     alpha_hat_initial, beta_hat_initial : float or None
         Initial estimates of the adaptive law; None means the nominal value.
     adaptation_rule : AdaptationRule
-        Update of the estimates (see `omni_polar_control.core.adaptation`).
+        Update of the estimates (see `omni_polar_control.core.paper.adaptation`).
     lambda_f : float
         Gain of the third estimate ``f_hat`` (the constant part of ``f``, the
         same on every wheel) [rad/s^3 ...], >= 0; 0 = not estimated (the paper).
@@ -103,7 +107,7 @@ class ControllerConfig:
         (1 = slow down only once saturated).
     speed_scale_time_constant : float
         [s] >= 0: first-order lag on the published ``speed_scale`` (see
-        `omni_polar_control.core.limits`); 0 = the raw factor.
+        `omni_polar_control.core.control.limits`); 0 = the raw factor.
     soft_start_time_s : float
         [s] >= 0: the reference is blended from the pose measured at reset to
         the real reference over this time (0 = off).

@@ -187,4 +187,4 @@ class ControllerKind(enum.Enum):
     ROBUST = "robust"
     ADAPTIVE = "adaptive"
     CARTESIAN_PI = "cartesian_pi"
-    PLATFORM = "platform"  # the rigid-body model-based law (core.platform_law)
+    PLATFORM = "platform"  # the rigid-body model-based law (core.platform.law)

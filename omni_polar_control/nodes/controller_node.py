@@ -58,8 +58,8 @@ validated twice (range table, then ``ControllerConfig.validate``) and
 refused with the reason. The robot description (`robot.*`, shared by every
 node: geometry, drives), controller kind, preset and rate are read-only;
 ``alpha_nominal`` and ``beta_nominal`` start at ``robot.drive.*``.
-``controller: platform`` (`omni_polar_control.core.platform_law`) also has
-the ``platform.*`` parameters (`omni_polar_control.core.platform_params`)
+``controller: platform`` (`omni_polar_control.core.platform.law`) also has
+the ``platform.*`` parameters (`omni_polar_control.core.params.platform_params`)
 and takes its nominal body, wheels, drives and friction from ``robot.*``.
 """
 
@@ -72,7 +72,6 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
-from omni_polar_control.core import excitation, platform_params, robot_description
 from omni_polar_control.core.controllers import (
     ControllerConfig,
     ControllerKind,
@@ -80,8 +79,10 @@ from omni_polar_control.core.controllers import (
     make_controller,
 )
 from omni_polar_control.core.errors import OmniPolarError
-from omni_polar_control.core.platform_model import PlatformModel
-from omni_polar_control.core.references import carry
+from omni_polar_control.core.identification.fit import excitation
+from omni_polar_control.core.params import platform_params, robot_description
+from omni_polar_control.core.platform.model import PlatformModel
+from omni_polar_control.core.reference.references import carry
 from omni_polar_control.core.sampling import SYNC_CHOICES, SampleClock, SamplePairer, SyncMode
 from omni_polar_control.core.types import (
     HoldReason,
@@ -105,7 +106,7 @@ from omni_polar_msgs.msg import (
 EXCITE = excitation.ExcitationController.kind_name
 FIXED = (
     Param("controller", "adaptive", "control law; excite: the identification signal on a "
-          "weak hold (excite.*, core.excitation)", "-", read_only=True,
+          "weak hold (excite.*, core.identification.excitation)", "-", read_only=True,
           choices=tuple(k.value for k in ControllerKind) + (EXCITE,)),
     Param("preset", "practical", "paper (as printed) or practical (limits, guards)", "-",
           read_only=True, choices=tuple(p.name.lower() for p in Preset)),

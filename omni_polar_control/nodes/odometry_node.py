@@ -28,9 +28,9 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 
-from omni_polar_control.core import robot_description
 from omni_polar_control.core.errors import require_finite
 from omni_polar_control.core.odometry import DeadReckoning
+from omni_polar_control.core.params import robot_description
 from omni_polar_control.nodes import conversions as conv
 from omni_polar_control.nodes import realtime, wire
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all

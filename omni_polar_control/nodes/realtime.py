@@ -44,7 +44,7 @@ import struct
 import threading
 
 from omni_polar_control.core.errors import ParameterError
-from omni_polar_control.core.param_table import Param
+from omni_polar_control.core.params.param_table import Param
 
 #: The executor of a node's loop: also a row of the nodes off the critical path.
 EXECUTOR = Param("executor", "events", "events: rclpy's EventsExecutor (about 0.3 ms less "

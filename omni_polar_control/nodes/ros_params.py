@@ -8,7 +8,7 @@ read-only changes with a reason that names the parameter and the value.
 
 from rcl_interfaces.msg import SetParametersResult
 
-from omni_polar_control.core.param_table import Param
+from omni_polar_control.core.params.param_table import Param
 
 __all__ = ["Param", "check_update", "declare_all"]
 

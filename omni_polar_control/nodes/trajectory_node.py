@@ -22,7 +22,7 @@ again the reference resumes by itself, from rest (``start_ramp_s``), while the
 controller soft-starts from the pose the robot then has. With the drives off the
 robot coasts on past the held point (30-60 mm on the robot ellipse), so the
 reference first rejoins its path at the point nearest the robot's pose (the
-pose each ``controller_state`` carries; `omni_polar_control.core.rejoin`), no
+pose each ``controller_state`` carries; `omni_polar_control.core.reference.rejoin`), no
 further on than it would have gone without the hold: resumed behind the robot,
 the soft start pulled it back and the reversal asked for 10-13.6 V. After an e-stop,
 ``resume_after_estop: wait_for_start`` (default) leaves it PAUSED until
@@ -40,7 +40,7 @@ Path following reads ``speed_scale`` from ``controller_state``: the path
 parameter advances only as fast as the wheels allow.
 
 With ``start_ramp_s > 0`` the reference starts from rest at each start,
-restart and resume after a pause (`omni_polar_control.core.start_ramp`): its own
+restart and resume after a pause (`omni_polar_control.core.reference.start_ramp`): its own
 time accelerates over that many seconds, so the robot is never asked to
 outrun it. Each ramp costs ``start_ramp_s / 2`` of reference time.
 """
@@ -55,17 +55,17 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from omni_polar_control.core import robot_description
-from omni_polar_control.core.curves import curve_from_text
 from omni_polar_control.core.errors import OmniPolarError
-from omni_polar_control.core.references import (
+from omni_polar_control.core.params import robot_description
+from omni_polar_control.core.reference.curves import curve_from_text
+from omni_polar_control.core.reference.references import (
     PathFollowingReference,
     RegulationReference,
     ThetaMode,
     TrackingReference,
 )
-from omni_polar_control.core.rejoin import rejoin
-from omni_polar_control.core.start_ramp import StartRamp
+from omni_polar_control.core.reference.rejoin import rejoin
+from omni_polar_control.core.reference.start_ramp import StartRamp
 from omni_polar_control.core.types import ReferenceKind, ReferenceSample
 from omni_polar_control.nodes import conversions as conv
 from omni_polar_control.nodes import realtime

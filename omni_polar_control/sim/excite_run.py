@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
-from omni_polar_control.core.excitation import ExcitationController
-from omni_polar_control.core.identification import Recording
-from omni_polar_control.core.identification_body import MotorConstants
+from omni_polar_control.core.identification.body import MotorConstants
+from omni_polar_control.core.identification.excitation import ExcitationController
+from omni_polar_control.core.identification.fit import Recording
 from omni_polar_control.core.kinematics import cartesian_to_polar, p_matrix
 from omni_polar_control.core.types import Measurement
 from omni_polar_control.plants.platform import PlatformParams
@@ -33,7 +33,7 @@ def run_excitation(plant, config, geometry, duration_s=None, rate_hz=100.0,
     ----------
     plant : omni_polar_control.plants.base.Plant
         At rest at its start pose.
-    config : omni_polar_control.core.excitation.ExcitationConfig
+    config : omni_polar_control.core.identification.excitation.ExcitationConfig
     geometry : Geometry
         The robot description's L, R (odometry and the hold use them).
     duration_s : float or None

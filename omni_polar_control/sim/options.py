@@ -107,7 +107,7 @@ class SimOptions:
         `OMEGA_BOUND` or becomes non-finite.
     start_ramp_s : float
         Start the reference from rest over this time [s]
-        (`omni_polar_control.core.start_ramp.StartRamp`); 0 = as the scenario
+        (`omni_polar_control.core.reference.start_ramp.StartRamp`); 0 = as the scenario
         defines it (the paper's runs).
     plant_kind : PlantKind
         The plant model of scenarios that do not name one (default EQ11).

@@ -15,9 +15,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from omni_polar_control.core.curves import curve_from_text, ellipse, limacon, rose
 from omni_polar_control.core.errors import ParameterError, require_range
-from omni_polar_control.core.references import PathFollowingReference, ThetaMode, TrackingReference
+from omni_polar_control.core.reference.curves import curve_from_text, ellipse, limacon, rose
+from omni_polar_control.core.reference.references import (
+    PathFollowingReference,
+    ThetaMode,
+    TrackingReference,
+)
 from omni_polar_control.core.types import ReferenceKind
 from omni_polar_control.plants.base import PlantKind
 from omni_polar_control.plants.motor import MotorParams, ParamSchedule

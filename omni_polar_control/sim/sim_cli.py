@@ -108,7 +108,7 @@ def _list_scenarios():
 
 
 def _scenario(args, parser):
-    from omni_polar_control.core.references import ThetaMode
+    from omni_polar_control.core.reference.references import ThetaMode
     from omni_polar_control.core.types import ReferenceKind
     from omni_polar_control.sim.scenarios import SCENARIOS, scenario_from_curve
 
@@ -190,7 +190,7 @@ def main(argv=None):
         # node's law over those its sync mode makes (platform_params.delay_periods_for).
         from dataclasses import replace
 
-        from omni_polar_control.core.platform_law import platform_config
+        from omni_polar_control.core.platform.law import platform_config
 
         whole = min(opts.delay_split(1.0 / sc.rate_hz)[0], 5)  # the law's range
         config = replace(config, platform=replace(platform_config(config), delay_periods=whole))

@@ -181,7 +181,7 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
 
     reference = scenario.make_reference()
     if opts.start_ramp_s > 0.0:
-        from omni_polar_control.core.start_ramp import StartRamp
+        from omni_polar_control.core.reference.start_ramp import StartRamp
 
         reference = StartRamp(reference, opts.start_ramp_s)
     path_following = scenario.kind is ReferenceKind.PATH_FOLLOWING

@@ -1,0 +1,15 @@
+"""References in polar coordinates: what the robot is asked to do.
+
+Modules
+-------
+curves, expression, expression_parser
+    Polar curves ``r = f(φ)`` with exact derivatives; user curves parsed safely.
+
+References
+----------
+    Tracking, path following and regulation references.
+feasibility
+    Whether the wheels can follow a reference (rim speeds, Eq. 8).
+start_ramp, rejoin
+    A start from rest, and rejoining a held reference where the robot stands.
+"""
