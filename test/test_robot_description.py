@@ -20,6 +20,7 @@ from omni_polar_control.cli.bringup_args import (
 )
 from omni_polar_control.core.errors import ParameterError
 from omni_polar_control.core.params import robot_description as rd
+from omni_polar_control.core.platform.description import VARIANT_FIELDS
 from omni_polar_control.plants.platform import PlatformParams
 from omni_polar_hw.node_config import PARAMETERS, build
 
@@ -88,8 +89,9 @@ def test_description_defaults_are_the_platform_model_defaults():
     alpha, beta = built.free_wheel_alpha_beta()
     assert alpha == pytest.approx(d["robot.drive.alpha_nominal"], rel=1e-12)
     assert beta == pytest.approx(d["robot.drive.beta_nominal"], rel=1e-12)
-    # Every PlatformParams field but geometry and the per-wheel spread is described.
-    fields = set(PlatformParams.__dataclass_fields__) - {"geometry", "wheel_spread"}
+    # Every PlatformParams field but geometry, the per-wheel spread and the variants is described.
+    fields = set(PlatformParams.__dataclass_fields__) - {"geometry", "wheel_spread",
+                                                         *VARIANT_FIELDS}
     assert set(rd.PLATFORM_FIELDS) == fields
 
 

@@ -2,7 +2,9 @@
 
 ``EQ11`` is always there (`omni_polar_control.plants.eq11`). The other two
 are imported only when asked for (the multibody one needs MuJoCo), with the
-constructor ``(params: PlatformParams, initial_pose=(0, 0, 0), seed=0)``.
+constructor ``(params: PlatformParams, initial_pose=(0, 0, 0), seed=0)``; a
+platform with backlash or a DAC offset comes wrapped in
+`omni_polar_control.plants.drivetrain.DriveTrain`.
 """
 
 from omni_polar_control.core.errors import ParameterError
@@ -61,10 +63,16 @@ def make_plant(kind, initial_pose=(0.0, 0.0, 0.0), seed=0, *, eq11=None, platfor
         if kind is PlantKind.RIGID_BODY:
             from omni_polar_control.plants.rigid_body import RigidBodyPlant
 
-            return RigidBodyPlant(params, initial_pose, seed)
-        from omni_polar_control.plants.mujoco_plant import MujocoPlant
+            plant = RigidBodyPlant(params, initial_pose, seed)
+        else:
+            from omni_polar_control.plants.mujoco_plant import MujocoPlant
 
-        return MujocoPlant(params, initial_pose, seed)
+            plant = MujocoPlant(params, initial_pose, seed)
     except ImportError as exc:
         raise ParameterError("plant", kind.value,
                              f"is not available: an import failed ({exc})") from None
+    if any(params.backlash) or any(params.dac_offset):
+        from omni_polar_control.plants.drivetrain import DriveTrain
+
+        return DriveTrain(plant)
+    return plant

@@ -28,7 +28,10 @@ the same reason the rows must cover the rim without gaps (a gap ``g`` takes
 `COVER_MARGIN` pitches if that is longer. What is left of the bumps: the
 facets of the mesh (a lever of < 0.1 mm, `LEMON_AXIAL`) and the contact
 stepping sideways between the rows at each roller (``±offset`` along the
-axle). Only rollers touch anything, and only the floor.
+axle). Only rollers touch anything, and only the floor. That is
+``RollerShape.LENS``; ``RollerShape.GAPPED`` makes each roller `ROLLER_GAP`
+shorter than the pitch, so the wheel bumps over a gap at every roller (a
+lever of ``ROLLER_GAP / 2``, ``W ROLLER_GAP / 2`` of torque at the edge).
 
 Mass. ``body_mass`` is the whole robot: each wheel assembly takes
 `WHEEL_MASS_SHARE` of it (hub and rollers), the chassis the rest, placed so
@@ -44,6 +47,7 @@ import math
 import numpy as np
 
 from omni_polar_control.core.errors import ParameterError
+from omni_polar_control.core.platform.description import RollerShape
 
 TIMESTEP = 0.001          # [s] model step; contacts' time constant is >= 2 of them
 COM_HEIGHT = 0.03         # [m] centre of mass above the axles (not in PlatformParams)
@@ -54,6 +58,7 @@ CONTACT_SOLREF = (0.004, 1.0)  # [s, -] contact time constant, damping ratio
 ROLLER_DAMPING_SHARE = 1e-3    # lateral drag at 1 m/s as a share of the weight
 ROLLER_ARMATURE_SHARE = 1e-3   # roller spin inertia as a share of body_mass r_mid^2
 COVER_MARGIN = 1.05       # rollers at least this times the pitch: no gaps around the rim
+ROLLER_GAP = 0.002        # [m] between neighbouring rollers of the gapped shape
 LEMON_AROUND = 64         # mesh vertices around a roller's axis
 LEMON_AXIAL = 96          # mesh rings along a roller
 LIFT_HEIGHT = 0.2         # [m] axle height of the fixed ("lifted") chassis
@@ -68,14 +73,18 @@ def roller_shape(params):
     """Return ``(half_length, r_mid, rho, offset)`` of a roller [m].
 
     ``half_length`` is half the roller's length: ``roller_length / 2``, or
-    more if the rollers would not cover the rim (`COVER_MARGIN`);
+    more if the rollers would not cover the rim (`COVER_MARGIN`); for the
+    gapped shape half of the pitch less `ROLLER_GAP`;
     ``r_mid`` the roller's radius at its middle, ``rho = R - r_mid`` the
     distance of its axis from the wheel axle and ``offset`` the distance of
     each row from the wheel's mid-plane along the axle.
     """
     r_big = params.geometry.R
     pitch = 2.0 * math.pi * r_big / int(params.rollers_per_wheel)
-    half = 0.5 * max(params.roller_length, COVER_MARGIN * pitch)
+    if params.roller_shape is RollerShape.GAPPED:
+        half = 0.5 * (pitch - ROLLER_GAP)
+    else:
+        half = 0.5 * max(params.roller_length, COVER_MARGIN * pitch)
     half = min(half, 0.5 * r_big)
     r_mid = min(2.0 * half / 3.0, r_big / 4.0)
     return half, r_mid, r_big - r_mid, 1.05 * r_mid
@@ -129,8 +138,8 @@ def mass_layout(params):
     -------
     dict
         ``hub`` (mass [kg], radius, half width [m]), ``roller`` (mass [kg],
-        spin and transverse inertia [kg·m²]), ``armature`` [kg·m²] of each
-        wheel hinge, and ``chassis`` (mass [kg], centre of mass (3,) [m] and
+        spin and transverse inertia [kg·m²]), ``armature`` (3,) [kg·m²] of the
+        wheel hinges, and ``chassis`` (mass [kg], centre of mass (3,) [m] and
         principal ``(ixx, iyy, izz)`` [kg·m²]) in the chassis frame.
 
     Raises
@@ -150,10 +159,11 @@ def mass_layout(params):
     _, i_spin, i_tr = _roller_tensor(m_roll, half, r_mid, np.array([0.0, 0.0, 1.0]))
     # Spin inertia about the axle: hub disc plus the ring of rollers (parallel axes).
     spin = hub[0, 0] + n * (m_roll * rho * rho + i_tr)
-    armature = params.wheel_inertia - spin
-    if armature <= 0.0:
+    armature = tuple(params.wheel_inertia * f - spin for f in params.inertia_factors)
+    if min(armature) <= 0.0:
         raise ParameterError("wheel_inertia", params.wheel_inertia,
-                             f"must exceed the modelled wheel parts' {spin:.3g} kg·m²")
+                             f"times each inertia factor must exceed the modelled wheel "
+                             f"parts' {spin:.3g} kg·m²")
     # Parts in the chassis frame: (mass, position (3,), inertia tensor about own centre).
     parts = []
     for i in range(3):
@@ -206,7 +216,7 @@ def _wheel_xml(params, i, layout, damping, friction):
            f'  <inertial pos="0 0 0" mass="{m_hub:.9g}"'
            f' diaginertia="{_vec((hub_ax, hub_tr, hub_tr))}"/>',
            f'  <joint name="wheel{i}" type="hinge" axis="-1 0 0"'
-           f' armature="{layout["armature"]:.9g}" damping="{damping:.9g}"'
+           f' armature="{layout["armature"][i]:.9g}" damping="{damping:.9g}"'
            f' frictionloss="{friction:.9g}"/>',
            f'  <geom type="cylinder" size="{r_hub:.6g} {w_hub:.6g}" zaxis="1 0 0"'
            ' contype="0" conaffinity="0" rgba="0.3 0.3 0.3 1"/>']

@@ -2,13 +2,14 @@
 
 The model is `mujoco_model.build_mjcf` of the `PlatformParams`. Each wheel's
 drive (wheel side, ``s_i`` = ``wheel_spread[i]`` on the torque constant and
-the friction)::
+the friction, and the per-wheel factors ``k_t,i = k_t gain_factors[i]``,
+``k_e,i``, ``b_i``, ``tau_c,i`` likewise)::
 
-    L_a i' = U - N k_e omega - R_a i
-    tau    = N s_i k_t i - s_i b omega - s_i tau_c sign(omega)
+    L_a i' = U - N k_e,i omega - R_a i
+    tau    = N s_i k_t,i i - s_i b_i omega - s_i tau_c,i sign(omega)
 
 With ``L_a = 0`` the current follows the voltage, so ``tau = g_i U - d_i omega
-- ...`` with ``g_i = N s_i k_t / R_a`` and ``d_i = s_i (N^2 k_t k_e / R_a + b)``:
+- ...`` with ``g_i = N s_i k_t,i / R_a`` and ``d_i = s_i (N^2 k_t,i k_e,i / R_a + b_i)``:
 the motor then sets ``g_i U`` once per `MujocoPlant.step` and the back-EMF is
 joint damping, which MuJoCo's ``implicitfast`` integrator treats implicitly.
 With ``L_a > 0`` the current is a state, advanced each model step by the exact
@@ -64,10 +65,12 @@ def drive_constants(params):
     """
     n, r_a = params.gear_ratio, params.armature_resistance
     s = np.asarray(params.wheel_spread, dtype=float)
-    gain = n * s * params.torque_constant / r_a
-    damping = s * (n * n * params.torque_constant * params.emf_constant / r_a
-                   + params.viscous_friction)
-    return gain, damping, s * params.coulomb_friction
+    kt = params.torque_constant * np.asarray(params.gain_factors, dtype=float)
+    ke = params.emf_constant * np.asarray(params.emf_factors, dtype=float)
+    gain = n * s * kt / r_a
+    damping = s * (n * n * kt * ke / r_a
+                   + params.viscous_friction * np.asarray(params.viscous_factors, dtype=float))
+    return gain, damping, s * params.coulomb_friction * np.asarray(params.coulomb_factors)
 
 
 class MujocoPlant(Plant):
@@ -102,7 +105,9 @@ class MujocoPlant(Plant):
         self._gain = gain
         # With a current state the back-EMF is computed here, not by the joint's damping.
         s = np.asarray(params.wheel_spread, dtype=float)
-        joint_damping = s * params.viscous_friction if self._inductive else damping
+        visc = params.viscous_friction * np.asarray(params.viscous_factors, dtype=float)
+        joint_damping = s * visc if self._inductive else damping
+        self._nke = params.gear_ratio * params.emf_constant * np.asarray(params.emf_factors)
         self.model = mujoco.MjModel.from_xml_string(
             build_mjcf(params, joint_damping, friction, lifted=self.lifted,
                        timestep=self.timestep))
@@ -202,7 +207,7 @@ class MujocoPlant(Plant):
         per_amp = self._gain * p.armature_resistance  # N s_i k_t [N·m/A]
         for _ in range(n):
             omega = self.data.qvel[self._wv]
-            steady = (u - p.gear_ratio * p.emf_constant * omega) / p.armature_resistance
+            steady = (u - self._nke * omega) / p.armature_resistance
             # Exact over the step for omega held: i -> steady with time constant L_a / R_a.
             self._current = steady + (self._current - steady) * decay
             self.data.ctrl[:] = per_amp * self._current
@@ -228,7 +233,7 @@ class MujocoPlant(Plant):
             return self._current.copy()
         p = self.params
         omega = self.data.qvel[self._wv]
-        return (self._volts - p.gear_ratio * p.emf_constant * omega) / p.armature_resistance
+        return (self._volts - self._nke * omega) / p.armature_resistance
 
     def pose(self):
         """Return the true ``base_link`` pose ``(x, y, theta)`` [m, m, rad], theta continuous."""

@@ -16,38 +16,35 @@ at ``rho = com_offset``::
     M nu' + c(nu) = P(0)^T F
     M = [[m, 0, -m rho_y], [0, m, m rho_x], [-m rho_y, m rho_x, I_c + m |rho|^2]]
     c = m r (-(v + r rho_x), u - r rho_y, rho_x u + rho_y v)       (nu . c = 0)
-    J omega_i' = N s_i k_t i_i - s_i b omega_i - tau_f,i - R F_i   (s_i = wheel_spread[i])
-    L_a i_i'   = U_i - R_a i_i - N k_e omega_i                    (L_a = 0: i_i algebraic)
+    J_i omega_i' = N k_t,i i_i - b_i omega_i - tau_f,i - R F_i
+    L_a i_i'     = U_i - R_a i_i - N k_e,i omega_i             (L_a = 0: i_i algebraic)
 
-``tau_f,i = s_i tau_c sign(omega_i)`` while the wheel turns; at rest it is
-whatever holds the wheel, up to ``s_i tau_c`` (stiction). Gripping, the rim
-keeps up with the contact, ``R omega_i = p_i . nu``; with all three gripping
-``nu = R P(0)^-1 omega`` and eliminating F gives
-``M_w omega' = tau - R P(0)^-T c`` with the wheel-space inertia
-``M_w = J I + R^2 P(0)^-T M P(0)^-1`` (``J I`` for a massless body: every
-wheel is then Eq. 11 alone). The floor gives at most ``mu N_i`` (static loads,
-`PlatformParams.normal_loads`): past that the wheel slips,
-``F_i = mu N_i sigma_i`` with ``sigma_i`` the sign of the slip speed
-``R omega_i - p_i . nu``, and encoder and body part.
+with wheel i's constants the nominal ones times its factors
+(`PlatformParams.wheel_factor`: ``wheel_spread`` on k_t, b and tau_c, and the
+per-wheel ``*_factors``). ``tau_f,i = tau_c,i sign(omega_i)`` while the wheel
+turns; at rest it is whatever holds the wheel, up to ``tau_c,i`` (stiction).
+Gripping, the rim keeps up with the contact, ``R omega_i = p_i . nu``; with
+all three gripping ``nu = R P(0)^-1 omega`` and eliminating F gives
+``M_w omega' = tau - R P(0)^-T c``, ``M_w = diag(J_i) + R^2 P(0)^-T M P(0)^-1``.
+The floor gives at most ``mu N_i`` (static loads, `PlatformParams.normal_loads`):
+past that the wheel slips, ``F_i = mu N_i sigma_i`` with ``sigma_i`` the sign
+of the slip speed ``R omega_i - p_i . nu``, and encoder and body part.
 
 Modes. Each wheel grips or slips, and turns or sticks; each mode is solved
-exactly (`rigid_body_modes`: no penalty stiffness, so ``mu = inf`` is the
-exact no-slip model, and a mode's right-hand side is smooth: no tanh
-smoothing is needed). Modes change at substep boundaries: a constraint whose
-force exceeds its bound is released (the worst first, the others re-checked);
-a slipping wheel whose slip speed, or a turning wheel (``tau_c > 0``) whose
-speed, changed sign grips or sticks again if the constraint force fits its
-bound (a plastic impact: the mass-orthogonal projection onto the new mode,
-losing energy of order ``(h a)^2``), else goes on the other way.
+exactly (`rigid_body_modes`: ``mu = inf`` is the exact no-slip model). Modes
+change at substep boundaries: a constraint whose force exceeds its bound is
+released (the worst first); a slipping wheel whose slip speed, or a turning
+wheel whose speed, changed sign grips or sticks again if the constraint force
+fits its bound (a plastic impact onto the new mode), else goes on the other way.
 
 Integration: RK4 on ``(omega, nu, i)`` over substeps of at most
 ``max_substep`` with U held; q with the same weights, the pose by the SE(2)
-arc of the substep's body displacement (as `odometry.DeadReckoning` does), so
-with no slip the pose is the dead reckoning of the wheel angles. An
-inductance with ``L_a / R_a`` under a tenth of the substep is taken as 0 (its
-lag is shorter than a substep); a larger one shortens the substep to
-``L_a / R_a``. The energy balance closes for ``s_i k_t = k_e`` (a physical
-motor); the optional ledger counts any difference as ``conversion``.
+arc of the substep's body displacement (with no slip the pose is the dead
+reckoning of the wheel angles). An inductance with ``L_a / R_a`` under a
+tenth of the substep is taken as 0; a larger one shortens the substep to
+``L_a / R_a``. The energy balance closes for ``k_t,i = k_e,i``; the optional
+ledger counts any difference as ``conversion``. Backlash and DAC offset are
+`omni_polar_control.plants.drivetrain`'s (around this plant).
 """
 
 import math
@@ -58,11 +55,10 @@ from omni_polar_control.core.errors import ParameterError, require_finite, requi
 from omni_polar_control.core.kinematics import sc_vectors
 from omni_polar_control.plants.base import Plant, PlantKind, PlantState, StepClock
 from omni_polar_control.plants.platform import PlatformParams
-from omni_polar_control.plants.rigid_body_modes import ContactModes
+from omni_polar_control.plants.rigid_body_modes import LEDGER_TERMS, ContactModes, ledger_stage
 
 MAX_SUBSTEP = 1e-3        # [s] longest integration substep
 FAST_CURRENT_SHARE = 0.1  # L_a / R_a below this share of the substep: current taken as algebraic
-LEDGER_TERMS = ("input", "copper", "viscous", "coulomb", "slip", "conversion", "impact")
 _RK4 = ((0.5, 1.0), (0.5, 2.0), (1.0, 2.0), (0.0, 1.0))  # (next stage's offset, weight)
 
 
@@ -99,19 +95,19 @@ class RigidBodyPlant(Plant):
         rx, ry = (require_finite(f"com_offset[{i}]", v) for i, v in enumerate(p.com_offset))
         self._body = (m, rx, ry)
         self._mass = np.zeros((6, 6))
-        self._mass[:3, :3] = p.wheel_inertia * np.eye(3)
+        self._mass[:3, :3] = np.diag([p.wheel_inertia * f for f in p.inertia_factors])
         self._mass[3:, 3:] = [[m, 0.0, -m * ry], [0.0, m, m * rx],
                               [-m * ry, m * rx, p.yaw_inertia + m * (rx * rx + ry * ry)]]
         mu = float(p.friction_coefficient)
-        spread = tuple(float(s) for s in p.wheel_spread)
+        wf = p.wheel_factor
         self._modes = ContactModes(self._mass, self._p0, big_r,
                                    tuple(mu * n for n in p.normal_loads()),
-                                   tuple(p.coulomb_friction * s for s in spread))
-        self._nkt = tuple(p.gear_ratio * p.torque_constant * s for s in spread)
-        self._nke = p.gear_ratio * p.emf_constant
-        self._visc = tuple(p.viscous_friction * s for s in spread)
+                                   tuple(p.coulomb_friction * wf("coulomb", i) for i in range(3)))
+        self._nkt = tuple(p.gear_ratio * p.torque_constant * wf("gain", i) for i in range(3))
+        self._nke = tuple(p.gear_ratio * p.emf_constant * f for f in p.emf_factors)
+        self._visc = tuple(p.viscous_friction * wf("viscous", i) for i in range(3))
         ra = self._ra = float(p.armature_resistance)
-        self._damp = tuple(k * self._nke / ra + b for k, b in zip(self._nkt, self._visc))
+        self._damp = tuple(k * e / ra + b for k, e, b in zip(self._nkt, self._nke, self._visc))
         tau_e = p.armature_inductance / ra
         self._inductive = tau_e > 0.0 and tau_e >= FAST_CURRENT_SHARE * h_max
         self._h_max = min(h_max, tau_e) if self._inductive else h_max
@@ -168,7 +164,7 @@ class RigidBodyPlant(Plant):
         """Return the motor currents [A], shape (3,) (algebraic ones at the held voltages)."""
         if self._inductive:
             return np.array(self._cur)
-        return (np.array(self._volts) - self._nke * np.array(self._yv[:3])) / self._ra
+        return (np.array(self._volts) - np.multiply(self._nke, self._yv[:3])) / self._ra
 
     def contact_mode(self):
         """Return ``(slipping, stuck)``: two tuples of 3 bool, per wheel."""
@@ -179,7 +175,7 @@ class RigidBodyPlant(Plant):
 
         ``input`` is ``sum U i``; the others are losses: ``copper`` (``R_a i^2``),
         ``viscous``, ``coulomb`` (axle), ``slip`` (traction times slip speed),
-        ``conversion`` (``(N k_e - N s_i k_t) i omega``) and ``impact`` (mode changes).
+        ``conversion`` (``N (k_e,i - k_t,i) i omega``) and ``impact`` (mode changes).
         """
         if self._ledger is None:
             raise ParameterError("energy_ledger", False, "must be True at construction")
@@ -223,7 +219,7 @@ class RigidBodyPlant(Plant):
         if self._inductive:
             cur = np.asarray(self._cur)
         else:
-            cur = (np.asarray(volts) - self._nke * w) / self._ra
+            cur = (np.asarray(volts) - np.multiply(self._nke, w)) / self._ra
         m, rx, ry = self._body
         u, v, r = y[3:]
         body = m * r * np.array([v + r * rx, r * ry - u, -(rx * u + ry * v)])
@@ -274,7 +270,8 @@ class RigidBodyPlant(Plant):
         if ind:
             c0, c1, c2 = self._cur
             b0, b1, b2 = self._visc
-            nke, ra, inv_la = self._nke, self._ra, 1.0 / self.params.armature_inductance
+            (ke0, ke1, ke2), ra = self._nke, self._ra
+            inv_la = 1.0 / self.params.armature_inductance
             e0, e1, e2 = c0, c1, c2
         else:
             # tau_i = gain_i U_i - damp_i omega_i: the voltage part is constant over the substep.
@@ -288,9 +285,9 @@ class RigidBodyPlant(Plant):
         for off, wt in _RK4:
             if ind:
                 t0, t1, t2 = n0 * e0 - b0 * a0, n1 * e1 - b1 * a1, n2 * e2 - b2 * a2
-                de0 = (u0 - nke * a0 - ra * e0) * inv_la
-                de1 = (u1 - nke * a1 - ra * e1) * inv_la
-                de2 = (u2 - nke * a2 - ra * e2) * inv_la
+                de0 = (u0 - ke0 * a0 - ra * e0) * inv_la
+                de1 = (u1 - ke1 * a1 - ra * e1) * inv_la
+                de2 = (u2 - ke2 * a2 - ra * e2) * inv_la
             else:
                 t0, t1, t2 = v0 - d0 * a0, v1 - d1 * a1, v2 - d2 * a2
             cc = m * a5
@@ -317,10 +314,9 @@ class RigidBodyPlant(Plant):
             p0, p1, p2 = p0 + wt * a0, p1 + wt * a1, p2 + wt * a2
             p3, p4, p5 = p3 + wt * a3, p4 + wt * a4, p5 + wt * a5
             if ledger is not None:
-                cur = (e0, e1, e2) if ind else ((u0 - self._nke * a0) / self._ra,
-                                                (u1 - self._nke * a1) / self._ra,
-                                                (u2 - self._nke * a2) / self._ra)
-                self._ledger_stage(wt * h / 6.0, volts, (a0, a1, a2, a3, a4, a5), cur)
+                ledger_stage(ledger, modes, (self._ra, self._visc, self._nke, self._nkt),
+                             wt * h / 6.0, volts, (a0, a1, a2, a3, a4, a5),
+                             (e0, e1, e2) if ind else None)
             sh = off * h
             a0, a1, a2, a3, a4, a5 = (w0 + sh * z0, w1 + sh * z1, w2 + sh * z2,
                                       w3 + sh * z3, w4 + sh * z4, w5 + sh * z5)
@@ -346,16 +342,3 @@ class RigidBodyPlant(Plant):
         self._y += s * lx + c * ly
         self._th += dth
         return True
-
-    def _ledger_stage(self, weight, volts, y, cur):
-        """Add ``weight`` times the power terms at one RK4 stage to the ledger."""
-        led, modes = self._ledger, self._modes
-        w = y[:3]
-        slip = [modes.slip_speed(i, y) for i in range(3)]
-        led["input"] += weight * sum(u * i for u, i in zip(volts, cur))
-        led["copper"] += weight * self._ra * sum(i * i for i in cur)
-        led["viscous"] += weight * sum(b * x * x for b, x in zip(self._visc, w))
-        led["coulomb"] += weight * sum(c * x for c, x in zip(modes.coulomb, w))
-        led["slip"] += weight * sum(f * x for f, x in zip(modes.traction, slip))
-        led["conversion"] += weight * sum((self._nke - n) * i * x
-                                          for n, i, x in zip(self._nkt, cur, w))

@@ -32,6 +32,7 @@ import math
 import numpy as np
 
 N_CONSTRAINTS = 6
+LEDGER_TERMS = ("input", "copper", "viscous", "coulomb", "slip", "conversion", "impact")
 
 
 def constraint_rows(p0, wheel_radius):
@@ -201,3 +202,33 @@ class ContactModes:
     def slip_speed(self, i, y):
         """Return wheel i's slip speed ``R omega_i - p_i . nu`` [m/s] at ``y``."""
         return self.wheel_radius * y[i] - sum(a * b for a, b in zip(self.p0[i], y[3:]))
+
+
+def ledger_stage(led, modes, drive, weight, volts, y, cur):
+    """Add ``weight`` times the power terms at one RK4 stage to the energy ledger ``led``.
+
+    Parameters
+    ----------
+    led : dict of str to float
+        `LEDGER_TERMS` -> energy [J] so far.
+    modes : ContactModes
+    drive : tuple
+        ``(R_a [Ω], b_i (3,), N k_e,i (3,), N k_t,i (3,))``.
+    weight : float
+        The stage's share of the substep [s].
+    volts, y : sequence of float
+        Held voltages (3,) [V] and the stage's velocity (6,).
+    cur : sequence of 3 float or None
+        Currents [A]; None = algebraic at the held voltages.
+    """
+    ra, visc, nke, nkt = drive
+    w = y[:3]
+    if cur is None:
+        cur = [(u - e * x) / ra for u, e, x in zip(volts, nke, w)]
+    slip = [modes.slip_speed(i, y) for i in range(3)]
+    led["input"] += weight * sum(u * i for u, i in zip(volts, cur))
+    led["copper"] += weight * ra * sum(i * i for i in cur)
+    led["viscous"] += weight * sum(b * x * x for b, x in zip(visc, w))
+    led["coulomb"] += weight * sum(c * x for c, x in zip(modes.coulomb, w))
+    led["slip"] += weight * sum(f * x for f, x in zip(modes.traction, slip))
+    led["conversion"] += weight * sum((e - n) * i * x for e, n, i, x in zip(nke, nkt, cur, w))

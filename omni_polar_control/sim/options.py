@@ -298,3 +298,23 @@ def make_sim_plant(scenario, opts, geometry, initial_pose):
     ab = platform.free_wheel_alpha_beta()
     nan3 = (math.nan, math.nan, math.nan)
     return SimPlant(kind, plant, lambda _t: ab, nan3, 0.0)
+
+
+def family_options(member, rate_hz, duration_s, **changes):
+    """Return the `SimOptions` of a run on a plant family member (`plants.family.Member`).
+
+    Quantized encoders (the defaults' 24000 counts per wheel turn), the
+    member's platform, plant kind and plant seed, and its timing: the fixed
+    one-sample delay (``delay_steps=1``) for a member without one, else its
+    `Timing.traces` over ``duration_s`` at ``rate_hz`` [Hz]. ``changes``
+    override any field.
+    """
+    kw = {"real_encoders": True, "platform": member.platform, "plant_kind": member.kind,
+          "seed": member.plant_seed}
+    if member.timing is None:
+        kw["delay_steps"] = 1
+    else:
+        kw["latency_trace_s"], kw["interval_trace_s"] = member.timing.traces(rate_hz,
+                                                                              duration_s)
+    kw.update(changes)
+    return SimOptions(**kw)

@@ -19,8 +19,15 @@ Taking ``k_t = k_e = k`` (SI) and the viscous part ``b = s beta J``
 (``s = 0.3``), the back-EMF part ``(1 - s) beta J = N k (alpha J)`` gives
 ``N k = (1 - s) beta / alpha`` and ``R_a = N k / (alpha J)``.
 `PlatformParams.from_free_wheel` does that; `free_wheel_alpha_beta` inverts it.
+
+The per-wheel factors, the backlash, the DAC offset and the roller shape
+(`VARIANT_FIELDS`) are not in the robot description: they describe how one
+robot differs from it (the plant family, `omni_polar_control.plants.family`).
+Their defaults are the description's robot, bit for bit (factors of exactly 1,
+offsets of exactly 0).
 """
 
+import enum
 import math
 from dataclasses import dataclass, field, fields, replace
 
@@ -28,6 +35,21 @@ from omni_polar_control.core.errors import ParameterError, require_finite, requi
 from omni_polar_control.core.kinematics import Geometry
 
 GRAVITY = 9.81  # [m/s²]
+ONES = (1.0, 1.0, 1.0)
+ZEROS = (0.0, 0.0, 0.0)
+#: Per-wheel factors on the nominal drive constants (each a tuple of 3 factors > 0).
+FACTOR_FIELDS = ("inertia_factors", "gain_factors", "emf_factors", "viscous_factors",
+                 "coulomb_factors")
+#: The fields the robot description does not carry (a family member's departures).
+VARIANT_FIELDS = (*FACTOR_FIELDS, "backlash", "dac_offset", "roller_shape")
+MAX_BACKLASH = 0.05  # [rad] at the wheel (about 3°): beyond it a gearhead is broken
+
+
+class RollerShape(enum.Enum):
+    """The passive rollers' shape (the multibody model's bumps)."""
+
+    LENS = "lens"      # the rim's own arc, the rows covering the rim: rolls smoothly
+    GAPPED = "gapped"  # the same arc, shorter than the pitch: the wheel bumps at each gap
 
 
 @dataclass(frozen=True)
@@ -68,6 +90,17 @@ class PlatformParams:
     rollers_per_wheel : int
     supply_voltage : float
         The drives' limit [V] (stall torque is quoted at it).
+    inertia_factors, gain_factors, emf_factors, viscous_factors, coulomb_factors : tuple
+        Per-wheel factors (3 each, > 0; 1 = nominal) on ``wheel_inertia``,
+        ``torque_constant``, ``emf_constant``, ``viscous_friction`` and
+        ``coulomb_friction``, on top of ``wheel_spread``.
+    backlash : tuple of 3 float
+        Each gearhead's play at the wheel [rad], in [0, `MAX_BACKLASH`]; the
+        encoder is on the motor (`omni_polar_control.plants.drivetrain`).
+    dac_offset : tuple of 3 float
+        Each drive's voltage error [V]: it applies ``U + dac_offset``.
+    roller_shape : RollerShape
+        Of the multibody model's rollers (``LENS`` default; a string is taken too).
     """
 
     geometry: Geometry = field(default_factory=Geometry)
@@ -87,6 +120,14 @@ class PlatformParams:
     roller_length: float = 0.017
     rollers_per_wheel: int = 20
     supply_voltage: float = 24.0
+    inertia_factors: tuple = ONES
+    gain_factors: tuple = ONES
+    emf_factors: tuple = ONES
+    viscous_factors: tuple = ONES
+    coulomb_factors: tuple = ONES
+    backlash: tuple = ZEROS
+    dac_offset: tuple = ZEROS
+    roller_shape: RollerShape = RollerShape.LENS
 
     def __post_init__(self):
         for name in ("body_mass", "yaw_inertia", "gear_ratio", "wheel_inertia",
@@ -104,6 +145,34 @@ class PlatformParams:
             require_finite(f"com_offset[{i}]", v)
         if int(self.rollers_per_wheel) < 2:
             raise ParameterError("rollers_per_wheel", self.rollers_per_wheel, "must be >= 2")
+        self._check_variants()
+
+    def _check_variants(self):
+        """Check the `VARIANT_FIELDS`; a roller shape given by name becomes the enum."""
+        for name in FACTOR_FIELDS:
+            v = getattr(self, name)
+            if len(v) != 3 or not all(math.isfinite(s) and s > 0 for s in v):
+                raise ParameterError(name, v, "must be 3 finite factors > 0")
+        if len(self.backlash) != 3 or not all(0.0 <= b <= MAX_BACKLASH for b in self.backlash):
+            raise ParameterError("backlash", self.backlash,
+                                 f"must be 3 plays in [0, {MAX_BACKLASH}] rad")
+        if len(self.dac_offset) != 3 or not all(math.isfinite(v) for v in self.dac_offset):
+            raise ParameterError("dac_offset", self.dac_offset, "must be 3 finite voltages [V]")
+        if not isinstance(self.roller_shape, RollerShape):
+            try:
+                object.__setattr__(self, "roller_shape", RollerShape(str(self.roller_shape)))
+            except ValueError:
+                raise ParameterError("roller_shape", self.roller_shape, "must be one of "
+                                     + ", ".join(k.value for k in RollerShape)) from None
+
+    def wheel_factor(self, name, i):
+        """Return wheel ``i``'s factor ``name`` (a `FACTOR_FIELDS` entry) times its spread.
+
+        ``coulomb`` and ``viscous`` and ``gain`` carry ``wheel_spread``, as
+        before the factors; ``inertia`` and ``emf`` do not.
+        """
+        f = getattr(self, f"{name}_factors")[i]
+        return f * self.wheel_spread[i] if name in ("gain", "viscous", "coulomb") else f
 
     @classmethod
     def from_fields(cls, **values):
@@ -115,8 +184,9 @@ class PlatformParams:
         """
         names = {f.name for f in fields(cls)}
         kw = {k: v for k, v in values.items() if k in names}
-        if "com_offset" in kw:
-            kw["com_offset"] = tuple(float(x) for x in kw["com_offset"])
+        for name in ("com_offset", "wheel_spread", "backlash", "dac_offset", *FACTOR_FIELDS):
+            if name in kw:
+                kw[name] = tuple(float(x) for x in kw[name])
         return cls(**kw)
 
     @property
