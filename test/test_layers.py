@@ -8,7 +8,7 @@ only inside functions (the drawing ones), never at a module's top.
 
 Inside ``core`` the same rule holds between its units (``core/__init__.py``):
 the foundation modules, then ``control``, then ``paper`` / ``platform`` /
-``reference`` (which never import each other), ``params``,
+``reference`` / ``fusion`` (which never import each other), ``params``,
 ``identification``, and the factory at the top.
 """
 
@@ -38,6 +38,7 @@ def module_name(path):
 
 #: Unit of the core -> its rank; a module imports its own unit or a lower rank.
 CORE_UNITS = {"foundation": 0, "control": 1, "paper": 2, "platform": 2, "reference": 2,
+              "fusion": 2,
               "params": 3, "identification": 4, "top": 5}
 FOUNDATION = {"errors", "types", "kinematics", "odometry", "sampling"}
 TOP = {"presets", "controllers"}

@@ -12,8 +12,9 @@ subpackages of one layer never import each other):
 1. `control`: what every law shares (the controller base, its limits and soft
    start) and the Cartesian PI baseline;
 2. `paper` (the paper's laws, Eqs. 14, 20, 26, and their adaptation),
-   `platform` (the same backstepping on the platform's rigid-body model) and
-   `reference` (curves, user expressions, references, the start ramp, rejoin);
+   `platform` (the same backstepping on the platform's rigid-body model),
+   `reference` (curves, user expressions, references, the start ramp, rejoin)
+   and `fusion` (an external pose, e.g. motion capture, fused with odometry);
 3. `params`: the parameter tables the nodes declare (the robot description,
    the platform law's rows);
 4. `identification`: commissioning, from a recorded run to a description;
