@@ -213,3 +213,29 @@ def test_stale_and_future_samples_are_refused():
     assert fusion.add_sample(last_t + 0.5, (0.0, 0.0, 0.0)) is SampleVerdict.FUTURE
     assert fusion.add_sample(last_t - 2.5, (0.0, 0.0, 0.0)) is SampleVerdict.STALE
     assert fusion.add_sample(last_t, (math.inf, 0.0, 0.0)) is SampleVerdict.NON_FINITE
+
+
+def test_the_emulated_capture_through_the_source_finds_the_alignment_and_refuses_junk():
+    # The emulator publishes the marker 0.1 m ahead of the base, 0.3 m up, in a world
+    # offset from odom; the source takes it back to base_link in map.
+    from omni_polar_control.core.fusion.source import MocapSource
+    from omni_polar_control.sim.mocap import MocapEmulator, MocapOptions
+
+    opts = MocapOptions(marker_offset=(0.1, 0.0, 0.0), latency_s=0.02, position_noise_m=0.0,
+                        heading_noise_rad=0.0, outlier_times=(0.8,))
+    emu = MocapEmulator(opts)
+    fusion = PoseFusion(FusionConfig(), WorldAlignment(count=20))
+    src = MocapSource(fusion, frame="world", marker_offset=opts.marker_offset)
+    for k in range(1, 121):  # 1.2 s at rest at (0.2, 0.1, 0.3) in odom
+        t = k * 0.01
+        fusion.add_odometry(t, (0.2, 0.1, 0.3))
+        emu.capture(t, (0.2, 0.1, 0.3))
+        for stamp, pos, quat in emu.due(t):
+            src.add(stamp, "world", pos, quat)
+    assert emu.outliers == 1 and src.counts[SampleVerdict.OUTLIER] == 1
+    assert close(fusion.alignment.transform, opts.world_from_odom, 1e-9)
+    assert close(fusion.fused_in_odom(), (0.2, 0.1, 0.3), 1e-9)
+    assert src.add(1.19, "map", (0, 0, 0.3), (0, 0, 0, 1)) is SampleVerdict.WRONG_FRAME
+    tilted = (math.sin(0.2), 0.0, 0.0, math.cos(0.2))  # 0.4 rad of roll
+    assert src.add(1.19, "world", (0.5, 0.0, 0.3), tilted) is SampleVerdict.TILTED
+    assert src.add(1.19, "world", (0.5, 0.0, 0.9), (0, 0, 0, 1)) is SampleVerdict.OFF_FLOOR
