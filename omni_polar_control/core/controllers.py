@@ -1,8 +1,9 @@
 """The controllers the simulator and ``controller_node`` run: `make_controller`.
 
 Each controller has ``reset(measurement)`` and ``step(measurement, reference,
-dt) -> ControlOutput``. The shared machinery (soft start, input/output guards,
-the limit rules and ``speed_scale``) is in `omni_polar_control.core.control.limits`; the
+dt) -> ControlOutput``. The shared machinery (soft start, input/output guards)
+is in `omni_polar_control.core.control.base`, the limit rules and ``speed_scale``
+in `omni_polar_control.core.control.limits`; the
 configuration and presets in `omni_polar_control.core.presets`; the estimate
 update in `omni_polar_control.core.paper.adaptation`.
 
@@ -27,8 +28,9 @@ Per step of a polar controller:
 
 import math
 
+from omni_polar_control.core.control.base import ControllerBase
 from omni_polar_control.core.control.baseline import CartesianPIController
-from omni_polar_control.core.control.limits import ControllerBase, uniform_factor
+from omni_polar_control.core.control.limits import uniform_factor
 from omni_polar_control.core.errors import ParameterError
 from omni_polar_control.core.paper.adaptation import Estimates, adaptation_update
 from omni_polar_control.core.paper.adaptation_options import AdaptationRule  # noqa: F401

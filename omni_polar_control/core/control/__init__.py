@@ -2,6 +2,8 @@
 
 Modules
 -------
+base
+    `ControllerBase`: reset, soft start, input and output guards, the two halves of a step.
 limits
     Output rules: uniform voltage scaling, the soft start's quintic, finite checks.
 baseline

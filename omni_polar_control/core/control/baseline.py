@@ -20,7 +20,8 @@ import math
 
 import numpy as np
 
-from omni_polar_control.core.control.limits import ControllerBase, uniform_factor
+from omni_polar_control.core.control.base import ControllerBase
+from omni_polar_control.core.control.limits import uniform_factor
 from omni_polar_control.core.kinematics import sc_vectors
 from omni_polar_control.core.types import ControllerKind, LimitFlags
 

@@ -45,7 +45,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from omni_polar_control.core.control.limits import ControllerBase, uniform_factor
+from omni_polar_control.core.control.base import ControllerBase
+from omni_polar_control.core.control.limits import uniform_factor
 from omni_polar_control.core.platform.adaptation import ParameterEstimator
 from omni_polar_control.core.platform.backstep import PolarFrame, backstep
 from omni_polar_control.core.platform.config import ESTIMATE_NAMES, PlatformLawConfig
