@@ -12,4 +12,6 @@ feasibility
     Whether the wheels can follow a reference (rim speeds, Eq. 8).
 start_ramp, rejoin
     A start from rest, and rejoining a held reference where the robot stands.
+time_base, tick_phase
+    The trajectory node's time base (start, pause, hold, rejoin) and its ticks' phase.
 """
