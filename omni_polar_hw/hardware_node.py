@@ -34,17 +34,8 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.qos import qos_profile_sensor_data
 
 from omni_polar_control.core.errors import OmniPolarError
-from omni_polar_control.core.sampling import SyncMode
-from omni_polar_control.nodes import realtime, wire
-from omni_polar_control.nodes.conversions import (
-    Answer,
-    NodeClock,
-    WheelSample,
-    ns_to_fields,
-    ns_to_stamp,
-    stamp_to_seconds,
-    wheel_sample_from_msg,
-)
+from omni_polar_control.nodes import realtime
+from omni_polar_control.nodes.conversions import NodeClock
 from omni_polar_control.nodes.ros_params import check_update
 from omni_polar_control.nodes.ros_shutdown import (
     freeze_startup_objects,
@@ -54,31 +45,25 @@ from omni_polar_control.nodes.ros_shutdown import (
 )
 from omni_polar_hw import hw_messages
 from omni_polar_hw.backends.base import Backend, BackendError
-from omni_polar_hw.encoders import EncoderDecoder, EncoderFault
+from omni_polar_hw.encoders import EncoderDecoder
+from omni_polar_hw.hw_loop import IDLE_PHASE, MAX_IDLE_PERIOD_S, SampleLoop
 from omni_polar_hw.hw_services import EstopAndDiagnostics
+from omni_polar_hw.hw_writes import OutputWrites
 from omni_polar_hw.node_config import PARAMETERS, BackendKind, build, make_backend
-from omni_polar_hw.safety import CommandGate, Fault
+from omni_polar_hw.safety import CommandGate
 from omni_polar_hw.sample_sync import AnswerTracker, SampledWrites
-
-#: Where between two reads the backend's `Backend.idle` runs, as a fraction of the
-#: period after the read: after the answer has normally been written (a fifth to a
-#: half of a period in), early enough that the idle work (the sim: about 20-40 us per
-#: ms of plant, 0.2-0.4 ms at 100 Hz) is done before the next read. The sim then takes
-#: its plant on to the next read's instant (`_next_read`) once the answer is written;
-#: while it is not, only to now, and the read integrates the rest (0.8 ms at 100 Hz,
-#: one substep of its plant's 1 ms; at 0.85 it was 1.5 ms: two).
-IDLE_PHASE = 0.92
-#: Above this period the loop is not about latency, and activation would wait too long
-#: to phase the idle call (1 - IDLE_PHASE of a period).
-MAX_IDLE_PERIOD_S = 0.05
 
 OK = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
 ERROR = TransitionCallbackReturn.ERROR
 
 
-class HardwareNode(EstopAndDiagnostics, LifecycleNode):
-    """See the module docstring. Parameters: `omni_polar_hw.node_config.PARAMETERS`."""
+class HardwareNode(SampleLoop, OutputWrites, EstopAndDiagnostics, LifecycleNode):
+    """See the module docstring. Parameters: `omni_polar_hw.node_config.PARAMETERS`.
+
+    The loop and the command inputs are `omni_polar_hw.hw_loop.SampleLoop`'s, the
+    writes and the fault's way out `omni_polar_hw.hw_writes.OutputWrites`'s.
+    """
 
     def __init__(self, **kwargs):
         super().__init__("hardware_node", **kwargs)
@@ -232,256 +217,6 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
         if self.get_parameter("exit_on_error").value:
             self.exit_code = 1
         return OK
-
-    # -- helpers ---------------------------------------------------------------
-    def _stop_loop(self):
-        if self.gate is not None:
-            self.gate.set_active(False)
-        for timer in [self._timer, *self._idle_timers]:
-            if timer is not None:
-                timer.cancel()
-                self.destroy_timer(timer)
-        self._timer, self._idle_timers = None, []
-
-    def _publish_last(self):
-        """Publish one last wheel state: the latched faults, e-stop and ``FAULT_INACTIVE``."""
-        self.run_later()  # a wheel state kept back goes first: the last one follows it
-        msg = self._last_state
-        if msg is None or self.gate is None or not self.gate.active:
-            return
-        self._last_state = None
-        faults = Fault.INACTIVE | self.gate.latched
-        if self.gate.estopped:
-            faults |= Fault.ESTOP
-        # A new reading (same counts, now, 0 V), so a controller steps on it at once.
-        msg.header.stamp = ns_to_stamp(self._clock_now.ns() + self._stamp_offset_ns)
-        msg.cycle = msg.cycle + 1
-        msg.applied_voltage = [0.0, 0.0, 0.0]
-        msg.faults = int(msg.faults) | int(faults)
-        msg.answered_cycle, msg.answer_latency = 0, float("nan")
-        try:
-            sample = wheel_sample_from_msg(msg)
-            for sink in self.state_sinks:
-                sink(sample)
-            self.pub_state.publish(msg)
-            self.run_later()
-        except Exception as e:  # never in the way of the 0 V that follows
-            self.get_logger().error(f"could not publish the last wheel state: {e!r}")
-
-    def _write(self, cmd):
-        start = time.monotonic()
-        self.backend.write_outputs(cmd)
-        end = time.monotonic()
-        # When the outputs took it: `Backend.apply_fraction` of the call in.
-        applied = start + (end - start) * self._apply
-        self._last_cmd = cmd
-        if self._writes is not None:
-            self._writes.written(applied)
-        if self._log is not None:
-            self._log.write(f"{time.time() - (end - applied):.6f} "
-                            f"{' '.join(map(str, cmd.codes))} "
-                            f"{' '.join(f'{v:.6f}' for v in cmd.volts)}\n")
-
-    def _write_zero(self):
-        """Write 0 V; return False (and log) if the backend refuses."""
-        if self.backend is None or self.cfg is None:
-            return True
-        try:
-            self._write(self.cfg.stage.zero())
-            return True
-        except Exception as e:  # the last line of defence: never raise from here
-            self.get_logger().error(f"could not write 0 V: {e}")
-            return False
-
-    def _release(self):
-        self._write_zero()
-        if self.backend is not None:
-            try:
-                self.backend.close()
-            except Exception as e:
-                self.get_logger().error(f"closing the backend: {e}")
-            self.backend = None
-        if self._log is not None:
-            self._log.close()
-            self._log = None
-
-    def stop_outputs(self):
-        """Write 0 V and release the device (called on the way out of main)."""
-        self._stop_loop()
-        self._release()
-
-    def _fault(self, fault, text):
-        self._fault_text = text
-        self.get_logger().error(f"fault: {text}: 0 V, error state")
-        if self.gate is not None:
-            self.gate.latch_fault(fault)
-        self._write_zero()
-        self.trigger_deactivate()  # on_deactivate returns ERROR -> on_error
-
-    # -- the loop ----------------------------------------------------------------
-    def _cycle(self):
-        if self.gate is None or not self.gate.active:
-            return
-        try:
-            self._cycle_inner()
-        except BackendError as e:
-            self._stats.counts["backend_errors"] += 1
-            self._fault(Fault.BACKEND, f"backend error: {e}")
-        except Exception as e:  # a bug must still stop the motors
-            self._fault(Fault.BACKEND, f"exception in the loop: {e!r}")
-
-    def _cycle_inner(self):
-        self.run_later()  # no answer came: the last cycle's monitoring goes out now
-        # The reading is stamped when the counters latch (`Backend.latch_fraction` of the
-        # read in: its start for the sim, which steps its plant to that instant and then
-        # computes). Stamped after the read, a preemption inside it on a loaded machine
-        # made the stamp ms late for the pose: the law carried its reference past the
-        # robot (0.26 mm spikes in a 0.04 mm RMS).
-        # Both clocks are read last before the read, so the stamp is the latch's instant
-        # and not the bookkeeping's before it.
-        stamp_ns = self._clock_now.ns() + self._stamp_offset_ns
-        now = t_read = time.monotonic()
-        raw = self.backend.read_counts()
-        if self._latch:
-            lag = (time.monotonic() - now) * self._latch
-            t_read += lag
-            stamp_ns += int(lag * 1e9)
-        dt, extra = self._stats.tick(now, self._period)
-        stamp = ns_to_fields(stamp_ns)  # a Time is built with the message (after the write)
-        reading = self.decoder.update(raw, dt)
-        if reading.faults and reading.faults & EncoderFault.JUMP:  # flag ops cost ~1 us each
-            self._stats.counts["jumps"] += 1
-            extra |= Fault.COUNTER_JUMP
-        frozen = self.gate.check_frozen(reading.delta)
-        cycle = self._stats.counts["cycles"] + 1
-        # Sample-triggered, the cycle writes only a stop; an answer is written on arrival.
-        out = self._writes.on_cycle(now, dt, cycle, t_read)
-        if out.command is not None:
-            self._write(out.command)
-        self._stats.counts["cycles"] = cycle
-        faults = out.faults | extra if extra else out.faults
-        held = self._last_cmd  # what the DAC held over the reading, whenever the message is built
-
-        def message():
-            return hw_messages.fill_wheel_state(
-                self._WheelState(), stamp, self._frame, cycle, reading, held, faults,
-                self._writes.tracker)
-
-        if True in frozen:
-            self._publish_state(message())
-            wheels = [i + 1 for i in range(3) if frozen[i]]
-            self._fault(Fault.COUNTER_FROZEN, f"counter frozen on wheel(s) {wheels}")
-            return
-        # The sample goes on first (direct calls in one process, its message after; else
-        # the topic); what is only for monitoring follows.
-        if self.state_sinks:
-            sample = WheelSample(stamp_to_seconds(stamp), reading.angle, reading.velocity,
-                                 int(faults), cycle, stamp)
-            for sink in self.state_sinks:
-                sink(sample)
-        if self.defer_monitoring and self.cfg.sync is SyncMode.SAMPLE_TRIGGERED:
-            # The pose carries the wheel state to the controller, so this message is
-            # monitoring too: it waits for the answer like the rest, and no reader of it
-            # (the controller's process among them) is woken while the law runs.
-            self.later(lambda: self._publish_state(message()), first=True)
-        else:
-            self._publish_state(message())
-        if self.pub_pose is not None:
-            pose = self.backend.true_pose()
-            if pose is not None:  # pose and twist of the read instant, published maybe later
-                vel = getattr(self.backend, "body_velocity", None)
-                vel = None if vel is None else tuple(float(v) for v in vel)
-                self.later(lambda: self.pub_pose.publish(hw_messages.fill_true_pose(
-                    self._Odometry(), stamp, pose, vel, self._odom_frame, self._frame)))
-
-    def _publish_state(self, msg):
-        self._last_state = msg
-        self.pub_state.publish(msg)
-
-    def _idle(self):
-        """Let the backend work off the sample's path (the sim: its plant to the next read)."""
-        if self.gate is None or not self.gate.active:
-            return
-        try:
-            self.backend.idle(self._next_read())
-        except BackendError as e:
-            self._stats.counts["backend_errors"] += 1
-            self._fault(Fault.BACKEND, f"backend error: {e}")
-        except Exception as e:  # a bug must still stop the motors, as in the loop
-            self._fault(Fault.BACKEND, f"exception in the idle call: {e!r}")
-
-    def _next_read(self):
-        """Return the next read's monotonic instant [s] if only a stop can come before it.
-
-        Else None. Given it, the sim takes its plant there (`SimBackend.idle`), so the
-        read has no integration left on the sample's path.
-        """
-        if self._timer is None or not self._writes.quiet():
-            return None
-        ns = self._timer.time_until_next_call()
-        return time.monotonic() + ns * 1e-9 if ns is not None and ns > 0 else None
-
-    def later(self, fn, first=False):
-        """Run ``fn`` (monitoring work) now, or with ``defer_monitoring`` after the answer.
-
-        ``first``: before what this cycle kept back so far (the wheel state, before the
-        odometry's messages made from it).
-        """
-        if self.defer_monitoring:
-            self._later.insert(0 if first else len(self._later), fn)
-        else:
-            fn()
-
-    def run_later(self):
-        """Run the monitoring work `later` kept back, oldest first."""
-        while self._later:
-            self._later.pop(0)()
-
-    # -- inputs ------------------------------------------------------------------
-    def on_command(self, data):
-        """Take a ``WheelVoltages`` (bytes or message); sample-triggered, write it in time.
-
-        Written now if it answers a recent reading. Bytes that do not deserialize
-        are refused (0 V), as an invalid command is.
-        """
-        if self._writes is None:
-            return
-        answer = wire.answer_of(data, self._WheelVoltages)
-        if answer is None:
-            self.get_logger().warn("refused a wheel_voltage_cmd that does not deserialize",
-                                   throttle_duration_sec=1.0)
-            answer = Answer((), 0, None)  # no voltages: the gate refuses it
-        self.on_answer(answer)
-
-    def on_answer(self, answer):
-        """Take a `omni_polar_control.nodes.conversions.Answer` (`on_command`'s, or direct)."""
-        if self._writes is None:
-            return
-        age = None
-        if self._check_stamp and answer.stamp_s is not None:
-            # Arrival minus stamp: not an age (the stamp is the controller's clock, maybe
-            # another host's); the gate ages commands from arrival and refuses only a gap
-            # beyond stamp_tolerance_s. A gap beyond the timeout is a clock offset: say so once.
-            age = self._clock_now.seconds() - answer.stamp_s
-            if abs(age) > self.cfg.safety.command_timeout_s and not self._offset_warned:
-                self._offset_warned = True
-                self.get_logger().warn(
-                    f"commands arrive {age:+.3f} s from their stamps (clock offset to the "
-                    f"controller's host?): ages count from arrival; beyond "
-                    f"{self.cfg.safety.stamp_tolerance_s} s they are not taken "
-                    "(/diagnostics: command_stamp_gap_s)")
-        cmd = self._writes.on_command(answer.voltage, answer.reading_cycle,
-                                      time.monotonic(), age)
-        try:
-            if cmd is not None:
-                self._write(cmd)
-            self.run_later()  # the answer is out (or was not taken): monitoring may go
-        except BackendError as e:
-            self._stats.counts["backend_errors"] += 1
-            self._fault(Fault.BACKEND, f"backend error: {e}")
-        except Exception as e:  # a bug must still stop the motors
-            self._fault(Fault.BACKEND, f"exception writing a command: {e!r}")
-
 
 def main(args=None, companions=None):
     """Run the node; return the process exit code (0, or 1 after a fault).
