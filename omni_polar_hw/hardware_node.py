@@ -35,7 +35,7 @@ from rclpy.qos import qos_profile_sensor_data
 
 from omni_polar_control.core.errors import OmniPolarError
 from omni_polar_control.nodes import realtime
-from omni_polar_control.nodes.conversions import NodeClock
+from omni_polar_control.nodes.conversions_fields import NodeClock
 from omni_polar_control.nodes.ros_params import check_update
 from omni_polar_control.nodes.ros_shutdown import (
     freeze_startup_objects,

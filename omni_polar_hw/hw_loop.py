@@ -15,12 +15,8 @@ import time
 
 from omni_polar_control.core.sampling import SyncMode
 from omni_polar_control.nodes import wire
-from omni_polar_control.nodes.conversions import (
-    Answer,
-    WheelSample,
-    ns_to_fields,
-    stamp_to_seconds,
-)
+from omni_polar_control.nodes.conversions import Answer, WheelSample
+from omni_polar_control.nodes.conversions_fields import ns_to_fields, stamp_to_seconds
 from omni_polar_hw import hw_messages
 from omni_polar_hw.backends.base import BackendError
 from omni_polar_hw.encoders import EncoderFault

@@ -11,7 +11,7 @@ node reads as its lifecycle and wiring only.
 import math
 import time
 
-from omni_polar_control.nodes.conversions import set_stamp
+from omni_polar_control.nodes.conversions_fields import set_stamp
 from omni_polar_hw.safety import Fault
 
 

@@ -11,7 +11,8 @@ the last line of defence.
 
 import time
 
-from omni_polar_control.nodes.conversions import ns_to_stamp, wheel_sample_from_msg
+from omni_polar_control.nodes.conversions import wheel_sample_from_msg
+from omni_polar_control.nodes.conversions_fields import ns_to_stamp
 from omni_polar_hw.safety import Fault
 
 

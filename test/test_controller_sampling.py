@@ -62,7 +62,7 @@ def node():
 
 
 def stamp(t):
-    from omni_polar_control.nodes.conversions import seconds_to_stamp
+    from omni_polar_control.nodes.conversions_fields import seconds_to_stamp
 
     return seconds_to_stamp(t)
 

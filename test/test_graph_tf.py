@@ -15,7 +15,7 @@ from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
 from test_graph_nodes import WheelFeeder
 
-from omni_polar_control.nodes.conversions import quaternion_to_yaw
+from omni_polar_control.nodes.conversions_fields import quaternion_to_yaw
 from rosproc import Listener, executable, start, stop, wait_for
 
 pytestmark = pytest.mark.graph

@@ -114,7 +114,7 @@ def test_stamps_follow_use_sim_time_set_while_running(node):
         st = sent[-1].header.stamp
         return st.sec + st.nanosec * 1e-9
 
-    # The node keeps whether ROS time is active (conversions.NodeClock): it must see
+    # The node keeps whether ROS time is active (conversions_fields.NodeClock): it must see
     # the switch. With no /clock message yet, ROS time reads 0.
     assert abs(stamp_s() - time.time()) < 1.0
     assert node.set_parameters([Parameter("use_sim_time", value=True)])[0].successful

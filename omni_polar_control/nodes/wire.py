@@ -35,11 +35,10 @@ import struct
 from omni_polar_control.nodes.conversions import (
     Answer,
     PoseSample,
-    Stamp,
     answer_from_msg,
     pose_sample_from_msg,
-    stamp_fields,
 )
+from omni_polar_control.nodes.conversions_fields import Stamp, stamp_fields
 
 _HEAD = b"\x00\x01\x00\x00"
 _LE_PLAIN = b"\x00\x01"
