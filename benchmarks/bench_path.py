@@ -120,7 +120,7 @@ def stages(nodes, cycles):
     wrap(hw.backend, "read_counts", "backend read")
     wrap(hw.decoder, "update", "counter decoding")
     wrap(conv, "polar_pose_msg", "pose message")
-    wrap(ctl.controller, "step", "law step")
+    wrap(ctl.supervisor.controller, "step", "law step")
     wrap(conv, "wheel_voltages_msg", "command message")
     wrap(hw._writes, "on_command", "command gate")
     wrap(hw.backend, "write_outputs", "backend write")

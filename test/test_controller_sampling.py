@@ -52,7 +52,7 @@ def node():
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=58)
     n = ControllerNode(context=ctx)
-    n.controller = RecordingLaw()
+    n.supervisor.controller = RecordingLaw()
     n.commands, n.messages = [], []  # as the hardware gets them in one process / by topic
     n.command_sinks.append(n.commands.append)
     n.cmd_pub.publish = decoded(WheelVoltages, n.messages.append)
@@ -98,7 +98,7 @@ def test_the_law_sees_each_sample_once_with_dt_from_the_stamps(node):
     poses = [feed(node, 1, t0, 0.21), feed(node, 2, t0 + 0.012, 0.22)]
     node.on_pose(poses[1])
     poses += [feed(node, 3, t0 + 0.020, 0.23), feed(node, 5, t0 + 0.041, 0.25)]
-    law = node.controller.steps
+    law = node.supervisor.controller.steps
     assert [r for r, _ in law] == [0.21, 0.22, 0.23, 0.25]           # each reading once
     assert [dt for _, dt in law] == pytest.approx([T, 0.012, 0.008, 0.021], abs=1e-6)
     # Each command answers its reading: the pose's stamp as it is, and the cycle.
@@ -106,7 +106,7 @@ def test_the_law_sees_each_sample_once_with_dt_from_the_stamps(node):
     assert [c.reading_stamp for c in node.messages] == [p.header.stamp for p in poses]
     assert [c.reading_cycle for c in node.messages] == [1, 2, 3, 5]
     assert all(list(c.voltage) == [1.0, 1.0, 1.0] for c in node.commands)
-    assert node.overruns == 1  # the skipped reading 4
+    assert node.supervisor.overruns == 1  # the skipped reading 4
 
 
 def test_no_sample_for_the_input_timeout_gives_zero_volts(node):
@@ -118,15 +118,15 @@ def test_no_sample_for_the_input_timeout_gives_zero_volts(node):
     now = time.time()
     reference(node, now)
     feed(node, 1, now, 0.2)
-    node.watchdog()  # a sample just came: the watchdog stays quiet
+    node.supervisor.watchdog()  # a sample just came: the watchdog stays quiet
     assert len(node.commands) == 1 and node.commands[0].reading_cycle == 1
     time.sleep(0.12)  # input_timeout_s (0.1 s) without a sample
-    node.watchdog()
+    node.supervisor.watchdog()
     zero = node.commands[-1]
     assert len(node.commands) == 2
     assert list(zero.voltage) == [0.0, 0.0, 0.0] and zero.reading_cycle == 0
     assert states[-1].status == ControllerState.STATUS_HOLD_ZERO
-    assert len(node.controller.steps) == 1  # the law did not run for it
+    assert len(node.supervisor.controller.steps) == 1  # the law did not run for it
 
 
 def carrying(cycle, t, r, faults=0, velocity=(0.0, 0.0, 0.0)):
@@ -152,19 +152,19 @@ def test_a_pose_carrying_its_wheel_state_steps_alone(node):
     for k, r in ((1, 0.21), (2, 0.22)):
         node.on_pose(carrying(k, t0 + 0.01 * k, r))
     node.on_pose(carrying(2, t0 + 0.02, 0.22))  # a duplicate
-    assert [r for r, _ in node.controller.steps] == [0.21, 0.22]
+    assert [r for r, _ in node.supervisor.controller.steps] == [0.21, 0.22]
     assert [c.reading_cycle for c in node.commands] == [1, 2]
     # The wheel state's fault bits act as the topic's would: an e-stop holds 0 V, no step.
     node.on_pose(carrying(3, t0 + 0.03, 0.23, faults=WheelState.FAULT_ESTOP))
-    assert len(node.controller.steps) == 2
+    assert len(node.supervisor.controller.steps) == 2
     assert list(node.commands[-1].voltage) == [0.0, 0.0, 0.0]
     assert states[-1].hold_reason == ControllerState.HOLD_ESTOP
     # A carried wheel state that is unusable is not stepped on: the pose waits for the
     # topic's wheel state of its cycle, here refused as well (0 V at once, no step).
     node.on_pose(carrying(4, t0 + 0.04, 0.24, velocity=(float("nan"), 0.0, 0.0)))
-    assert len(node.controller.steps) == 2 and node.commands[-1].reading_cycle == 3
+    assert len(node.supervisor.controller.steps) == 2 and node.commands[-1].reading_cycle == 3
     ws = WheelState(cycle=4, angle=[0.0] * 3, velocity=[float("nan"), 0.0, 0.0])
     ws.header.stamp = stamp(t0 + 0.04)
     node.on_wheels(ws)
-    assert len(node.controller.steps) == 2
-    assert list(node.commands[-1].voltage) == [0.0, 0.0, 0.0] and node.refused == 1
+    assert len(node.supervisor.controller.steps) == 2
+    assert list(node.commands[-1].voltage) == [0.0, 0.0, 0.0] and node.supervisor.refused == 1

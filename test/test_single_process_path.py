@@ -63,7 +63,7 @@ def test_messages_after_the_write_say_what_the_reading_saw(graph):
         hw._cycle_inner()
         hw.run_later()
         time.sleep(0.01)
-    assert ctl.running, "the law never drove"
+    assert ctl.supervisor.running, "the law never drove"
     by_cycle = {m.cycle: m for m in states}
     answers = {}  # cycle -> the volts written answering that reading
     for cycle, volts in written:
@@ -102,7 +102,7 @@ def test_the_law_finishes_after_the_write_and_a_failure_there_commands_0_v(graph
     events, states, commands = [], [], []
     ctl.state_pub.publish = decoded(ControllerState, states.append)
     ctl.cmd_pub.publish = decoded(WheelVoltages, commands.append)
-    write, complete = hw._write, ctl.controller._complete
+    write, complete = hw._write, ctl.supervisor.controller._complete
     fail_at = [None]
 
     def logged_write(cmd):
@@ -115,7 +115,7 @@ def test_the_law_finishes_after_the_write_and_a_failure_there_commands_0_v(graph
             raise ValueError("math domain error (injected)")
         return complete(*a)
 
-    hw._write, ctl.controller._complete = logged_write, logged_complete
+    hw._write, ctl.supervisor.controller._complete = logged_write, logged_complete
     for k in range(80):
         if k == 60:
             fail_at[0] = hw._stats.counts["cycles"] + 1
@@ -125,7 +125,7 @@ def test_the_law_finishes_after_the_write_and_a_failure_there_commands_0_v(graph
         hw._cycle_inner()
         hw.run_later()
         time.sleep(0.01)
-    assert ctl.running, "the law never drove"
+    assert ctl.supervisor.running, "the law never drove"
     by_cycle = {}
     for what, cycle, volts in events:
         by_cycle.setdefault(cycle, []).append((what, volts))

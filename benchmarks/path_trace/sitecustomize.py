@@ -21,9 +21,9 @@ POINTS = (
      "odometry", False),
     ("omni_polar_control.nodes.controller_node", "ControllerNode", "on_pose",
      "pose arrives", False),
-    ("omni_polar_control.nodes.controller_node", "ControllerNode", "_control",
+    ("omni_polar_control.core.control.supervisor", "Supervisor", "run_cycle",
      "control", False),
-    ("omni_polar_control.nodes.controller_node", "ControllerNode", "_step", "law", True),
+    ("omni_polar_control.core.control.supervisor", "Supervisor", "_drive", "law", True),
     ("omni_polar_hw.hardware_node", "HardwareNode", "on_command", "command arrives", False),
 )
 

@@ -6,4 +6,7 @@ limits
     Output rules: uniform voltage scaling, the soft start's quintic, finite checks.
 baseline
     `CartesianPIController`, the Cartesian PI every law is measured against.
+supervisor
+    `Supervisor`: which inputs a law step may use, when the controller holds 0 V
+    and why, sample-triggered and free-running (the controller node's policy).
 """

@@ -4,6 +4,8 @@ Modules
 -------
 excitation
     The safe excitation signal on a weak position hold.
+excite_mode
+    The controller's supervisor running the excitation instead of a law.
 fit
     The recording, its checks and the window equations.
 models, stats, body

@@ -12,4 +12,6 @@ feasibility
     Whether the wheels can follow a reference (rim speeds, Eq. 8).
 start_ramp, rejoin
     A start from rest, and rejoining a held reference where the robot stands.
+received
+    The reference as the controller receives it: restarts, the value at a pose's instant.
 """

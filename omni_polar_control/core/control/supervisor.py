@@ -1,0 +1,380 @@
+"""The controller's supervisor: which inputs a law step may use, and when it must hold 0 V.
+
+Free of ROS: the node converts messages and hands the supervisor what they
+hold; the supervisor hands back commands and a report per cycle through the
+callables it was given (``command``, ``report``, ``log``), and reads the time
+from an injected ``clock`` (seconds on the clock the inputs arrive by).
+
+Timing (``sync``, `omni_polar_control.core.sampling`): sample-triggered, each
+pose steps the law once, with the wheel state of the same hardware cycle (the
+one the pose carries, else the one `SamplePairer` pairs it with); `SampleClock`
+gives ``dt`` from the stamps and refuses a duplicate or older reading; the
+command names the reading it answers. `Supervisor.watchdog` holds 0 V
+(answering no reading) while no sample came for ``input_timeout_s``; a refused
+pose or wheel state gives 0 V at once. Free-running (the older scheme, kept for
+comparison), `Supervisor.tick` steps on the latest inputs at the node's rate.
+
+Safety rule: if any input is missing, older than ``input_timeout_s`` (judged by
+its arrival on the injected clock: a stamp is the sender's clock, maybe another
+host's), stamped further than ``stamp_tolerance_s`` from its arrival, or was
+refused, the command is 0 V and the status HOLD_ZERO, never a stale law step.
+The same while the wheel state says the drives are off (`WheelFault`): the
+reason is a `HoldReason` (LINK_LOST when the hardware's samples came and
+stopped). Entering a hold freezes the law's adaptation and integrators
+(``freeze``); leaving it, or a reference restart (`ReceivedReference`), resets
+the law to the pose it then measures, keeping its estimates, with one period
+as the first ``dt`` (the whole hold as one step drove 24 V).
+
+Each step is split as the law splits it (``step_voltage``, then
+``finish_step``): the voltage goes out before the law's remaining work; if
+that work fails, a 0 V stop follows at once.
+"""
+
+import enum
+import time
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from omni_polar_control.core.errors import require_range
+from omni_polar_control.core.sampling import SampleClock, SamplePairer, SyncMode
+from omni_polar_control.core.types import HoldReason, LimitFlags, Measurement, fast_frozen
+
+ZERO = (0.0, 0.0, 0.0)
+
+
+class ControllerStatus(enum.IntEnum):
+    """What the controller did in a cycle (``ControllerState.STATUS_*``)."""
+
+    IDLE = 0        # waiting for inputs: 0 V
+    RUNNING = 1     # law running
+    HOLD_ZERO = 2   # an input is missing, stale or invalid, or the drives are off: 0 V
+    ERROR = 3       # the law failed: 0 V
+
+
+class WheelFault(enum.IntFlag):
+    """The wheel state's fault bits the supervisor acts on (``WheelState.FAULT_*``)."""
+
+    NONE = 0
+    COUNTER_FROZEN = 2
+    BACKEND = 4
+    COMMAND_TIMEOUT = 8
+    ESTOP = 32
+    INACTIVE = 128
+
+
+#: The bits as plain ints: tested once per cycle, where IntFlag arithmetic costs a microsecond.
+_ESTOP, _BACKEND, _INACTIVE, _COMMAND_TIMEOUT = (
+    int(WheelFault.ESTOP), int(WheelFault.BACKEND | WheelFault.COUNTER_FROZEN),
+    int(WheelFault.INACTIVE), int(WheelFault.COMMAND_TIMEOUT))
+
+
+@dataclass(frozen=True)
+class InputLimits:
+    """How inputs are judged (the node parameters of the same names).
+
+    Attributes
+    ----------
+    input_timeout_s : float
+        Inputs that arrived longer ago than this [s] give 0 V, > 0.
+    stamp_tolerance_s : float
+        Inputs stamped further than this [s] from their arrival give 0 V, > 0.
+    stamp_offset_s : float
+        Added to the outgoing stamps [s] (tests of clock offsets; 0 otherwise).
+    """
+
+    input_timeout_s: float = 0.1
+    stamp_tolerance_s: float = 0.75
+    stamp_offset_s: float = 0.0
+
+    def __post_init__(self):
+        require_range("input_timeout_s", self.input_timeout_s, 0.0, low_open=True)
+        require_range("stamp_tolerance_s", self.stamp_tolerance_s, 0.0, low_open=True)
+
+    @classmethod
+    def from_values(cls, values):
+        """Return the limits of node parameter ``values`` ({name: value})."""
+        return cls(float(values["input_timeout_s"]), float(values["stamp_tolerance_s"]),
+                   float(values["stamp_offset_s"]))
+
+
+class CycleReport(NamedTuple):
+    """One control cycle, for the controller's state message."""
+
+    t: float                  #: the cycle's outgoing stamp [s]
+    status: ControllerStatus
+    out: object               #: the law's ControlOutput (None while holding)
+    compute_s: float          #: [s] of this cycle's work
+    overruns: int             #: since start
+    cycle: int                #: cycles since start
+    hold: HoldReason
+    pose: object              #: (stamp [s], z) stepped on, or None
+    flags: object             #: LimitFlags.INPUT_STALE if an input is stale, else None
+
+
+def _quiet(text, error=False):
+    pass
+
+
+class Supervisor:
+    """Inputs, holds and the law's run state of the controller (module doc).
+
+    Parameters
+    ----------
+    controller
+        The law: ``reset``, ``step_voltage``, ``finish_step``, ``last_fault``
+        (and ``freeze`` / ``resume`` / ``frozen`` if it has them).
+    period : float
+        Nominal period [s] (``1 / rate_hz``), > 0.
+    sync : SyncMode
+    limits : InputLimits
+        May be replaced while running.
+    reference : ReceivedReference or None
+        Where the law's reference comes from; None: the law reads none (it is
+        then neither needed nor judged).
+    command : callable
+        ``command(voltage, reading_cycle, reading_stamp, t)``: hand the
+        hardware a voltage (3 floats) answering a reading (cycle 0: none).
+    report : callable
+        ``report(CycleReport)`` after each cycle.
+    clock : callable
+        Return now [s]: the clock the inputs' arrivals are judged by.
+    log : callable
+        ``log(text, error=False)``; throttling is done here.
+    timer : callable
+        Return a monotonic time [s] for the compute time (``time.perf_counter``).
+    """
+
+    def __init__(self, controller, period, sync, limits, reference, command, report, clock,
+                 log=_quiet, timer=time.perf_counter):
+        self.controller = controller
+        self.period = require_range("period", period, 0.0, low_open=True)
+        self.sync = sync
+        self.limits = limits
+        self.reference = reference
+        self._command, self._report, self._now, self._log = command, report, clock, log
+        self._timer = timer
+        self._inputs = ("pose", "wheels") if reference is None else ("pose", "wheels", "ref")
+        self.pose = self.wheels = self.ref = None   # (stamp, payload)
+        self._arrived = {"pose": None, "wheels": None, "ref": None}  # [s] on the clock
+        self._offset_warned = set()
+        self._said = {}             # log key -> when it was last said [s]
+        self._sample_arrival = None  # sample-triggered: arrival of the last reading stepped on
+        self._pose_reading = None    # free-running: (stamp, cycle) of the latest pose
+        self._last_start = None      # free-running: the last tick [s]
+        self.wheel_faults = 0     # WheelFault bits of the latest wheel state
+        self.refused = self.overruns = self.cycle = 0
+        self.running = False
+        self.hold = HoldReason.NONE
+        self.clock = SampleClock(period)
+        self.pairer = SamplePairer()
+
+    # --------------------------------------------------------------- inputs
+    def on_pose(self, got, reading=None, wheels=None, faults=0):
+        """Take a pose: ``got`` ``(stamp [s], z)`` or None (refused: 0 V at once).
+
+        ``reading`` is ``(stamp, cycle)`` of the hardware reading it came from
+        (the stamp as the command will name it); ``wheels`` ``(stamp [s],
+        omega)`` the wheel state it carries (None: pair it with the topic's),
+        ``faults`` that wheel state's bits. Sample-triggered, it may step the law.
+        """
+        if self.sync is SyncMode.FREE_RUNNING or got is None:
+            if reading is not None:
+                self._pose_reading = reading
+            self._keep("pose", got)
+            return
+        if wheels is not None:  # it carries its wheel state: no pairing, no wait for it
+            self.wheel_faults = int(faults)
+            self._on_sample((got, reading), wheels)
+            return
+        pair = self.pairer.add_pose(reading[1], (got, reading))
+        if pair is not None:
+            self._on_sample(*pair)
+
+    def on_wheels(self, got, cycle=0, faults=None):
+        """Take a wheel state ``got`` ``(stamp [s], omega)`` of reading ``cycle``, or None.
+
+        ``faults`` are its bits (None: not known, as for a refused one).
+        """
+        if faults is not None:
+            self.wheel_faults = int(faults)
+        if self.sync is SyncMode.FREE_RUNNING or got is None:
+            self._keep("wheels", got)
+            return
+        pair = self.pairer.add_wheels(cycle, got)
+        if pair is not None:
+            self._on_sample(*pair)
+
+    def on_reference(self, got):
+        """Take a reference ``(stamp [s], (ReferenceSample, name))``, or None (refused)."""
+        self._keep("ref", got)
+
+    def _keep(self, slot, got):
+        if got is None:
+            # A refused input also invalidates the previous one: 0 V, not stale data.
+            self.refused += 1
+            setattr(self, slot, None)
+            self._say("refused", f"refused an invalid {slot} message", 1.0)
+            if self.sync is SyncMode.SAMPLE_TRIGGERED and slot != "ref":
+                self.pairer.reset()  # nothing paired with an older input
+                self.run_cycle(self._now(), self.period)  # 0 V now, not at the watchdog
+            return
+        setattr(self, slot, got)
+        self._arrived[slot] = self._now()
+        self._check_offset(slot, got[0])
+
+    def _check_offset(self, slot, stamp):
+        """Warn once per input when its stamps sit far from its arrival (a clock offset)."""
+        gap = self._arrived[slot] - stamp
+        if abs(gap) > self.limits.input_timeout_s and slot not in self._offset_warned:
+            self._offset_warned.add(slot)
+            refused = abs(gap) > self.limits.stamp_tolerance_s
+            self._log(f"the {slot} arrives {gap:+.3f} s from its stamps (clock offset between "
+                      f"hosts?): ages count from arrival; "
+                      + ("beyond stamp_tolerance_s: refused, 0 V" if refused else "still taken"))
+
+    def _say(self, key, text, throttle_s, error=False):
+        """Log ``text`` unless the same ``key`` was said less than ``throttle_s`` ago."""
+        now = self._now()
+        last = self._said.get(key)
+        if last is None or not 0.0 <= now - last < throttle_s:
+            self._said[key] = now
+            self._log(text, error)
+
+    # ------------------------------------------------------------- judging
+    def stale(self, now):
+        """Return the names of the inputs a step at ``now`` [s] may not use."""
+        timeout, tolerance = self.limits.input_timeout_s, self.limits.stamp_tolerance_s
+        names = []
+        for slot in self._inputs:
+            item, arrived = getattr(self, slot), self._arrived[slot]
+            if item is None or arrived is None or not (now - arrived <= timeout
+                                                       and abs(arrived - item[0]) <= tolerance):
+                names.append(slot)
+        return names
+
+    def hold_reason(self, stale):
+        """Return the `HoldReason` of a cycle with ``stale`` inputs (NONE: the law may drive)."""
+        f = self.wheel_faults
+        if f & _ESTOP:
+            return HoldReason.ESTOP
+        if f & _BACKEND:
+            return HoldReason.BACKEND_FAULT
+        if f & _INACTIVE:
+            return HoldReason.INACTIVE
+        if "pose" in stale or "wheels" in stale:
+            # Samples came before and stopped: the hardware or the link to it is gone.
+            return HoldReason.LINK_LOST if self.clock.last is not None \
+                else HoldReason.INPUT_STALE
+        if f & _COMMAND_TIMEOUT:
+            return HoldReason.COMMAND_TIMEOUT
+        return HoldReason.INPUT_STALE if stale else HoldReason.NONE
+
+    # ----------------------------------------------------------- the cycles
+    def _on_sample(self, pose, wheels):
+        """Sample-triggered: one law step on a reading (each reading once)."""
+        got, reading = pose
+        step = self.clock.accept(reading[1], got[0])
+        if step is None:
+            return  # seen already, or older than one seen
+        self.pose, self.wheels = got, wheels
+        now = self._now()
+        self._sample_arrival = self._arrived["pose"] = self._arrived["wheels"] = now
+        self.run_cycle(now, step.dt, reading, step.skipped)
+        # Only warnings: after the command is out (`stale` judges the same gaps for it).
+        self._check_offset("pose", got[0])
+        self._check_offset("wheels", wheels[0])
+        if step.cycle % 500 == 1 and abs(self.clock.rate_error()) > 0.2:  # rate_hz: a check
+            self._say("rate", f"rate_hz is {1.0 / self.period:.1f} Hz but the hardware's "
+                      f"readings come at {1.0 / self.clock.period:.1f} Hz: the law runs at "
+                      "theirs", 10.0)
+
+    def watchdog(self):
+        """Sample-triggered: 0 V, HOLD_ZERO while no sample came for ``input_timeout_s``."""
+        now = self._now()
+        last = self._sample_arrival  # by arrival: the readings' stamps are the robot's clock
+        if last is None or now - last > self.limits.input_timeout_s:
+            self.run_cycle(now, self.period)
+
+    def tick(self):
+        """Free-running: one control cycle on the latest inputs."""
+        now = self._now()
+        dt = self.period
+        if self._last_start is not None:
+            interval = now - self._last_start
+            if interval > 1.5 * self.period:
+                self.overruns += 1
+            dt = min(max(interval, 0.0), 3 * self.period)
+        self._last_start = now
+        self.run_cycle(now, dt, self._pose_reading if self.pose is not None else None)
+
+    def run_cycle(self, now, dt, reading=None, skipped=0):
+        """Judge the inputs, step the law (or hold 0 V), command and report.
+
+        ``reading`` is ``(stamp, cycle)`` of the reading the command answers
+        (None: none); ``skipped`` readings before this one count as an overrun.
+        """
+        t_start = self._timer()
+        self.cycle += 1
+        stale = self.stale(now)
+        hold = self.hold_reason(stale)
+        out = None
+        if hold is not HoldReason.NONE:
+            status = ControllerStatus.HOLD_ZERO if self.running or self.cycle > 1 \
+                else ControllerStatus.IDLE
+            if self.running:
+                what = ", ".join(stale) if stale else "the drives are off"
+                self._say("hold", f"hold ({hold.name.lower()}: {what}): 0 V", 1.0)
+                freeze = getattr(self.controller, "freeze", None)
+                if freeze is not None:
+                    freeze()  # nothing learns from a response to volts nobody applies
+            self.running = False
+            voltage = ZERO
+        else:
+            voltage = self._drive(now, dt)
+        stamp, cycle = reading if reading is not None else (None, 0)
+        out_t = now + self.limits.stamp_offset_s  # 0 but in tests of clock offsets
+        self._command(voltage, cycle, stamp, out_t)
+        if hold is HoldReason.NONE:
+            out, status = self._finish()
+            if status is ControllerStatus.ERROR and any(voltage):
+                # It failed after the voltage went out: 0 V after all, as a stop (cycle 0:
+                # the hardware takes it whatever it wrote for this reading).
+                self._command(ZERO, 0, None, out_t)
+            if out is not None:
+                self._answered(out, stamp, cycle, out_t)
+        compute = self._timer() - t_start
+        if skipped > 0 or compute > self.clock.period:
+            self.overruns += 1
+        self.hold = hold
+        self._report(CycleReport(out_t, status, out, compute, self.overruns, self.cycle, hold,
+                                 self.pose, LimitFlags.INPUT_STALE if stale else None))
+
+    # ------------------------------------------------------------- the law
+    def _restart(self, meas):
+        """(Re)start the law at the measured pose, its estimates kept; resume it."""
+        self.controller.reset(meas, keep_estimates=True)
+        if getattr(self.controller, "frozen", False):
+            self.controller.resume()
+        self.running = True
+
+    def _drive(self, now, dt):
+        """Step the law up to its voltage (`_finish` gets the output); return the voltage."""
+        sample, restarted = self.reference.follow(self.ref, self.pose[0])
+        meas = fast_frozen(Measurement, t=now, z=self.pose[1], omega=self.wheels[1])
+        if not self.running or restarted:
+            self._restart(meas)
+            # dt since the last reading stepped on spans the hold: one period, not that
+            # (its filters and estimates would take the whole hold as one step: 24 V).
+            dt = min(dt, self.period)
+        return self.controller.step_voltage(meas, sample, dt)
+
+    def _finish(self):
+        """Return ``(ControlOutput, ControllerStatus)`` of the step `_drive` began."""
+        out = self.controller.finish_step()
+        if self.controller.last_fault:
+            self._say("fault", f"law fault: {self.controller.last_fault}: 0 V", 1.0, error=True)
+            return out, ControllerStatus.ERROR
+        return out, ControllerStatus.RUNNING
+
+    def _answered(self, out, stamp, cycle, t):
+        """After a law step's command: nothing more here (the excitation publishes its part)."""
