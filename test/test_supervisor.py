@@ -67,8 +67,8 @@ class Rig:
         self.commands, self.reports, self.logs, self.injected = [], [], [], []
         kw = dict(period=T, sync=sync, limits=InputLimits(), clock=lambda: self.now,
                   command=lambda v, c, s, t: self.commands.append((tuple(v), c, s)),
-                  report=self.reports.append, log=lambda text, error=False:
-                  self.logs.append(text), timer=lambda: 0.0)
+                  report=self.reports.append, warn=self.logs.append,
+                  error=lambda text: self.logs.append("error: " + text), timer=lambda: 0.0)
         if excite:
             law = ExcitationController(ExcitationConfig(ramp_s=0.0, duration_s=10.0))
             self.sup = ExciteSupervisor(law, injected=lambda *a: self.injected.append(a), **kw)
@@ -190,6 +190,7 @@ def test_a_law_fault_after_the_voltage_sends_a_stop():
     rig.reading(1, rig.now, 0.2)
     assert rig.commands == [((1.0, 1.0, 1.0), 1, "stamp1"), ((0.0, 0.0, 0.0), 0, None)]
     assert rig.reports[-1].status is ControllerStatus.ERROR
+    assert rig.logs == ["error: law fault: math domain error: 0 V"]
 
 
 def test_free_running_steps_on_the_latest_inputs_at_the_tick():

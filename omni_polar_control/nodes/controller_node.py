@@ -157,7 +157,8 @@ class ControllerNode(Node):
         self.frame, self.base_frame = fixed["frame_id"], fixed["base_frame"]
         ports = dict(period=self.period, sync=self.sync,
                      limits=InputLimits.from_values(self.values), command=self._command,
-                     report=self._report, clock=self._clock_now.seconds, log=self._log)
+                     report=self._report, clock=self._clock_now.seconds,
+                     warn=self.get_logger().warn, error=self.get_logger().error)
         if self.excite:
             ex = declare_all(self, excitation.PARAMS)
             self.values.update(ex)
@@ -267,10 +268,6 @@ class ControllerNode(Node):
         """Publish the excitation's injected part of the command answering ``cycle``."""
         self.excite_pub.publish(conv.wheel_voltages_msg(
             t, voltage, self.base_frame, reading_stamp=stamp, reading_cycle=cycle))
-
-    def _log(self, text, error=False):
-        # Throttled by the supervisor: rclpy's throttle is one per call site, and this is one.
-        (self.get_logger().error if error else self.get_logger().warn)(text)
 
 
 def main(args=None):

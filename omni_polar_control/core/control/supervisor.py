@@ -111,7 +111,7 @@ class CycleReport(NamedTuple):
     flags: object             #: LimitFlags.INPUT_STALE if an input is stale, else None
 
 
-def _quiet(text, error=False):
+def _quiet(text):
     pass
 
 
@@ -138,20 +138,22 @@ class Supervisor:
         ``report(CycleReport)`` after each cycle.
     clock : callable
         Return now [s]: the clock the inputs' arrivals are judged by.
-    log : callable
-        ``log(text, error=False)``; throttling is done here.
+    warn, error : callable
+        ``warn(text)``, ``error(text)``: log a warning, an error; throttled
+        here (rclpy keys a logger's throttle, and its severity, by call site).
     timer : callable
         Return a monotonic time [s] for the compute time (``time.perf_counter``).
     """
 
     def __init__(self, controller, period, sync, limits, reference, command, report, clock,
-                 log=_quiet, timer=time.perf_counter):
+                 warn=_quiet, error=_quiet, timer=time.perf_counter):
         self.controller = controller
         self.period = require_range("period", period, 0.0, low_open=True)
         self.sync = sync
         self.limits = limits
         self.reference = reference
-        self._command, self._report, self._now, self._log = command, report, clock, log
+        self._command, self._report, self._now = command, report, clock
+        self._warn, self._error = warn, error
         self._timer = timer
         self._inputs = ("pose", "wheels") if reference is None else ("pose", "wheels", "ref")
         self.pose = self.wheels = self.ref = None   # (stamp, payload)
@@ -228,7 +230,7 @@ class Supervisor:
         if abs(gap) > self.limits.input_timeout_s and slot not in self._offset_warned:
             self._offset_warned.add(slot)
             refused = abs(gap) > self.limits.stamp_tolerance_s
-            self._log(f"the {slot} arrives {gap:+.3f} s from its stamps (clock offset between "
+            self._warn(f"the {slot} arrives {gap:+.3f} s from its stamps (clock offset between "
                       f"hosts?): ages count from arrival; "
                       + ("beyond stamp_tolerance_s: refused, 0 V" if refused else "still taken"))
 
@@ -238,7 +240,10 @@ class Supervisor:
         last = self._said.get(key)
         if last is None or not 0.0 <= now - last < throttle_s:
             self._said[key] = now
-            self._log(text, error)
+            if error:
+                self._error(text)
+            else:
+                self._warn(text)
 
     # ------------------------------------------------------------- judging
     def stale(self, now):
