@@ -9,4 +9,6 @@ baseline
 supervisor
     `Supervisor`: which inputs a law step may use, when the controller holds 0 V
     and why, sample-triggered and free-running (the controller node's policy).
+states
+    What it reads and reports: `ControllerStatus`, `WheelFault`, `InputLimits`, `CycleReport`.
 """
