@@ -14,4 +14,6 @@ start_ramp, rejoin
     A start from rest, and rejoining a held reference where the robot stands.
 time_base, tick_phase
     The trajectory node's time base (start, pause, hold, rejoin) and its ticks' phase.
+received
+    The reference as the controller receives it: restarts, the value at a pose's instant.
 """
