@@ -14,9 +14,12 @@ mutually orthogonal with squared norms 3/2, 3/2 and 3, which gives the inverses
 in closed form: rows ``(2/3) s``, ``(2/(3 r)) c`` and ``1/(3 L)`` for ``T^-1``
 (the corrected reading of the paper's Eq. 8).
 
-``T^-1`` divides by ``r``: every function here that needs it raises
+`PolarFrame` is the one implementation of ``T``, ``T^-1`` and their rates (on
+tuples of floats, for the laws); the matrix functions are built from it.
+``T^-1`` divides by ``r``: every matrix function that needs it raises
 `ParameterError` for ``r == 0`` (the model is singular there) and is exact
-otherwise. The controllers apply their own small-r guard before calling the law.
+otherwise; `PolarFrame` gives infinite or NaN numbers there instead. The
+controllers apply their own small-r guard before calling the law.
 """
 
 import math
@@ -27,6 +30,7 @@ import numpy as np
 from omni_polar_control.core.errors import ParameterError, require_finite, require_range
 
 _SIN60 = math.sqrt(3.0) / 2.0
+_TWO_THIRDS = 2.0 / 3.0
 TWO_PI = 2.0 * math.pi
 
 
@@ -76,12 +80,95 @@ def sc_vectors(angle):
     return s, c
 
 
+class PolarFrame:
+    """``T(r, delta)``, ``T^-1`` and their rates as functions on 3-vectors (tuples of floats).
+
+    The one implementation of the polar transform: the laws apply it to
+    3-vectors directly (on 3x3 work numpy's per-call cost in CPython is several
+    times the arithmetic), and the matrices below are built from it. Columns of
+    ``T``: ``s``, ``r c``, ``L 1``; rows of ``T^-1``: ``(2/3) s``,
+    ``(2/(3 r)) c``, ``1/(3L)``.
+
+    Parameters
+    ----------
+    r : float
+        The ``r`` [m] at which ``T`` is evaluated (a guarded one, if any). At
+        ``r == 0`` the ``T^-1`` terms come out infinite or NaN, never raise.
+    delta : float
+        ``theta - phi`` [rad].
+    big_l : float
+        Wheel distance ``L`` [m].
+    """
+
+    __slots__ = ("r", "big_l", "s", "c", "_k_c", "_three_l", "_three_r", "_three_r2")
+
+    def __init__(self, r, delta, big_l):
+        self.r = r
+        self.big_l = big_l
+        self.s, self.c = sc_vectors(delta)
+        # Factors of T^-1 and its rate, once per frame (the same roundings as inline).
+        self._k_c = _TWO_THIRDS / r if r != 0.0 else math.inf
+        self._three_l = 3.0 * big_l
+        self._three_r = 3.0 * r
+        self._three_r2 = self._three_r * r
+
+    def t(self, x):
+        """Return ``T x``: ``s x0 + r c x1 + L x2``."""
+        s0, s1, s2 = self.s
+        c0, c1, c2 = self.c
+        x0, x1, x2 = x
+        rx1, lx2 = self.r * x1, self.big_l * x2
+        return s0 * x0 + c0 * rx1 + lx2, s1 * x0 + c1 * rx1 + lx2, s2 * x0 + c2 * rx1 + lx2
+
+    def t_inv(self, x):
+        """Return ``T^-1 x``: ``((2/3) s.x, (2/(3 r)) c.x, sum(x) / (3L))``."""
+        s0, s1, s2 = self.s
+        c0, c1, c2 = self.c
+        x0, x1, x2 = x
+        return (_TWO_THIRDS * (s0 * x0 + s1 * x1 + s2 * x2),
+                self._k_c * (c0 * x0 + c1 * x1 + c2 * x2),
+                (x0 + x1 + x2) / self._three_l)
+
+    def t_dot(self, r_dot, delta_dot, x):
+        """Return ``T' x``; ``T'`` has the columns ``-c delta'``, ``r' c + r s delta'``, 0."""
+        s0, s1, s2 = self.s
+        c0, c1, c2 = self.c
+        g0 = -delta_dot * x[0] + r_dot * x[1]
+        g1 = self.r * delta_dot * x[1]
+        return c0 * g0 + s0 * g1, c1 * g0 + s1 * g1, c2 * g0 + s2 * g1
+
+    def t_inv_dot(self, r_dot, delta_dot, x):
+        """Return ``(T^-1)' x = -T^-1 T' T^-1 x``; rows ``-(2/3) c delta'``, ``a c + b s``, 0.
+
+        ``a = -2 r' / (3 r²)``, ``b = 2 delta' / (3 r)``; at ``r == 0`` the
+        second entry is NaN.
+        """
+        s0, s1, s2 = self.s
+        c0, c1, c2 = self.c
+        x0, x1, x2 = x
+        c_x = c0 * x0 + c1 * x1 + c2 * x2
+        s_x = s0 * x0 + s1 * x1 + s2 * x2
+        try:
+            m1 = -2.0 * r_dot / self._three_r2 * c_x + 2.0 * delta_dot / self._three_r * s_x
+        except ZeroDivisionError:  # r == 0: the model is singular there
+            m1 = math.nan
+        return -_TWO_THIRDS * delta_dot * c_x, m1, 0.0
+
+
+_UNIT = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
 def _columns(c0, c1, c2):
     return np.array([c0, c1, c2], dtype=float).T
 
 
 def _rows(r0, r1, r2):
     return np.array([r0, r1, r2], dtype=float)
+
+
+def _matrix(apply):
+    """Return the 3x3 matrix of the linear map ``apply`` (its images of the unit vectors)."""
+    return _columns(*(apply(e) for e in _UNIT))
 
 
 def p_matrix(theta, L):  # noqa: N803 - the paper's symbol
@@ -97,11 +184,13 @@ def p_inverse(theta, L):  # noqa: N803
     return _rows([2.0 / 3.0 * v for v in s], [2.0 / 3.0 * v for v in c], (third,) * 3)
 
 
+def _frame(r, delta, L):  # noqa: N803
+    return PolarFrame(require_finite("r", r), require_finite("delta", delta), L)
+
+
 def t_matrix(r, delta, L):  # noqa: N803
     """Return ``T(r, delta)``, shape (3, 3): ``R omega = T z'`` (Eq. 8 inverted)."""
-    r = require_finite("r", r)
-    s, c = sc_vectors(require_finite("delta", delta))
-    return _columns(s, [r * v for v in c], (L, L, L))
+    return _matrix(_frame(r, delta, L).t)
 
 
 def _require_nonzero_r(r):
@@ -119,11 +208,7 @@ def t_inverse(r, delta, L):  # noqa: N803
     ParameterError
         If ``r == 0``, where ``T`` is singular.
     """
-    r = _require_nonzero_r(r)
-    s, c = sc_vectors(require_finite("delta", delta))
-    k = 2.0 / (3.0 * r)
-    third = 1.0 / (3.0 * L)
-    return _rows([2.0 / 3.0 * v for v in s], [k * v for v in c], (third,) * 3)
+    return _matrix(_frame(_require_nonzero_r(r), delta, L).t_inv)
 
 
 def t_dot(r, delta, r_dot, delta_dot, L):  # noqa: N803
@@ -131,11 +216,8 @@ def t_dot(r, delta, r_dot, delta_dot, L):  # noqa: N803
 
     Columns: ``-c delta'``, ``r' c + r s delta'``, ``0`` (from ``ds = -c``, ``dc = s``).
     """
-    r = require_finite("r", r)
-    s, c = sc_vectors(require_finite("delta", delta))
-    col0 = [-delta_dot * v for v in c]
-    col1 = [r_dot * cv + r * delta_dot * sv for sv, cv in zip(s, c)]
-    return _columns(col0, col1, (0.0, 0.0, 0.0))
+    frame = _frame(r, delta, L)
+    return _matrix(lambda x: frame.t_dot(r_dot, delta_dot, x))
 
 
 def t_inverse_dot(r, delta, r_dot, delta_dot, L):  # noqa: N803
@@ -148,13 +230,8 @@ def t_inverse_dot(r, delta, r_dot, delta_dot, L):  # noqa: N803
     ParameterError
         If ``r == 0``.
     """
-    r = _require_nonzero_r(r)
-    s, c = sc_vectors(require_finite("delta", delta))
-    row0 = [-2.0 / 3.0 * delta_dot * v for v in c]
-    a = -2.0 * r_dot / (3.0 * r * r)
-    b = 2.0 * delta_dot / (3.0 * r)
-    row1 = [a * cv + b * sv for sv, cv in zip(s, c)]
-    return _rows(row0, row1, (0.0, 0.0, 0.0))
+    frame = _frame(_require_nonzero_r(r), delta, L)
+    return _matrix(lambda x: frame.t_inv_dot(r_dot, delta_dot, x))
 
 
 def _vec3(name, v):

@@ -1,10 +1,11 @@
 """The engine of the paper's control laws (Eqs. 14, 20, 26, 33, 34): `evaluate`.
 
-Everything is written with plain floats and the closed forms of ``T``, ``T^-1``
-and their derivatives (see `kinematics`): for 3x3 work that is about 3x faster
-in CPython than numpy matrices (~10 us against ~30 us per evaluation;
-``benchmarks/bench_law.py`` prints both). The results are turned into numpy
-arrays once, at the end (~2 us of the 10).
+Everything is written with plain floats and `kinematics.PolarFrame`, the one
+implementation of ``T``, ``T^-1`` and their derivatives (the platform law's
+too): for 3x3 work that is about 3x faster in CPython than numpy matrices
+(~10 us against ~30 us per evaluation; ``benchmarks/bench_law.py`` prints
+both). The results are turned into numpy arrays once, at the end (~2 us of
+the 10).
 
 Readings follow ``docs/theory.md``:
 
@@ -27,11 +28,12 @@ import math
 
 import numpy as np
 
-from omni_polar_control.core.kinematics import _SIN60
+from omni_polar_control.core.kinematics import PolarFrame
 from omni_polar_control.core.paper.law_result import LawResult
 from omni_polar_control.core.types import fast_frozen, floats3
 
 _INF = math.inf
+_ZERO3 = (0.0, 0.0, 0.0)
 
 
 def _sign(x, eps):
@@ -43,27 +45,11 @@ def _sign(x, eps):
 
 
 def evaluate(
-    z,
-    omega,
-    z_d,
-    z_d_dot,
-    z_d_ddot,
-    alpha_hat,
-    beta_hat,
-    *,
-    L,  # noqa: N803 - the paper's symbol
-    R,  # noqa: N803
-    kp,
-    k1,
-    k2,
-    lambda_alpha=0.0,
-    lambda_beta=0.0,
-    boundary_layer=0.0,
-    r_min=0.0,
-    omega_star_limit=_INF,
-    kinematic_only=False,
-    f_hat=0.0,
-):
+    z, omega, z_d, z_d_dot, z_d_ddot, alpha_hat, beta_hat, *,
+    L, R, kp, k1, k2,  # noqa: N803 - the paper's symbols
+    lambda_alpha=0.0, lambda_beta=0.0, boundary_layer=0.0, r_min=0.0,
+    omega_star_limit=_INF, kinematic_only=False, f_hat=0.0,
+):  # fmt: skip
     """Evaluate the backstepping law with every option (the engine of the public laws).
 
     Parameters
@@ -104,144 +90,113 @@ def evaluate(
     LawResult
     """
     r, phi, theta = floats3(z)
-    w0, w1, w2 = floats3(omega)
     rd, phid, thd = floats3(z_d)
-    rdd, phidd, thdd = floats3(z_d_dot)
-    a0, a1, a2 = floats3(z_d_ddot)
-    kp0, kp1, kp2 = floats3(kp)
-    alpha_hat = float(alpha_hat)
-    beta_hat = float(beta_hat)
-
-    rg = r if r >= r_min else r_min
-    inv_r = 1.0 / rg if rg != 0.0 else _INF
-    delta = theta - phi
-    sd = math.sin(delta)
-    cd = math.cos(delta)
-    hs, hc, qs, qc = 0.5 * sd, 0.5 * cd, _SIN60 * sd, _SIN60 * cd
-    # Columns of T: s, rg * c, L * 1 (see kinematics); rows of T^-1: 2/3 s, 2/(3 rg) c, 1/(3L).
-    s0, s1, s2 = -sd, hs - qc, qc + hs
-    c0, c1, c2 = cd, -(hc + qs), qs - hc
+    kp = floats3(kp)
+    alpha_hat, beta_hat = float(alpha_hat), float(beta_hat)
+    guarded = not r >= r_min  # (a NaN r counts as inside, as the guard always did)
+    frame = PolarFrame(r_min if guarded else r, theta - phi, L)
+    e = (r - rd, phi - phid, theta - thd)
     inv_R = 1.0 / R  # noqa: N806
-
-    e0, e1, e2 = r - rd, phi - phid, theta - thd
-    v0 = -kp0 * e0 + rdd
-    v1 = -kp1 * e1 + phidd
-    v2 = -kp2 * e2 + thdd
-    rv1 = rg * v1
-    ws0 = (s0 * v0 + c0 * rv1 + L * v2) * inv_R
-    ws1 = (s1 * v0 + c1 * rv1 + L * v2) * inv_R
-    ws2 = (s2 * v0 + c2 * rv1 + L * v2) * inv_R
-    rphidd = rg * phidd
-    ff_max = max(
-        abs(s0 * rdd + c0 * rphidd + L * thdd),
-        abs(s1 * rdd + c1 * rphidd + L * thdd),
-        abs(s2 * rdd + c2 * rphidd + L * thdd),
-    ) * inv_R
-    ws_max = max(abs(ws0), abs(ws1), abs(ws2))
-    scale = 1.0
-    if ws_max > omega_star_limit:
-        scale = omega_star_limit / ws_max
-        v0, v1, v2 = scale * v0, scale * v1, scale * v2
-        ws0, ws1, ws2 = scale * ws0, scale * ws1, scale * ws2
-
-    # Measured polar rates z' = T^-1 R omega.
-    rw0, rw1, rw2 = R * w0, R * w1, R * w2
-    r_dot = (2.0 / 3.0) * (s0 * rw0 + s1 * rw1 + s2 * rw2)
-    phi_dot = (2.0 / 3.0) * inv_r * (c0 * rw0 + c1 * rw1 + c2 * rw2)
-    theta_dot = (rw0 + rw1 + rw2) / (3.0 * L)
-    delta_dot = theta_dot - phi_dot
-    # Inside the guard T is evaluated at the constant r_min, so its r-rate is 0.
-    rg_dot = r_dot if r >= r_min else 0.0
-
-    # omega*' = (T' v + T (-K_p Z_e' + z_d'')) / R, scaled like v.
-    b0 = scale * (-kp0 * (r_dot - rdd) + a0)
-    b1 = scale * (-kp1 * (phi_dot - phidd) + a1)
-    b2 = scale * (-kp2 * (theta_dot - thdd) + a2)
-    # T' columns: -c delta', r' c + rg s delta'.
-    g0 = -delta_dot * v0 + rg_dot * v1
-    g1 = rg * delta_dot * v1
-    rb1 = rg * b1
-    wsd0 = (c0 * g0 + s0 * g1 + s0 * b0 + c0 * rb1 + L * b2) * inv_R
-    wsd1 = (c1 * g0 + s1 * g1 + s1 * b0 + c1 * rb1 + L * b2) * inv_R
-    wsd2 = (c2 * g0 + s2 * g1 + s2 * b0 + c2 * rb1 + L * b2) * inv_R
-
-    wt0, wt1, wt2 = w0 - ws0, w1 - ws1, w2 - ws2
-    s_wt = s0 * wt0 + s1 * wt1 + s2 * wt2
-    c_wt = c0 * wt0 + c1 * wt1 + c2 * wt2
-    eta0 = (2.0 / 3.0) * s_wt
-    eta1 = (2.0 / 3.0) * inv_r * c_wt
-    eta2 = (wt0 + wt1 + wt2) / (3.0 * L)
-
-    reg_a = reg_b = (0.0, 0.0, 0.0)
+    zd1 = floats3(z_d_dot)
+    v, ws, scale, ws_max, ff_max = _omega_star(frame, kp, e, zd1, inv_R, omega_star_limit)
+    w = floats3(omega)
+    wsd, delta_dot, rg_dot = _omega_star_rate(frame, kp, v, scale, w, zd1, floats3(z_d_ddot),
+                                              R, inv_R, guarded)
+    wt = (w[0] - ws[0], w[1] - ws[1], w[2] - ws[2])
+    eta = frame.t_inv(wt)
+    reg_a = reg_b = _ZERO3
+    ad = bd = 0.0
     if kinematic_only:
         k = beta_hat / alpha_hat if alpha_hat != 0.0 else _INF
-        u = (k * ws0, k * ws1, k * ws2)
-        ad = bd = 0.0
+        u = (k * ws[0], k * ws[1], k * ws[2])
     else:
-        # (T^-1)' omega~: rows -(2/3) c delta', -(2 r'/(3 rg^2)) c + (2/(3 rg)) s delta'.
-        m0 = -(2.0 / 3.0) * delta_dot * c_wt
-        m1 = (2.0 / 3.0) * inv_r * (-rg_dot * inv_r * c_wt + delta_dot * s_wt)
-        # q = R Z_e + (T^-1)' omega~ (third row of (T^-1)' is zero).
-        q0, q1, q2 = R * e0 + m0, R * e1 + m1, R * e2
-        rq1 = rg * q1
-        tq0 = s0 * q0 + c0 * rq1 + L * q2
-        tq1 = s1 * q0 + c1 * rq1 + L * q2
-        tq2 = s2 * q0 + c2 * rq1 + L * q2
-        # W = beta^ omega* + omega*' - T q; U = W / alpha^ - T (k1 eta + k2 sgn eta).
-        wv0 = beta_hat * ws0 + wsd0 - tq0 + f_hat
-        wv1 = beta_hat * ws1 + wsd1 - tq1 + f_hat
-        wv2 = beta_hat * ws2 + wsd2 - tq2 + f_hat
-        n0 = k1 * eta0 + k2 * _sign(eta0, boundary_layer)
-        n1 = k1 * eta1 + k2 * _sign(eta1, boundary_layer)
-        n2 = k1 * eta2 + k2 * _sign(eta2, boundary_layer)
-        rn1 = rg * n1
         inv_a = 1.0 / alpha_hat if alpha_hat != 0.0 else _INF
-        u = (
-            inv_a * wv0 - (s0 * n0 + c0 * rn1 + L * n2),
-            inv_a * wv1 - (s1 * n0 + c1 * rn1 + L * n2),
-            inv_a * wv2 - (s2 * n0 + c2 * rn1 + L * n2),
-        )
+        u, wv = _voltage(frame, e, ws, wsd, wt, eta, delta_dot, rg_dot, inv_a, beta_hat, R,
+                         k1, k2, boundary_layer, f_hat)
         if lambda_alpha or lambda_beta:
-            # T^-1 x = ((2/3) s.x, (2/(3 rg)) c.x, sum(x) / (3L)).
-            def tinv(x0, x1, x2):
-                return (
-                    (2.0 / 3.0) * (s0 * x0 + s1 * x1 + s2 * x2),
-                    (2.0 / 3.0) * inv_r * (c0 * x0 + c1 * x1 + c2 * x2),
-                    (x0 + x1 + x2) / (3.0 * L),
-                )
-
-            reg_a = tinv(wv0, wv1, wv2)
-            reg_b = tinv(ws0, ws1, ws2)
+            reg_a, reg_b = frame.t_inv(wv), frame.t_inv(ws)
             if lambda_alpha:
-                ad = lambda_alpha * inv_a * (eta0 * reg_a[0] + eta1 * reg_a[1] + eta2 * reg_a[2])
-            else:
-                ad = 0.0
+                ad = lambda_alpha * inv_a * (eta[0] * reg_a[0] + eta[1] * reg_a[1]
+                                             + eta[2] * reg_a[2])
             if lambda_beta:
-                bd = -lambda_beta * (eta0 * reg_b[0] + eta1 * reg_b[1] + eta2 * reg_b[2])
-            else:
-                bd = 0.0
-        else:
-            ad = bd = 0.0
+                bd = -lambda_beta * (eta[0] * reg_b[0] + eta[1] * reg_b[1] + eta[2] * reg_b[2])
+    return _result(u, ad, bd, ws, wsd, eta, e, wt, scale, ws_max, ff_max, reg_a, reg_b, r, rd)
 
+
+def _omega_star(frame, kp, e, zd1, inv_R, limit):  # noqa: N803
+    """Return ``v``, ``omega*`` (both limited), the factor, ``max |omega*|``, the feed-forward.
+
+    ``v = -K_p Z_e + z_d'``, ``omega* = T v / R`` [rad/s] (Eq. 14); the feed-forward
+    is ``max |T z_d'| / R`` [rad/s].
+    """
+    v = (-kp[0] * e[0] + zd1[0], -kp[1] * e[1] + zd1[1], -kp[2] * e[2] + zd1[2])
+    t0, t1, t2 = frame.t(v)
+    ws = (t0 * inv_R, t1 * inv_R, t2 * inv_R)
+    f0, f1, f2 = frame.t(zd1)
+    ff_max = max(abs(f0), abs(f1), abs(f2)) * inv_R
+    ws_max = max(abs(ws[0]), abs(ws[1]), abs(ws[2]))
+    scale = 1.0
+    if ws_max > limit:
+        scale = limit / ws_max
+        v = (scale * v[0], scale * v[1], scale * v[2])
+        ws = (scale * ws[0], scale * ws[1], scale * ws[2])
+    return v, ws, scale, ws_max, ff_max
+
+
+def _omega_star_rate(frame, kp, v, scale, w, zd1, zd2, R, inv_R, guarded):  # noqa: N803
+    """Return ``omega*'`` [rad/s^2], ``delta'`` [rad/s] and ``r'`` [m/s] of ``T``.
+
+    ``omega*' = (T' v + T (-K_p Z_e' + z_d'')) / R``, scaled like ``v``. The rates
+    are the measured ``z' = T^-1 R omega``; ``r'`` is the one of ``T``, 0 inside
+    the small-r guard (``T`` is evaluated at the constant ``r_min``).
+    """
+    r_dot, phi_dot, theta_dot = frame.t_inv((R * w[0], R * w[1], R * w[2]))
+    delta_dot = theta_dot - phi_dot
+    rg_dot = 0.0 if guarded else r_dot
+    b0, b1, b2 = frame.t((scale * (-kp[0] * (r_dot - zd1[0]) + zd2[0]),
+                          scale * (-kp[1] * (phi_dot - zd1[1]) + zd2[1]),
+                          scale * (-kp[2] * (theta_dot - zd1[2]) + zd2[2])))
+    a0, a1, a2 = frame.t_dot(rg_dot, delta_dot, v)
+    return ((a0 + b0) * inv_R, (a1 + b1) * inv_R, (a2 + b2) * inv_R), delta_dot, rg_dot
+
+
+def _voltage(frame, e, ws, wsd, wt, eta, delta_dot, rg_dot, inv_a, beta_hat, R, k1, k2,  # noqa: N803
+             eps, f_hat):
+    """Return ``U = W / alpha^ - T (k1 eta + k2 sgn eta)`` and ``W`` (each 3 floats).
+
+    ``W = beta^ omega* + omega*' - T (R Z_e + (T^-1)' omega~) + f_hat``.
+    """
+    m0, m1, _ = frame.t_inv_dot(rg_dot, delta_dot, wt)
+    tq0, tq1, tq2 = frame.t((R * e[0] + m0, R * e[1] + m1, R * e[2]))
+    wv = (beta_hat * ws[0] + wsd[0] - tq0 + f_hat, beta_hat * ws[1] + wsd[1] - tq1 + f_hat,
+          beta_hat * ws[2] + wsd[2] - tq2 + f_hat)
+    h0, h1, h2 = eta
+    n0, n1, n2 = frame.t((k1 * h0 + k2 * _sign(h0, eps), k1 * h1 + k2 * _sign(h1, eps),
+                          k1 * h2 + k2 * _sign(h2, eps)))
+    return (inv_a * wv[0] - n0, inv_a * wv[1] - n1, inv_a * wv[2] - n2), wv
+
+
+def _result(u, ad, bd, ws, wsd, eta, e, wt, scale, ws_max, ff_max, reg_a, reg_b, r, rd):
+    """Return the `LawResult` of one evaluation (its arrays built once, here)."""
     # One test for the whole result (nan or inf anywhere makes the sum non-finite);
     # a sum that overflows from finite terms counts as non-finite too: the safe side.
-    finite = math.isfinite(u[0] + u[1] + u[2] + ws0 + ws1 + ws2 + eta0 + eta1 + eta2
-                           + e0 + e1 + e2 + ad + bd)
+    finite = math.isfinite(u[0] + u[1] + u[2] + ws[0] + ws[1] + ws[2] + eta[0] + eta[1]
+                           + eta[2] + e[0] + e[1] + e[2] + ad + bd)
     return fast_frozen(
         LawResult,
         voltage=np.array(u),
         alpha_hat_dot=ad,
         beta_hat_dot=bd,
-        omega_star=np.array((ws0, ws1, ws2)),
-        omega_star_dot=np.array((wsd0, wsd1, wsd2)),
-        eta=np.array((eta0, eta1, eta2)),
-        pose_error=np.array((e0, e1, e2)),
-        omega_tilde=np.array((wt0, wt1, wt2)),
+        omega_star=np.array(ws),
+        omega_star_dot=np.array(wsd),
+        eta=np.array(eta),
+        pose_error=np.array(e),
+        omega_tilde=np.array(wt),
         omega_star_scale=scale,
         omega_star_unlimited_max=ws_max,
         omega_feedforward_max=ff_max,
         regressor_alpha=reg_a,
         regressor_beta=reg_b,
-        position_error_norm=math.sqrt(max(0.0, r * r + rd * rd - 2.0 * r * rd * math.cos(e1))),
+        position_error_norm=math.sqrt(max(0.0, r * r + rd * rd - 2.0 * r * rd * math.cos(e[1]))),
         finite=finite,
     )

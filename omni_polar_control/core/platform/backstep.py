@@ -7,80 +7,15 @@ One evaluation per period at the predicted state (`platform_law`, step 4)::
     a    = omega*' - T [ (T^-1)' (omega - omega*) + R Z_e + k1 eta + k2 tanh(eta / w) ]
     g U  = M_w(m^, I^) a + h(omega) + (d_emf + b^) omega* + tau_c^ tanh(omega_d / w_c)
 
-``T``, ``T^-1`` and their rates are the closed forms of `kinematics` (columns
-``s``, ``r c``, ``L 1`` of ``T``; rows ``(2/3) s``, ``(2/(3 r)) c``,
-``1/(3L)`` of ``T^-1``) applied to 3-vectors directly, as
-`law_engine.evaluate` does for the paper's laws: on 3x3 work, numpy's
-per-call cost in CPython is several times the arithmetic.
+``T``, ``T^-1`` and their rates are `kinematics.PolarFrame`'s, applied to
+3-vectors directly, as `law_engine.evaluate` does for the paper's laws: on 3x3
+work, numpy's per-call cost in CPython is several times the arithmetic.
 """
 
 from omni_polar_control.core.control.limits import uniform_factor
-from omni_polar_control.core.kinematics import sc_vectors
+from omni_polar_control.core.kinematics import PolarFrame
 from omni_polar_control.core.platform.model import smooth_sign
 from omni_polar_control.core.types import LimitFlags
-
-_TWO_THIRDS = 2.0 / 3.0
-
-
-class PolarFrame:
-    """``T(r, delta)`` and ``T^-1`` as functions on 3-vectors (tuples of floats).
-
-    Parameters
-    ----------
-    r : float
-        The ``r`` [m] at which ``T`` is evaluated (the guarded one; nonzero).
-    delta : float
-        ``theta - phi`` [rad].
-    big_l : float
-        Wheel distance ``L`` [m].
-    """
-
-    __slots__ = ("r", "big_l", "s", "c")
-
-    def __init__(self, r, delta, big_l):
-        self.r = r
-        self.big_l = big_l
-        self.s, self.c = sc_vectors(delta)  # the columns s(delta), c(delta) of kinematics
-
-    def t(self, x):
-        """Return ``T x``: ``s x0 + r c x1 + L x2``."""
-        s0, s1, s2 = self.s
-        c0, c1, c2 = self.c
-        x0, x1, x2 = x
-        rx1, lx2 = self.r * x1, self.big_l * x2
-        return s0 * x0 + c0 * rx1 + lx2, s1 * x0 + c1 * rx1 + lx2, s2 * x0 + c2 * rx1 + lx2
-
-    def t_inv(self, x):
-        """Return ``T^-1 x``: ``((2/3) s.x, (2/(3 r)) c.x, sum(x) / (3L))``."""
-        s0, s1, s2 = self.s
-        c0, c1, c2 = self.c
-        x0, x1, x2 = x
-        return (_TWO_THIRDS * (s0 * x0 + s1 * x1 + s2 * x2),
-                _TWO_THIRDS / self.r * (c0 * x0 + c1 * x1 + c2 * x2),
-                (x0 + x1 + x2) / (3.0 * self.big_l))
-
-    def t_dot(self, r_dot, delta_dot, x):
-        """Return ``T' x``; ``T'`` has the columns ``-c delta'``, ``r' c + r s delta'``, 0."""
-        s0, s1, s2 = self.s
-        c0, c1, c2 = self.c
-        g0 = -delta_dot * x[0] + r_dot * x[1]
-        g1 = self.r * delta_dot * x[1]
-        return c0 * g0 + s0 * g1, c1 * g0 + s1 * g1, c2 * g0 + s2 * g1
-
-    def t_inv_dot(self, r_dot, delta_dot, x):
-        """Return ``(T^-1)' x``; rows ``-(2/3) c delta'``, ``a c + b s``, 0.
-
-        ``a = -2 r' / (3 r²)``, ``b = 2 delta' / (3 r)`` (`kinematics.t_inverse_dot`).
-        """
-        s0, s1, s2 = self.s
-        c0, c1, c2 = self.c
-        x0, x1, x2 = x
-        c_x = c0 * x0 + c1 * x1 + c2 * x2
-        s_x = s0 * x0 + s1 * x1 + s2 * x2
-        r = self.r
-        return (-_TWO_THIRDS * delta_dot * c_x,
-                -2.0 * r_dot / (3.0 * r * r) * c_x + 2.0 * delta_dot / (3.0 * r) * s_x,
-                0.0)
 
 
 def backstep(ctl, z, w, zd, zd1, zd2):

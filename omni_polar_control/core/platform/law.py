@@ -46,8 +46,9 @@ from dataclasses import replace
 import numpy as np
 
 from omni_polar_control.core.control.limits import ControllerBase, uniform_factor
+from omni_polar_control.core.kinematics import PolarFrame
 from omni_polar_control.core.platform.adaptation import ParameterEstimator
-from omni_polar_control.core.platform.backstep import PolarFrame, backstep
+from omni_polar_control.core.platform.backstep import backstep
 from omni_polar_control.core.platform.config import ESTIMATE_NAMES, PlatformLawConfig
 from omni_polar_control.core.platform.integral import PoseIntegral
 from omni_polar_control.core.platform.model import InputMap, mat_vec, smooth_sign
