@@ -31,7 +31,7 @@ import sys
 
 import numpy as np
 
-from omni_polar_control.core.kinematics import cartesian_to_polar
+from omni_polar_control.core.kinematics import cartesian_to_polar, unwrap_near
 from omni_polar_control.core.reference.references import carry
 from omni_polar_control.core.types import ReferenceKind
 from omni_polar_control.sim.analysis import SimResult
@@ -185,7 +185,7 @@ def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace=""
             yaw = math.atan2(2 * q.w * q.z, 1 - 2 * q.z * q.z)
             r, phi_true = cartesian_to_polar(p.x, p.y, polar_origin,
                                              pose.phi if phi_true is None else phi_true)
-            yaw += 2 * math.pi * round((pose.theta - yaw) / (2 * math.pi))
+            yaw = unwrap_near(yaw, pose.theta)
             z = [r, phi_true, yaw]
         else:
             z = z_meas

@@ -283,13 +283,23 @@ def wheel_speeds_from_polar_rates(z, z_dot, geometry):
 
 
 def unwrap_near(angle, near):
-    """Return ``angle + 2 pi k`` nearest to ``near`` [rad] (ties go to the larger value)."""
-    return _nearest_branch(require_finite("angle", angle), require_finite("near", near))
+    """Return ``angle + 2 pi k`` nearest to ``near`` [rad] (ties go to the larger value).
 
+    The package's one branch formula (``test_one_formula`` greps for others).
+    Unchecked while both are finite (it runs per sample: the checks would cost
+    more than the arithmetic).
 
-def _nearest_branch(angle, near):
-    """`unwrap_near` of two finite floats, unchecked."""
-    return angle + TWO_PI * math.floor((near - angle) / TWO_PI + 0.5)
+    Raises
+    ------
+    ParameterError
+        If ``angle`` or ``near`` is not a finite number.
+    """
+    try:
+        return angle + TWO_PI * math.floor((near - angle) / TWO_PI + 0.5)
+    except (TypeError, ValueError, OverflowError):  # floor(nan), floor(inf), a non-number
+        require_finite("angle", angle)
+        require_finite("near", near)
+        raise
 
 
 def cartesian_to_polar(x, y, origin=(0.0, 0.0), phi_near=None):
@@ -330,7 +340,7 @@ def polar_of_offset(dx, dy, phi_near):
     r = math.hypot(dx, dy)
     if r == 0.0:
         return r, phi_near
-    return r, _nearest_branch(math.atan2(dy, dx), phi_near)
+    return r, unwrap_near(math.atan2(dy, dx), phi_near)
 
 
 def polar_to_cartesian(r, phi, origin=(0.0, 0.0)):

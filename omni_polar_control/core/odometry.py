@@ -37,6 +37,36 @@ from omni_polar_control.core.kinematics import (
 from omni_polar_control.core.types import floats3_or_none
 
 
+def se2_step(x, y, theta, ds_x, ds_y, dtheta):
+    """Return the pose after the body displacement ``(ds_x, ds_y, dtheta)``, exact on SE(2).
+
+    The one dead-reckoning step (the odometry's and the simulator's): a constant
+    body twist over the step moves along an arc (see the module doc).
+
+    Parameters
+    ----------
+    x, y, theta : float
+        Pose in ``odom`` before the step [m, m, rad].
+    ds_x, ds_y, dtheta : float
+        Body displacement in ``base_link`` at the step's start [m, m] and the
+        heading change [rad].
+
+    Returns
+    -------
+    tuple of 3 float
+        ``(x, y, theta)`` after the step [m, m, rad].
+    """
+    a = dtheta
+    if abs(a) < 1e-9:
+        # Series of sin(a)/a and (1 - cos a)/a: exact to rounding here.
+        v_s, v_c = 1.0 - a * a / 6.0, 0.5 * a
+    else:
+        v_s, v_c = math.sin(a) / a, (1.0 - math.cos(a)) / a
+    bx, by = v_s * ds_x - v_c * ds_y, v_c * ds_x + v_s * ds_y
+    c, s = math.cos(theta), math.sin(theta)
+    return x + c * bx - s * by, y + s * bx + c * by, theta + a
+
+
 class DeadReckoning:
     """Integrate wheel-angle increments into a pose in ``odom``.
 
@@ -160,24 +190,13 @@ class DeadReckoning:
         return self.x, self.y, self.theta
 
     def _integrate(self, ds, dq):
-        a = ds[2]
-        if abs(a) < 1e-9:
-            # Series of sin(a)/a and (1 - cos a)/a: exact to rounding here.
-            v_s, v_c = 1.0 - a * a / 6.0, a / 2.0
-        else:
-            v_s, v_c = math.sin(a) / a, (1.0 - math.cos(a)) / a
-        bx = v_s * ds[0] - v_c * ds[1]
-        by = v_c * ds[0] + v_s * ds[1]
-        c, s = math.cos(self.theta), math.sin(self.theta)
-        dx, dy = c * bx - s * by, s * bx + c * by
+        x0, y0, th0 = self.x, self.y, self.theta
+        self.x, self.y, self.theta = se2_step(x0, y0, th0, ds[0], ds[1], ds[2])
         # The covariance step is taken when the covariance is next read (`covariance`):
         # the pose goes out first on the sample path, the odom message with it after.
-        self._pending.append((c, s, dx, dy, dq))
+        self._pending.append((th0, self.x - x0, self.y - y0, dq))
         if len(self._pending) >= 64:  # nobody reads it: keep the backlog bounded
             self.covariance  # noqa: B018 - reading takes the steps
-        self.x += dx
-        self.y += dy
-        self.theta += a
         # Track phi every step so it stays on the continuous branch.
         # x, y and phi are finite here (update checked the angles): no checks again.
         origin = self.polar_origin
@@ -187,7 +206,8 @@ class DeadReckoning:
     @property
     def covariance(self):
         """Covariance (3, 3) of ``[x, y, theta]`` [m², m·rad, rad²]."""
-        for c, s, dx, dy, dq in self._pending:
+        for theta, dx, dy, dq in self._pending:
+            c, s = math.cos(theta), math.sin(theta)
             # F couples heading error into position; G maps wheel noise.
             f = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
             rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

@@ -28,6 +28,8 @@ import time
 
 import numpy as np
 
+from omni_polar_control.core.kinematics import TWO_PI, unwrap_near
+from omni_polar_control.core.odometry import se2_step
 from omni_polar_control.core.types import Measurement, ReferenceKind, fast_frozen
 from omni_polar_control.plants.base import PlantKind
 from omni_polar_control.sim.analysis import SimResult, metrics
@@ -46,18 +48,13 @@ __all__ = ["FROM_SCENARIO", "OMEGA_BOUND", "POSITION_BOUND_M", "Disturbance", "F
            "SimOptions", "dead_reckon_step", "simulate"]
 
 _SQ3 = 1.0 / math.sqrt(3.0)
-_TWO_PI = 2.0 * math.pi
-
-
-def _unwrap(angle, near):
-    return angle + _TWO_PI * round((near - angle) / _TWO_PI)
 
 
 def dead_reckon_step(x, y, th, dq, wheel_radius, wheel_base):
     """Integrate one set of wheel-angle increments ``dq`` [rad] exactly on SE(2).
 
-    Same arithmetic as `odometry.DeadReckoning` (constant body twist over the
-    step), without its covariance, for the simulator's inner loop.
+    `odometry.se2_step` (constant body twist over the step, as
+    `odometry.DeadReckoning`), without its covariance, for the simulator's inner loop.
 
     Returns
     -------
@@ -65,16 +62,9 @@ def dead_reckon_step(x, y, th, dq, wheel_radius, wheel_base):
         ``(x, y, theta)`` [m, m, rad].
     """
     v1, v2, v3 = wheel_radius * dq[0], wheel_radius * dq[1], wheel_radius * dq[2]
-    sx = _SQ3 * (v3 - v2)
-    sy = (2.0 * v1 - v2 - v3) / 3.0
-    a = (v1 + v2 + v3) / (3.0 * wheel_base)
-    if abs(a) < 1e-9:
-        vs, vc = 1.0 - a * a / 6.0, 0.5 * a
-    else:
-        vs, vc = math.sin(a) / a, (1.0 - math.cos(a)) / a
-    bx, by = vs * sx - vc * sy, vc * sx + vs * sy
-    c, s = math.cos(th), math.sin(th)
-    return x + c * bx - s * by, y + s * bx + c * by, th + a
+    # The body displacement P(0)^-1 R dq, written out (its rows: (2/3) s(0), (2/3) c(0), 1/(3L)).
+    return se2_step(x, y, th, _SQ3 * (v3 - v2), (2.0 * v1 - v2 - v3) / 3.0,
+                    (v1 + v2 + v3) / (3.0 * wheel_base))
 
 
 def _seq(a):
@@ -168,7 +158,7 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
     if opts.dac_bits is not None:
         dac_lsb = 2.0 * opts.dac_range_v / 2**opts.dac_bits
     encoders = opts.real_encoders
-    count_rad = _TWO_PI / opts.counts_per_rev
+    count_rad = TWO_PI / opts.counts_per_rev
     phase = float(opts.encoder_phase)  # the counters read 0 at the start: phase < 1
     # Off the Eq. 11 plant the wheels slip by the contact model: odometry is not the truth.
     dead_reckoning = encoders or opts.slip_fraction > 0.0 or not eq11
@@ -218,7 +208,7 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
         # --- measurement -------------------------------------------------
         rt = math.hypot(x, y)
         if rt > 1e-12:
-            phi_true = _unwrap(math.atan2(y, x), phi_true)
+            phi_true = unwrap_near(math.atan2(y, x), phi_true)
         if dead_reckoning:
             if encoders:
                 qm = (math.floor(q1 / count_rad + phase) * count_rad,
@@ -234,7 +224,7 @@ def simulate(scenario, kind, config, options=None, progress=False, controller=No
             qm_prev = qm
             rm = math.hypot(xm, ym)
             if rm > 1e-12:
-                phi_meas = _unwrap(math.atan2(ym, xm), phi_meas)
+                phi_meas = unwrap_near(math.atan2(ym, xm), phi_meas)
             z_meas = (rm, phi_meas, thm)
         else:
             wm = (w1, w2, w3)

@@ -33,6 +33,8 @@ import math
 
 import numpy as np
 
+from omni_polar_control.core.kinematics import unwrap_near
+
 
 def observer_gains(bandwidth, dt):
     """Return ``K`` (3,) placing the poles of ``(I - K H) F`` at ``exp(-bandwidth dt)``.
@@ -212,5 +214,5 @@ def advance_pose(z, body_displacement):
     phi_new = phi
     if r_new > 1e-9:
         a = math.atan2(y, x)
-        phi_new = a + 2.0 * math.pi * round((phi - a) / (2.0 * math.pi))
+        phi_new = unwrap_near(a, phi)
     return r_new, phi_new, th + dth

@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from omni_polar_control.core.errors import ParameterError, require_finite, require_range
+from omni_polar_control.core.kinematics import unwrap_near
 from omni_polar_control.core.reference.curves import third_derivative
 from omni_polar_control.core.reference.feasibility import rim_speed_tuple
 from omni_polar_control.core.types import ReferenceKind, ReferenceSample, floats3
@@ -30,10 +31,6 @@ class ThetaMode(enum.Enum):
 
 
 # --- the polar state from (phi, phi_dot, phi_ddot) ---------------------------
-
-
-def _unwrap_near(angle, near):
-    return angle + 2.0 * math.pi * round((near - angle) / (2.0 * math.pi))
 
 
 class _Heading:
@@ -51,7 +48,7 @@ class _Heading:
             return self.theta_d, 0.0, 0.0
         psi = math.atan2(f1, f)
         if self._psi is not None:
-            psi = _unwrap_near(psi, self._psi)
+            psi = unwrap_near(psi, self._psi)
         self._psi = psi
         d = f * f + f1 * f1
         n = f * f + 2.0 * f1 * f1 - f * f2
