@@ -12,10 +12,29 @@ One evaluation per period at the predicted state (`platform_law`, step 4)::
 work, numpy's per-call cost in CPython is several times the arithmetic.
 """
 
+from typing import NamedTuple
+
 from omni_polar_control.core.control.limits import uniform_factor
 from omni_polar_control.core.kinematics import PolarFrame
 from omni_polar_control.core.platform.model import smooth_sign
 from omni_polar_control.core.types import LimitFlags
+
+
+class Backstep(NamedTuple):
+    """What one evaluation of `backstep` gives (3-vectors as tuples of 3 float)."""
+
+    voltage: tuple
+    """``U`` [V], before the voltage limit."""
+    omega_star: tuple
+    """``omega*`` [rad/s], after its limit."""
+    eta: tuple
+    """``T^-1 (omega - omega*)`` [m/s, rad/s, rad/s]."""
+    pose_error: tuple
+    """The raw pose error ``z - z_d`` [m, rad, rad] (at the predicted state)."""
+    flags: int
+    """`LimitFlags` bits of the law (small-r guard, ``omega*`` limit)."""
+    omega_star_factor: float
+    """The ``omega*`` limit's factor in (0, 1]."""
 
 
 def backstep(ctl, z, w, zd, zd1, zd2):
@@ -34,10 +53,7 @@ def backstep(ctl, z, w, zd, zd1, zd2):
 
     Returns
     -------
-    tuple
-        ``U`` [V] (before the limit), ``omega*`` [rad/s], ``eta``, the raw pose
-        error ``z - z_d`` (each 3 floats), the `LimitFlags` bits (int) and the
-        ``omega*`` limit's factor.
+    Backstep
     """
     cfg, pc = ctl.config, ctl.pcfg
     big_r = cfg.geometry.R
@@ -94,4 +110,4 @@ def backstep(ctl, z, w, zd, zd1, zd2):
     tq0, tq1, tq2 = ctl._map.torque(accel, w, m, i_c)
     u = ((tq0 + damping * ws0 + tau_c * cs0) / gain, (tq1 + damping * ws1 + tau_c * cs1) / gain,
          (tq2 + damping * ws2 + tau_c * cs2) / gain)
-    return u, (ws0, ws1, ws2), (h0, h1, h2), e_raw, flags, s_w
+    return Backstep(u, (ws0, ws1, ws2), (h0, h1, h2), e_raw, flags, s_w)

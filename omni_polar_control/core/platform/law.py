@@ -42,13 +42,14 @@ times the arithmetic (``benchmarks/bench_law.py`` prints the step's cost).
 import collections
 import math
 from dataclasses import replace
+from typing import NamedTuple
 
 import numpy as np
 
 from omni_polar_control.core.control.limits import ControllerBase, uniform_factor
 from omni_polar_control.core.kinematics import PolarFrame
 from omni_polar_control.core.platform.adaptation import ParameterEstimator
-from omni_polar_control.core.platform.backstep import backstep
+from omni_polar_control.core.platform.backstep import Backstep, backstep
 from omni_polar_control.core.platform.config import ESTIMATE_NAMES, PlatformLawConfig
 from omni_polar_control.core.platform.integral import PoseIntegral
 from omni_polar_control.core.platform.model import InputMap, mat_vec, smooth_sign
@@ -57,6 +58,31 @@ from omni_polar_control.core.platform.speed import PathSpeed, position_gap
 from omni_polar_control.core.types import ControllerKind, LimitFlags, ReferenceKind, floats3
 
 _ZERO3 = (0.0, 0.0, 0.0)
+
+
+class HalfStep(NamedTuple):
+    """What `PlatformController._compute_voltage` leaves for `_complete` (3-vectors as tuples)."""
+
+    z_measured: list
+    """The measured pose [m, rad, rad]."""
+    z_predicted: tuple
+    """The pose predicted for when the voltage acts [m, rad, rad]."""
+    z_d: tuple
+    """The reference carried as far [m, rad, rad]."""
+    law: Backstep
+    """The backstepping law's evaluation (its voltage before the limit)."""
+    voltage: tuple
+    """The limited voltage [V] (0 V if frozen or not finite is what was queued)."""
+    flags: int
+    """`LimitFlags` bits so far."""
+    voltage_factor: float
+    """The voltage limit's factor in (0, 1]."""
+    voltage_peak: float
+    """``max |U_i|`` before the limit [V]."""
+    ok: bool
+    """True when every number out is finite."""
+    frozen: bool
+    """True while the drives are off."""
 
 
 def platform_config(config):
@@ -254,31 +280,35 @@ class PlatformController(ControllerBase):
         # At rest when no rate is nonzero (x != 0.0 is True for nan, as numpy's any).
         self._int.start_period(not (zd1[0] != 0.0 or zd1[1] != 0.0 or zd1[2] != 0.0
                                     or a0 != 0.0 or a1 != 0.0 or a2 != 0.0), dt)
-        u, w_star, eta, e, law_flags, s_w = backstep(self, z_p, w_p, zd, zd1, zd2)
-        flags |= law_flags
+        law = backstep(self, z_p, w_p, zd, zd1, zd2)
+        flags |= law.flags
+        u = law.voltage
         s_u, peak = uniform_factor(u, cfg.voltage_limit_value)
         if s_u < 1.0:
             u = (u[0] * s_u, u[1] * s_u, u[2] * s_u)
             flags |= LimitFlags.VOLTAGE_SATURATED.value
         # One test for every number out (nan or inf anywhere makes the sum non-finite).
-        ok = math.isfinite(sum(u) + sum(w_star) + sum(eta) + sum(e))
+        ok = math.isfinite(sum(u) + sum(law.omega_star) + sum(law.eta) + sum(law.pose_error))
         self._sent.append(_ZERO3 if frozen or not ok else u)
         self._sent.popleft()
-        self._half = (z_m, z_p, zd, u, w_star, eta, e, flags, s_u, s_w, peak, ok, frozen)
+        self._half = HalfStep(z_m, z_p, zd, law, u, flags, s_u, peak, ok, frozen)
         return u, ok
 
     def _complete(self, z, ref, dt):
         """Do the period's work after the voltage: flags, path speed, integral, arrays."""
-        z_m, z_p, zd, u, w_star, eta, e, flags, s_u, s_w, peak, ok, frozen = self._half
-        self._half = None
+        half, self._half = self._half, None
+        law, flags, s_u = half.law, half.flags, half.voltage_factor
+        s_w = law.omega_star_factor
         path = ref.kind is ReferenceKind.PATH_FOLLOWING
-        if not ref.feasible or (not path and self._feedforward_infeasible(z_m, ref)):
+        if not ref.feasible or (not path and self._feedforward_infeasible(half.z_measured, ref)):
             flags |= LimitFlags.REFERENCE_INFEASIBLE.value
-        speed_scale = self._speed.update(path, peak, s_u, s_w, position_gap(z_p, zd), dt)
-        if ok and not frozen and s_u == 1.0 and s_w == 1.0:
-            self._int.advance(e, z_p[0], dt)
+        speed_scale = self._speed.update(path, half.voltage_peak, s_u, s_w,
+                                         position_gap(half.z_predicted, half.z_d), dt)
+        if half.ok and not half.frozen and s_u == 1.0 and s_w == 1.0:
+            self._int.advance(law.pose_error, half.z_predicted[0], dt)
         pose_error = np.array(z) - np.asarray(ref.z_d, dtype=float)
-        return np.array(u), np.array(w_star), np.array(eta), pose_error, flags, speed_scale, ok
+        return (np.array(half.voltage), np.array(law.omega_star), np.array(law.eta), pose_error,
+                flags, speed_scale, half.ok)
 
     def _feedforward_infeasible(self, z, ref):
         """Return True if the reference's feed-forward asks more than the drives give.
