@@ -56,6 +56,7 @@ import numpy as np
 
 from omni_polar_control.core.errors import ParameterError, require_finite, require_range
 from omni_polar_control.core.kinematics import sc_vectors
+from omni_polar_control.core.odometry import se2_step
 from omni_polar_control.plants.base import Plant, PlantKind, PlantState, StepClock
 from omni_polar_control.plants.platform import PlatformParams
 from omni_polar_control.plants.rigid_body_modes import ContactModes
@@ -335,15 +336,10 @@ class RigidBodyPlant(Plant):
         q = self._q
         self._q = [q[0] + h6 * p0, q[1] + h6 * p1, q[2] + h6 * p2]
         # Pose: the SE(2) arc of the body displacement (h6 p3, h6 p4, h6 p5).
-        bx, by, dth = h6 * p3, h6 * p4, h6 * p5
-        if abs(dth) < 1e-9:
-            vs, vc = 1.0 - dth * dth / 6.0, 0.5 * dth
-        else:
-            vs, vc = math.sin(dth) / dth, (1.0 - math.cos(dth)) / dth
-        lx, ly = vs * bx - vc * by, vc * bx + vs * by
-        c, s = math.cos(self._th), math.sin(self._th)
-        self._x += c * lx - s * ly
-        self._y += s * lx + c * ly
+        dth = h6 * p5
+        dx, dy = se2_step(self._th, h6 * p3, h6 * p4, dth)
+        self._x += dx
+        self._y += dy
         self._th += dth
         return True
 
