@@ -3,7 +3,7 @@
 - the angle branch ``angle + 2 pi k`` (``k`` by ``round`` or ``floor``) is written
   once, in `kinematics.unwrap_near`;
 - the SE(2) arc of a constant body twist (``(1 - cos a) / a``) once, in
-  `odometry.se2_step`;
+  `odometry.arc_chord` (under `odometry.se2_step`, the one dead-reckoning step);
 - the polar transform is `kinematics.PolarFrame`: no other module spells out its
   ``sqrt(3)/2`` columns;
 - every ``fast_frozen(Cls, ...)`` call gives each field of the dataclass ``Cls``
@@ -103,7 +103,7 @@ def test_one_unwrap():
 
 def test_one_se2_arc():
     assert arc_formulas(ast.parse("v = (1.0 - math.cos(a)) / a"))
-    assert places(arc_formulas, "omni_polar_control/core/odometry.py:se2_step") == {}
+    assert places(arc_formulas, "omni_polar_control/core/odometry.py:arc_chord") == {}
 
 
 def test_one_polar_transform():

@@ -37,35 +37,42 @@ from omni_polar_control.core.kinematics import (
 from omni_polar_control.core.types import floats3_or_none
 
 
-def se2_step(theta, ds_x, ds_y, a):
-    """Return the ``odom`` displacement ``(dx, dy)`` [m] of a body displacement, exact on SE(2).
+def arc_chord(ds_x, ds_y, a):
+    """Return ``V(a) [ds_x, ds_y]``: the chord [m] of the arc a constant body twist drives.
 
-    The one SE(2) step (the odometry's, the simulator's dead reckoning, the
-    plants' pose): a constant body twist over the step moves along an arc (see
-    the module doc); the heading changes by ``a``.
-
-    Parameters
-    ----------
-    theta : float
-        Heading at the step's start [rad].
-    ds_x, ds_y : float
-        Body displacement in ``base_link`` at the step's start [m].
-    a : float
-        Heading change over the step [rad].
-
-    Returns
-    -------
-    tuple of 2 float
-        ``(dx, dy)`` in ``odom`` [m]; add them (and ``a``) to the pose.
+    In the frame of the step's start; ``(ds_x, ds_y)`` [m] is the body
+    displacement and ``a`` [rad] the heading change over the step (see the module
+    doc). The one SE(2) arc: `se2_step` and the plants' exact pose steps use it.
     """
     if abs(a) < 1e-9:
         # Series of sin(a)/a and (1 - cos a)/a: exact to rounding here.
         v_s, v_c = 1.0 - a * a / 6.0, 0.5 * a
     else:
         v_s, v_c = math.sin(a) / a, (1.0 - math.cos(a)) / a
-    bx, by = v_s * ds_x - v_c * ds_y, v_c * ds_x + v_s * ds_y
+    return v_s * ds_x - v_c * ds_y, v_c * ds_x + v_s * ds_y
+
+
+def se2_step(x, y, theta, ds_x, ds_y, a):
+    """Return the pose after the body displacement ``(ds_x, ds_y, a)``, exact on SE(2).
+
+    The one dead-reckoning step (the odometry's and the simulator's).
+
+    Parameters
+    ----------
+    x, y, theta : float
+        Pose in ``odom`` before the step [m, m, rad].
+    ds_x, ds_y, a : float
+        Body displacement in ``base_link`` at the step's start [m, m] and the
+        heading change [rad].
+
+    Returns
+    -------
+    tuple of 3 float
+        ``(x, y, theta)`` after the step [m, m, rad].
+    """
+    bx, by = arc_chord(ds_x, ds_y, a)
     c, s = math.cos(theta), math.sin(theta)
-    return c * bx - s * by, s * bx + c * by
+    return x + c * bx - s * by, y + s * bx + c * by, theta + a
 
 
 class DeadReckoning:
@@ -191,16 +198,13 @@ class DeadReckoning:
         return self.x, self.y, self.theta
 
     def _integrate(self, ds, dq):
-        a = ds[2]
-        dx, dy = se2_step(self.theta, ds[0], ds[1], a)
+        x0, y0, th0 = self.x, self.y, self.theta
+        self.x, self.y, self.theta = se2_step(x0, y0, th0, ds[0], ds[1], ds[2])
         # The covariance step is taken when the covariance is next read (`covariance`):
         # the pose goes out first on the sample path, the odom message with it after.
-        self._pending.append((self.theta, dx, dy, dq))
+        self._pending.append((th0, self.x - x0, self.y - y0, dq))
         if len(self._pending) >= 64:  # nobody reads it: keep the backlog bounded
             self.covariance  # noqa: B018 - reading takes the steps
-        self.x += dx
-        self.y += dy
-        self.theta += a
         # Track phi every step so it stays on the continuous branch.
         # x, y and phi are finite here (update checked the angles): no checks again.
         origin = self.polar_origin

@@ -37,7 +37,7 @@ import numpy as np
 
 from omni_polar_control.core.errors import ParameterError, require_range
 from omni_polar_control.core.kinematics import Geometry
-from omni_polar_control.core.odometry import se2_step
+from omni_polar_control.core.odometry import arc_chord
 from omni_polar_control.plants.base import Plant, PlantKind, PlantState, StepClock
 from omni_polar_control.plants.eq11_wheel import basis, coulomb_wheel
 from omni_polar_control.plants.motor import MotorParams, ParamSchedule
@@ -273,9 +273,10 @@ class Eq11Plant(Plant):
                 y += 0.5 * h * (sy + s * bx + c * by)
             else:
                 # A wheel stopped inside the substep: constant twist over it (exact on SE(2)).
-                dx, dy = se2_step(th, _SQ3 * (v3 - v2), (2.0 * v1 - v2 - v3) / 3.0, dth)
-                x += dx
-                y += dy
+                lx, ly = arc_chord(_SQ3 * (v3 - v2), (2.0 * v1 - v2 - v3) / 3.0, dth)
+                c, s = math.cos(th), math.sin(th)
+                x += c * lx - s * ly
+                y += s * lx + c * ly
             th += dth
             q1, q2, q3 = q1 + dq1, q2 + dq2, q3 + dq3
             w1, w2, w3 = w1e, w2e, w3e

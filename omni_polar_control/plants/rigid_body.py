@@ -56,7 +56,7 @@ import numpy as np
 
 from omni_polar_control.core.errors import ParameterError, require_finite, require_range
 from omni_polar_control.core.kinematics import sc_vectors
-from omni_polar_control.core.odometry import se2_step
+from omni_polar_control.core.odometry import arc_chord
 from omni_polar_control.plants.base import Plant, PlantKind, PlantState, StepClock
 from omni_polar_control.plants.platform import PlatformParams
 from omni_polar_control.plants.rigid_body_modes import ContactModes
@@ -337,9 +337,10 @@ class RigidBodyPlant(Plant):
         self._q = [q[0] + h6 * p0, q[1] + h6 * p1, q[2] + h6 * p2]
         # Pose: the SE(2) arc of the body displacement (h6 p3, h6 p4, h6 p5).
         dth = h6 * p5
-        dx, dy = se2_step(self._th, h6 * p3, h6 * p4, dth)
-        self._x += dx
-        self._y += dy
+        lx, ly = arc_chord(h6 * p3, h6 * p4, dth)
+        c, s = math.cos(self._th), math.sin(self._th)
+        self._x += c * lx - s * ly
+        self._y += s * lx + c * ly
         self._th += dth
         return True
 

@@ -63,9 +63,8 @@ def dead_reckon_step(x, y, th, dq, wheel_radius, wheel_base):
     """
     v1, v2, v3 = wheel_radius * dq[0], wheel_radius * dq[1], wheel_radius * dq[2]
     # The body displacement P(0)^-1 R dq, written out (its rows: (2/3) s(0), (2/3) c(0), 1/(3L)).
-    a = (v1 + v2 + v3) / (3.0 * wheel_base)
-    dx, dy = se2_step(th, _SQ3 * (v3 - v2), (2.0 * v1 - v2 - v3) / 3.0, a)
-    return x + dx, y + dy, th + a
+    return se2_step(x, y, th, _SQ3 * (v3 - v2), (2.0 * v1 - v2 - v3) / 3.0,
+                    (v1 + v2 + v3) / (3.0 * wheel_base))
 
 
 def _seq(a):
