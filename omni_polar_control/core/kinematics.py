@@ -162,10 +162,6 @@ def _columns(c0, c1, c2):
     return np.array([c0, c1, c2], dtype=float).T
 
 
-def _rows(r0, r1, r2):
-    return np.array([r0, r1, r2], dtype=float)
-
-
 def _matrix(apply):
     """Return the 3x3 matrix of the linear map ``apply`` (its images of the unit vectors)."""
     return _columns(*(apply(e) for e in _UNIT))
@@ -181,7 +177,7 @@ def p_inverse(theta, L):  # noqa: N803
     """Return ``P(theta)^-1`` (Eq. 2), shape (3, 3): ``[x', y', theta'] = P^-1 R omega``."""
     s, c = sc_vectors(require_finite("theta", theta))
     third = 1.0 / (3.0 * L)
-    return _rows([2.0 / 3.0 * v for v in s], [2.0 / 3.0 * v for v in c], (third,) * 3)
+    return np.array([[2.0 / 3.0 * v for v in s], [2.0 / 3.0 * v for v in c], (third,) * 3])
 
 
 def _frame(r, delta, L):  # noqa: N803
