@@ -6,10 +6,13 @@ Both ways: bytes `wire` packs deserialize with ``rclpy.serialization`` into the
 message the conversions would have built, and bytes rclpy serializes read back
 as the conversions read the message. The frame_id's length moves every field
 after it (CDR aligns each to its size), so lengths 0 to 17 are all tried.
+And the guard: the fields wire.py declares are the generated classes' (checked at
+import), and a declaration that differs from a class's list is refused.
 """
 
 import math
 import random
+import struct
 import types
 
 import pytest
@@ -180,3 +183,76 @@ def test_other_forms_are_left_to_rclpy(ros):
     assert w.answer_of(b"\x00\x01\x00\x00\xff", ros.WheelVoltages) is None
     # A message object goes through the conversions.
     assert w.pose_sample_of(pose, ros.PolarPose) == c.pose_sample_from_msg(pose)
+
+
+def _fake_class(module, name, fields):
+    """Return a stand-in for a generated message class (one whose ``.msg`` was edited)."""
+    return type(name, (), {"__module__": module,
+                           "get_fields_and_field_types": staticmethod(lambda: dict(fields))})
+
+
+def test_the_declared_layouts_are_the_generated_classes_fields(ros):
+    from omni_polar_control.nodes.cdr import message_fields
+
+    w = ros.wire
+    for cls, declared in ((ros.PolarPose, w.POLAR_POSE), (ros.WheelVoltages, w.WHEEL_VOLTAGES),
+                          (ros.Odometry, w.ODOMETRY), (ros.ControllerState, w.CONTROLLER_STATE)):
+        assert message_fields(cls) == list(declared), cls.__name__
+    # Nested messages are flattened: the header's stamp and frame, the odometry's pose.
+    assert message_fields(ros.Odometry)[:5] == [
+        ("header.stamp.sec", "int32"), ("header.stamp.nanosec", "uint32"),
+        ("header.frame_id", "string"), ("child_frame_id", "string"),
+        ("pose.pose.position.x", "double")]
+
+
+@pytest.mark.parametrize("edit", ["retype", "rename", "insert", "drop", "reorder"])
+def test_a_message_whose_fields_differ_from_the_declaration_is_refused(ros, edit):
+    from omni_polar_control.nodes.cdr import WireLayoutError
+
+    fields = dict(ros.PolarPose.get_fields_and_field_types())
+    items = list(fields.items())
+    if edit == "retype":
+        fields["wheel_faults"] = "uint64"
+    elif edit == "rename":
+        items[2] = ("range", items[2][1])
+        fields = dict(items)
+    elif edit == "insert":
+        items.insert(3, ("quality", "float"))
+        fields = dict(items)
+    elif edit == "drop":
+        del fields["has_wheel_state"]
+    else:
+        items[2], items[3] = items[3], items[2]
+        fields = dict(items)
+    fake = _fake_class("omni_polar_msgs.msg", "PolarPose", fields)
+    with pytest.raises(WireLayoutError, match="omni_polar_msgs/PolarPose: field") as err:
+        ros.wire._checked(fake, ros.wire.POLAR_POSE)
+    assert err.value.declared == list(ros.wire.POLAR_POSE)
+    assert err.value.declared != err.value.actual
+    # Unedited, the same path passes and gives the layout the writers use.
+    same = _fake_class("omni_polar_msgs.msg", "PolarPose",
+                       ros.PolarPose.get_fields_and_field_types())
+    assert ros.wire._checked(same, ros.wire.POLAR_POSE).fields == ros.wire.POLAR_POSE
+
+
+def test_a_field_type_the_writer_does_not_know_is_refused(ros):
+    from omni_polar_control.nodes.cdr import Layout, WireLayoutError
+
+    with pytest.raises(WireLayoutError, match="names"):
+        Layout([("header.stamp.sec", "int32"), ("names", "string[2]")])
+    with pytest.raises(WireLayoutError, match="wstring"):
+        Layout([("label", "wstring")])
+
+
+def test_a_run_is_padded_as_cdr_aligns_each_field(ros):
+    from omni_polar_control.nodes.cdr import Layout
+
+    # A byte then a double: two runs (the double's padding depends on where the byte
+    # landed); a double then a byte then a uint32: one run, 3 bytes between.
+    layout = Layout([("a", "uint8"), ("b", "double"), ("c", "uint8"), ("d", "uint32")])
+    assert [(k, a, s.format) for k, a, s in layout.segments] == [
+        ("run", 1, "<B"), ("run", 8, "<dBxxxI")]
+    data = layout.pack(((7,), (2.5, 9, 11)))
+    assert data[4:] == bytes([7]) + bytes(7) + struct.pack("<dB3xI", 2.5, 9, 11)
+    assert layout.unpack(data) == [(7,), (2.5, 9, 11)]
+    assert layout.unpack(data[:-1]) is None  # cut short

@@ -27,11 +27,19 @@ uint32 count, then its elements. The readers return None for bytes in any
 other form (big-endian, XCDR2 from another middleware, another length of
 ``voltage``): the nodes then let rclpy deserialize them (`pose_sample_of`,
 `answer_of`).
+
+One writer and one reader for all four: each message's fields are declared
+here, flattened in the order of its ``.msg`` (`POLAR_POSE`, `WHEEL_VOLTAGES`,
+`ODOMETRY`, `CONTROLLER_STATE`), and `Layout` compiles them into runs of fixed
+fields (one ``struct`` each, its padding worked out once) and the variable
+fields between them. At import each declaration is checked against the
+generated message class's field list (`check_layout`): a ``.msg`` edit fails
+when a node starts, not as wrong bytes on the wire.
 """
 
 import math
-import struct
 
+from omni_polar_control.nodes.cdr import Layout, check_layout, message_fields
 from omni_polar_control.nodes.conversions import (
     Answer,
     PoseSample,
@@ -41,26 +49,60 @@ from omni_polar_control.nodes.conversions import (
     stamp_fields,
 )
 
-_HEAD = b"\x00\x01\x00\x00"
-_LE_PLAIN = b"\x00\x01"
-_STAMP_AND_LENGTH = struct.Struct("<iII")  # header.stamp sec, nanosec; frame_id's length
-# PolarPose after header.frame_id (from an 8-aligned offset): cycle, r, phi, theta, their
-# rates, x, y, has_wheel_state, 7 bytes to align, wheel_velocity[3], wheel_faults.
-_POSE_REST = struct.Struct("<Q8d?7x3dI")
-# WheelVoltages after voltage's count (from an 8-aligned offset, 3 values): voltage[3],
-# reading_stamp sec, nanosec, reading_cycle.
-_COMMAND_REST = struct.Struct("<3diIQ")
-_COUNT = struct.Struct("<I")
 _ZERO3 = (0.0, 0.0, 0.0)
 
 
-def _frame_bytes(frame_id):
-    return frame_id.encode() + b"\0"
+def _header(name):
+    return ((f"{name}.stamp.sec", "int32"), (f"{name}.stamp.nanosec", "uint32"),
+            (f"{name}.frame_id", "string"))
 
 
-def _pad(end, align):
-    """Zero bytes taking the data offset ``end`` to a multiple of ``align`` in the body."""
-    return b"\0" * ((4 - end) % align)
+def _time(name):
+    return ((f"{name}.sec", "int32"), (f"{name}.nanosec", "uint32"))
+
+
+def _doubles(prefix, *names):
+    return tuple((f"{prefix}{n}", "double") for n in names)
+
+
+# Each message's fields, flattened (a nested message's by dotted name), in .msg order.
+POLAR_POSE = _header("header") + (("cycle", "uint64"),) + _doubles(
+    "", "r", "phi", "theta", "r_dot", "phi_dot", "theta_dot", "x", "y") + (
+    ("has_wheel_state", "boolean"), ("wheel_velocity", "double[3]"),
+    ("wheel_faults", "uint32"))
+WHEEL_VOLTAGES = _header("header") + (("voltage", "sequence<double>"),) + _time(
+    "reading_stamp") + (("reading_cycle", "uint64"),)
+ODOMETRY = _header("header") + (("child_frame_id", "string"),) + _doubles(
+    "pose.pose.position.", "x", "y", "z") + _doubles(
+    "pose.pose.orientation.", "x", "y", "z", "w") + (("pose.covariance", "double[36]"),) + (
+    _doubles("twist.twist.linear.", "x", "y", "z")) + _doubles(
+    "twist.twist.angular.", "x", "y", "z") + (("twist.covariance", "double[36]"),)
+CONTROLLER_STATE = _header("header") + (
+    ("controller", "string"), ("preset", "string"), ("status", "uint8"),
+    ("pose_error", "double[3]"), ("eta", "double[3]"), ("omega_star", "double[3]"),
+    ("voltage", "double[3]"), ("estimate_names", "sequence<string>"),
+    ("estimate_values", "sequence<double>"), ("flags", "uint32"), ("speed_scale", "double"),
+    ("compute_time", "double"), ("overruns", "uint64"), ("cycle", "uint64"),
+    ("hold_reason", "uint8")) + _time("pose_stamp") + (("pose", "double[3]"),)
+
+
+def _checked(msg_class, declared):
+    """Return the `Layout` of ``declared``, once it is ``msg_class``'s field list."""
+    name = f"{msg_class.__module__.split('.')[0]}/{msg_class.__name__}"
+    check_layout(name, declared, message_fields(msg_class))
+    return Layout(declared)
+
+
+def _layouts():
+    from nav_msgs.msg import Odometry
+
+    from omni_polar_msgs.msg import ControllerState, PolarPose, WheelVoltages
+
+    return (_checked(PolarPose, POLAR_POSE), _checked(WheelVoltages, WHEEL_VOLTAGES),
+            _checked(Odometry, ODOMETRY), _checked(ControllerState, CONTROLLER_STATE))
+
+
+_POSE, _COMMAND, _ODOMETRY, _STATE = _layouts()
 
 
 def pose_bytes(stamp, frame_id, cycle, z, z_dot, xy, wheel_velocity=None, wheel_faults=0):
@@ -82,17 +124,13 @@ def pose_bytes(stamp, frame_id, cycle, z, z_dot, xy, wheel_velocity=None, wheel_
     wheel_faults : int
         Its ``WheelState.FAULT_*`` bits (with ``wheel_velocity``).
     """
-    frame = _frame_bytes(frame_id)
-    end = 16 + len(frame)
     carried = wheel_velocity is not None
     w = wheel_velocity if carried else _ZERO3
-    return b"".join((
-        _HEAD, _STAMP_AND_LENGTH.pack(stamp.sec, stamp.nanosec, len(frame)), frame,
-        _pad(end, 8),
-        _POSE_REST.pack(int(cycle), float(z[0]), float(z[1]), float(z[2]), float(z_dot[0]),
-                        float(z_dot[1]), float(z_dot[2]), float(xy[0]), float(xy[1]), carried,
-                        float(w[0]), float(w[1]), float(w[2]),
-                        int(wheel_faults) if carried else 0)))
+    return _POSE.pack((
+        (stamp.sec, stamp.nanosec), frame_id,
+        (int(cycle), float(z[0]), float(z[1]), float(z[2]), float(z_dot[0]), float(z_dot[1]),
+         float(z_dot[2]), float(xy[0]), float(xy[1]), carried, float(w[0]), float(w[1]),
+         float(w[2]), int(wheel_faults) if carried else 0)))
 
 
 def command_bytes(t, voltage, frame_id, reading_stamp=None, reading_cycle=0):
@@ -102,44 +140,10 @@ def command_bytes(t, voltage, frame_id, reading_stamp=None, reading_cycle=0):
     ``reading_stamp`` (a ``builtin_interfaces/Time`` or `conversions.Stamp`; None: zero) and
     ``reading_cycle`` name the reading it answers.
     """
-    sec, nanosec = stamp_fields(t)
-    frame = _frame_bytes(frame_id)
-    end = 16 + len(frame)
-    count = end + (4 - end) % 4  # voltage's count, 4-aligned; its values 8-aligned
     rs = (0, 0) if reading_stamp is None else (reading_stamp.sec, reading_stamp.nanosec)
-    return b"".join((
-        _HEAD, _STAMP_AND_LENGTH.pack(sec, nanosec, len(frame)), frame, _pad(end, 4),
-        _COUNT.pack(3), _pad(count + 4, 8),
-        _COMMAND_REST.pack(float(voltage[0]), float(voltage[1]), float(voltage[2]),
-                           rs[0], rs[1], int(reading_cycle))))
-
-
-class _Cdr:
-    """Plain little-endian CDR, built field by field (offsets from the body's start)."""
-
-    def __init__(self):
-        self.parts, self.n = [_HEAD], 0
-
-    def align(self, size):
-        pad = (-self.n) % size
-        if pad:
-            self.parts.append(b"\0" * pad)
-            self.n += pad
-
-    def put(self, fmt, *values, align):
-        self.align(align)
-        b = struct.pack("<" + fmt, *values)
-        self.parts.append(b)
-        self.n += len(b)
-
-    def string(self, text):
-        b = _frame_bytes(text)
-        self.put("I", len(b), align=4)
-        self.parts.append(b)
-        self.n += len(b)
-
-    def bytes(self):
-        return b"".join(self.parts)
+    return _COMMAND.pack((stamp_fields(t), frame_id,
+                          (float(voltage[0]), float(voltage[1]), float(voltage[2])), rs,
+                          (int(reading_cycle),)))
 
 
 def odometry_bytes(t, pose, body_twist, covariance, frame_id="odom",
@@ -161,17 +165,13 @@ def odometry_bytes(t, pose, body_twist, covariance, frame_id="odom",
     covariance : array_like, shape (3, 3)
         Of ``[x, y, theta]``: rows and columns 0, 1 and 5 of the pose's 6 x 6.
     """
-    w = _Cdr()
-    w.put("iI", *stamp_fields(t), align=4)
-    w.string(frame_id)
-    w.string(child_frame_id)
     c = [[float(v) for v in row] for row in covariance]
     theta = float(pose[2])
     z, n = 0.0, 1e-9  # the planar robot's z, roll and pitch: known, a tiny variance
     tv = float(twist_variance)
     # pose.pose (position x, y, z; orientation x, y, z, w), pose.covariance[36],
     # twist.twist (linear, angular), twist.covariance[36].
-    w.put("85d",
+    return _ODOMETRY.pack((stamp_fields(t), frame_id, child_frame_id, (
         float(pose[0]), float(pose[1]), 0.0, 0.0, 0.0, math.sin(0.5 * theta),
         math.cos(0.5 * theta),
         c[0][0], c[0][1], z, z, z, c[0][2],
@@ -186,8 +186,7 @@ def odometry_bytes(t, pose, body_twist, covariance, frame_id="odom",
         z, z, n, z, z, z,
         z, z, z, n, z, z,
         z, z, z, z, n, z,
-        z, z, z, z, z, tv, align=8)
-    return w.bytes()
+        z, z, z, z, z, tv)))
 
 
 def controller_state_bytes(t, controller, preset, status, out, compute_time, overruns, cycle,
@@ -199,46 +198,20 @@ def controller_state_bytes(t, controller, preset, status, out, compute_time, ove
     ``flags`` (int) replaces the output's flags when given (an input went stale);
     ``pose`` ``(stamp [s], z)`` the pose the cycle stepped on (None: a zero stamp).
     """
-    w = _Cdr()
-    w.put("iI", *stamp_fields(t), align=4)
-    w.string(frame_id)
-    w.string(controller)
-    w.string(preset)
-    w.put("B", int(status), align=1)
     if out is not None:
         names = list(out.estimates)
         values = [float(v) for v in out.estimates.values()]
-        arrays = [float(v) for a in (out.pose_error, out.eta, out.omega_star, out.voltage)
-                  for v in a]
+        arrays = tuple(float(v) for a in (out.pose_error, out.eta, out.omega_star, out.voltage)
+                       for v in a)
         got_flags, speed = int(out.flags), float(out.speed_scale)
     else:
-        names, values, arrays, got_flags, speed = [], [], [0.0] * 12, 0, 0.0
-    w.put("12d", *arrays, align=8)
-    w.put("I", len(names), align=4)
-    for name in names:
-        w.string(name)
-    w.put("I", len(values), align=4)
-    if values:
-        w.put(f"{len(values)}d", *values, align=8)
-    w.put("I", got_flags if flags is None else int(flags), align=4)
-    w.put("dd", speed, float(compute_time), align=8)
-    w.put("QQ", int(overruns), int(cycle), align=8)
-    w.put("B", int(hold_reason), align=1)
+        names, values, arrays, got_flags, speed = [], [], (0.0,) * 12, 0, 0.0
     stamp, z = (stamp_fields(pose[0]), pose[1]) if pose is not None else ((0, 0), _ZERO3)
-    w.put("iI", *stamp, align=4)
-    w.put("3d", *(float(v) for v in z), align=8)
-    return w.bytes()
-
-
-def _frame_at(data):
-    """Return ``(stamp sec, nanosec, frame_id, data offset after it)`` or None."""
-    if data[:2] != _LE_PLAIN or len(data) < 16:
-        return None
-    sec, nanosec, n = _STAMP_AND_LENGTH.unpack_from(data, 4)
-    end = 16 + n
-    if n < 1 or len(data) < end or data[end - 1] != 0:
-        return None
-    return sec, nanosec, data[16:end - 1].decode(errors="replace"), end
+    return _STATE.pack((
+        stamp_fields(t), frame_id, controller, preset, (int(status),), arrays, names, values,
+        (got_flags if flags is None else int(flags),),
+        (speed, float(compute_time), int(overruns), int(cycle), int(hold_reason), *stamp,
+         *(float(v) for v in z))))
 
 
 def pose_sample(data):
@@ -246,15 +219,12 @@ def pose_sample(data):
 
     None: not the form `pose_bytes` writes (the module doc), or too short.
     """
-    head = _frame_at(data)
-    if head is None:
+    got = _POSE.unpack(data)
+    if got is None:
         return None
-    sec, nanosec, frame, end = head
-    off = end + (4 - end) % 8
-    if len(data) < off + _POSE_REST.size:
-        return None
+    (sec, nanosec), frame, rest = got
     (cycle, r, phi, theta, r_dot, phi_dot, theta_dot, _x, _y, carried, w0, w1, w2,
-     faults) = _POSE_REST.unpack_from(data, off)
+     faults) = rest
     return PoseSample(sec + nanosec * 1e-9, (r, phi, theta), (r_dot, phi_dot, theta_dot),
                       frame, cycle, Stamp(sec, nanosec), [w0, w1, w2] if carried else None,
                       faults)
@@ -265,19 +235,11 @@ def answer(data):
 
     None: not the form `command_bytes` writes (3 voltages among them), or too short.
     """
-    head = _frame_at(data)
-    if head is None:
+    got = _COMMAND.unpack(data)
+    if got is None or len(got[2]) != 3:
         return None
-    sec, nanosec, _frame, end = head
-    count = end + (4 - end) % 4
-    if len(data) < count + 4 or _COUNT.unpack_from(data, count)[0] != 3:
-        return None
-    off = count + 4 + (4 - count - 4) % 8
-    if len(data) < off + _COMMAND_REST.size:
-        return None
-    v0, v1, v2, _rsec, _rnanosec, reading_cycle = _COMMAND_REST.unpack_from(data, off)
-    return Answer([v0, v1, v2], reading_cycle,
-                  sec + nanosec * 1e-9 if (sec or nanosec) else None)
+    (sec, nanosec), _frame, voltage, _reading_stamp, (reading_cycle,) = got
+    return Answer(voltage, reading_cycle, sec + nanosec * 1e-9 if (sec or nanosec) else None)
 
 
 def pose_sample_of(data, msg_type):
