@@ -28,7 +28,7 @@ messages (and the samples it acts on) stamped with no gap over ``RAN_GAP``.
 On two loaded cores with two graphs at once, a node was seen silent for the
 whole 0.5 s stop of another (its cycle count consecutive across the gap): gdb
 showed its publish waiting for the stopped process's Fast DDS shared-memory
-port lock (README, Timing). A rule cannot be seen acting in a process that did
+port lock (docs/realtime.md). A rule cannot be seen acting in a process that did
 not run. Each part tries up
 to ``ROUNDS`` stops and at least one must be judged; every judged one must pass.
 """
