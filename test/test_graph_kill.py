@@ -5,12 +5,18 @@ does: so the odometry can die by itself here. Under bringup's default the
 odometry lives in the hardware's process and dies only with it
 (test_graph_bringup.py: bringup names both and stops the graph).
 
-Judged by message stamps (every node stamps with the same system clock):
-- controller killed → the hardware applies 0 V within command_timeout_s
-  (0.2 s) + one cycle (10 ms) of the last command's stamp;
-- odometry or trajectory killed → no command stamped later than
-  input_timeout_s (0.1 s) + one cycle after the last pose / reference stamp
-  is non-zero (each command carries the time its cycle judged the inputs).
+Judged on the product's own records and the kill instant, never on when this
+process heard a message (a starved listener hears late, or loses best-effort
+messages, and would move the deadline):
+- controller killed → the hardware node's write log: sample-triggered, it writes
+  each command it takes on arrival, so its last non-zero row is the last command
+  the gate took (a stale one does not refresh the age); its first 0 V row after
+  that comes within command_timeout_s (0.2 s) + one cycle (10 ms);
+- odometry or trajectory killed → the controller's stamps (each command carries
+  the time its cycle judged the inputs): no command stamped later than
+  input_timeout_s (0.1 s) + one cycle after the kill instant is non-zero. The
+  victim stamps what it publishes before publishing, so its last stamp is before
+  the instant the kill returned.
 A 60 ms margin covers the 5–15 ms stalls of these machines (several can
 stack) where the judgement needs one (the hardware's write times). Before
 each kill the robot must be really driven (non-zero volts), so the zero
@@ -82,31 +88,42 @@ def first_zero_after(records, t_from, field):
 
 
 
+def kill(proc):
+    """SIGKILL ``proc``; return the wall time [s] after the kill returned.
+
+    Nothing the process sends is stamped later (a stall of this process between the
+    two calls only moves the instant later: a judgement from it gets looser, not wrong).
+    """
+    os.kill(proc.pid, signal.SIGKILL)
+    return time.time()
+
+
 @pytest.mark.parametrize("graph", [31], indirect=True)
 def test_sigkill_controller_hardware_zero_within_timeout(graph):
-    # Judged on the hardware node's own write log (same system clock as the stamps),
-    # not on wheel_states as this process received them: a lagging listener loses
-    # best-effort messages and would see the zero late.
+    # Judged on the hardware node's own write log (the system clock the stamps use):
+    # sample-triggered, every command the gate takes is written on arrival, so the
+    # last non-zero row is the last command taken, and the deadline runs from it.
     procs, listener, writes_path = graph
-    os.kill(procs["controller_node"].pid, signal.SIGKILL)
-    assert settled(listener, "wheel_voltage_cmd")  # every command sent has arrived
-    cmds = listener.get("wheel_voltage_cmd")
-    last_cmd = max(stamp(m) for _, m in cmds)
-    # The last commands before the kill were non-zero: the robot was driven.
-    assert any(v != 0.0 for v in cmds[-1][1].voltage)
+    t_kill = kill(procs["controller_node"])
 
     def zero_and_after():
         rows = read_writes(writes_path)
-        zeros = [t for t, v in rows if t > last_cmd and v == [0.0, 0.0, 0.0]]
+        zeros = [t for t, v in rows if t > t_kill and v == [0.0, 0.0, 0.0]]
         return zeros and sum(t > zeros[0] for t, _ in rows) >= 20
 
     wait_for(zero_and_after, 5.0)
     rows = read_writes(writes_path)
-    assert any(v != [0.0, 0.0, 0.0] for t, v in rows if t <= last_cmd)  # it did drive
-    zeros = [t for t, v in rows if t > last_cmd and v == [0.0, 0.0, 0.0]]
-    assert zeros, f"applied voltage never went to 0: last writes {rows[-3:]}"
+    driven = [t for t, v in rows if v != [0.0, 0.0, 0.0]]
+    assert driven, f"the hardware never wrote a non-zero command: {rows[-3:]}"
+    t_last = driven[-1]
+    around = [(round(t - t_kill, 4), v) for t, v in rows if -0.1 < t - t_kill < 0.5]
+    # The robot was driven up to the kill: the last command taken came from the
+    # controller around it (in flight at the kill at most), not long before.
+    assert -0.5 < t_last - t_kill < 0.5, (t_last - t_kill, around)
+    zeros = [t for t, v in rows if t > t_last and v == [0.0, 0.0, 0.0]]
+    assert zeros, f"applied voltage never went to 0: {around}"
     t_zero = zeros[0]
-    assert t_zero - last_cmd <= 0.2 + PERIOD + MARGIN, (t_zero - last_cmd, rows[-40:])
+    assert t_zero - t_last <= 0.2 + PERIOD + MARGIN, (t_zero - t_last, around)
     # It stays at 0 V.
     later = [v for t, v in rows if t > t_zero]
     assert later and all(v == [0.0, 0.0, 0.0] for v in later)
@@ -117,31 +134,32 @@ def test_sigkill_controller_hardware_zero_within_timeout(graph):
                          indirect=["graph"])
 def test_sigkill_input_node_controller_commands_zero(graph, victim, topic):
     procs, listener, _ = graph
-    os.kill(procs[victim].pid, signal.SIGKILL)
-    assert settled(listener, topic)  # every message the victim sent has arrived
-    last_input = max(stamp(m) for _, m in listener.get(topic))
+    t_kill = kill(procs[victim])
+    assert settled(listener, topic)  # the victim is silent
+    # Its stamps, as far as this process heard them, all precede the kill instant.
+    assert max(stamp(m) for _, m in listener.get(topic)) <= t_kill
 
     def zero_and_after():
         cmds = listener.get("wheel_voltage_cmd")
-        t = first_zero_after(cmds, last_input, "voltage")
+        t = first_zero_after(cmds, t_kill, "voltage")
         return t is not None and sum(stamp(m) > t for _, m in cmds) >= 20
 
     wait_for(zero_and_after, 5.0)
     cmds = listener.get("wheel_voltage_cmd")
     # What the listener saw around the kill, for the message of any failure below.
-    seen = [(round(stamp(m) - last_input, 4), list(m.voltage)) for _, m in cmds
-            if -0.1 < stamp(m) - last_input < 0.3]
-    before = [m for _, m in cmds if stamp(m) <= last_input]
+    seen = [(round(stamp(m) - t_kill, 4), list(m.voltage)) for _, m in cmds
+            if -0.1 < stamp(m) - t_kill < 0.3]
+    before = [m for _, m in cmds if stamp(m) <= t_kill]
     assert before and any(v != 0.0 for v in before[-1].voltage), seen
-    t_zero = first_zero_after(cmds, last_input, "voltage")
+    t_zero = first_zero_after(cmds, t_kill, "voltage")
     assert t_zero is not None, ("controller never commanded 0 V", seen)
     # The rule, by the controller's own stamps (each command is stamped with the time its
     # cycle judged the inputs): no command stamped later than the input timeout plus one
-    # cycle after the last input is non-zero. A stalled process delays its cycles but
-    # cannot break this, so no stall margin is needed for it.
-    late = [list(m.voltage) for _, m in cmds if stamp(m) > last_input + 0.1 + PERIOD]
+    # cycle after the kill (after the victim's last input) is non-zero. A stalled process
+    # delays its cycles but cannot break this, so no stall margin is needed for it.
+    late = [list(m.voltage) for _, m in cmds if stamp(m) > t_kill + 0.1 + PERIOD]
     assert late and all(v == [0.0, 0.0, 0.0] for v in late), seen
     # And the controller kept cycling (liveness, with room for a long stall).
-    assert t_zero - last_input <= 0.1 + PERIOD + 0.5, seen
+    assert t_zero - t_kill <= 0.1 + PERIOD + 0.5, seen
     later = [m for _, m in cmds if stamp(m) > t_zero]
     assert later and all(all(v == 0.0 for v in m.voltage) for m in later)
