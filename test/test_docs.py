@@ -1,10 +1,14 @@
 """The repository explains itself: nothing points outside it, cited equations are explained.
 
-Every equation number the code cites has a heading in docs/theory.md. ROS-free and fast
+Every equation number the code cites has a heading in docs/theory.md; docs/core_api.md
+names only what the code has, and every controller kind; the README stays short enough to
+read (at most 150 lines, none over 200 characters) and starts with what a newcomer runs.
+ROS-free and fast (the API names of the node modules are checked in a ``ros`` test)
 (``git grep`` and regular expressions). The grep tests need a git checkout (CI has one) and
 skip only when there is none.
 """
 
+import importlib
 import pathlib
 import re
 import shutil
@@ -14,6 +18,14 @@ import pytest
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 THEORY = REPO / "docs" / "theory.md"
+CORE_API = REPO / "docs" / "core_api.md"
+README = REPO / "README.md"
+#: Hand-written pages held to the README's line length (results.md and adaptive.md are
+#: written by generators, whose table rows are one line each).
+SHORT_LINED = ["README.md", "docs/realtime.md", "docs/operations.md", "docs/contributing.md",
+               "docs/core_api.md"]
+README_MAX_LINES = 150
+MAX_LINE = 200
 #: This file must spell the forbidden patterns, so every grep leaves it out.
 SELF = ":!test/test_docs.py"
 
@@ -190,3 +202,139 @@ def test_the_heading_check_can_fail():
         7: ["x.py"]
     }
     assert missing_equations({"x.py": "Eq. 7"}, "### Eqs. 5–8 — a range heading\n") == {}
+
+
+# --- the README and the hand-written pages ------------------------------------------------
+
+
+def long_lines(text, limit=MAX_LINE):
+    """Return ``[(line number, length), ...]`` of the lines of ``text`` over ``limit``."""
+    return [(i, len(line)) for i, line in enumerate(text.splitlines(), 1) if len(line) > limit]
+
+
+def test_readme_is_at_most_150_lines():
+    n = len(README.read_text(encoding="utf-8").splitlines())
+    assert n <= README_MAX_LINES, f"README.md has {n} lines: move detail into docs/"
+
+
+def test_no_line_of_the_readme_or_the_hand_written_pages_is_over_200_characters():
+    hits = {name: long_lines((REPO / name).read_text(encoding="utf-8")) for name in SHORT_LINED}
+    hits = {name: h for name, h in hits.items() if h}
+    assert not hits, f"lines over {MAX_LINE} characters (line, length): {hits}"
+
+
+def test_the_line_checks_can_fail():
+    assert long_lines("short\n" + "x" * 201 + "\n" + "y" * 200) == [(2, 201)]
+
+
+def test_the_readme_first_screen_has_the_two_commands_and_the_robot_pc_path():
+    first = "\n".join(README.read_text(encoding="utf-8").splitlines()[:45])
+    for text in ("make demo", "make test", "Jazzy", "colcon build", "ros2 run omni_polar"):
+        assert text in first, text
+
+
+def test_the_moved_sections_are_where_the_readme_points():
+    readme = README.read_text(encoding="utf-8")
+    for page, heading in (("docs/realtime.md", "## Real-time scheduling"),
+                          ("docs/operations.md", "## Monitoring from a laptop"),
+                          ("docs/operations.md", "## Two robots"),
+                          ("docs/contributing.md", "## Where to put a change")):
+        assert page in readme, page
+        assert heading in (REPO / page).read_text(encoding="utf-8"), (page, heading)
+
+
+def test_every_test_file_contributing_names_exists():
+    text = (REPO / "docs" / "contributing.md").read_text(encoding="utf-8")
+    named = set(re.findall(r"`(test_[a-z0-9_]+\.py)`", text))
+    assert len(named) > 10
+    assert not sorted(n for n in named if not (REPO / "test" / n).exists())
+
+
+# --- docs/core_api.md against the code ----------------------------------------------------
+
+_API_HEADING = re.compile(r"^### (`[\w.]+`(?:, `[\w.]+`)*)\s*$")
+
+
+def api_sections(markdown):
+    """Return ``[(modules, names), ...]`` of core_api.md's ``### `module``` sections.
+
+    ``modules`` are the heading's module paths (under ``omni_polar_control``), ``names``
+    the backticked names of its ``Names:`` paragraph (up to the next blank line).
+    """
+    out, modules, names, in_names = [], None, [], False
+    for line in markdown.splitlines() + [""]:
+        m = _API_HEADING.match(line)
+        if m:
+            modules, in_names = re.findall(r"`([\w.]+)`", m.group(1)), False
+        elif modules is not None and line.startswith("Names:"):
+            names, in_names = [], True
+        elif not line.strip() and in_names:
+            out.append((modules, names))
+            in_names = False
+        if in_names:
+            names.extend(re.findall(r"`([\w.]+)`", line))
+    return out
+
+
+def unresolved_api_names(sections, import_module=importlib.import_module):
+    """Return ``["module: name", ...]`` for names none of their section's modules has."""
+    bad = []
+    for modules, names in sections:
+        mods = [import_module(f"omni_polar_control.{m}") for m in modules]
+        for name in names:
+            if not any(_resolves(mod, name) for mod in mods):
+                bad.append(f"{', '.join(modules)}: {name}")
+    return bad
+
+
+def _resolves(obj, dotted):
+    for part in dotted.split("."):
+        if not hasattr(obj, part):
+            return False
+        obj = getattr(obj, part)
+    return True
+
+
+def unnamed_controller_kinds(sections, kinds):
+    named = {n for _, names in sections for n in names}
+    return [k.name for k in kinds if f"ControllerKind.{k.name}" not in named]
+
+
+def _core_api(ros):
+    sections = api_sections(CORE_API.read_text(encoding="utf-8"))
+    return [(m, n) for m, n in sections if any(x.startswith("nodes.") for x in m) == ros]
+
+
+def test_core_api_lists_every_controller_kind():
+    from omni_polar_control.core.types import ControllerKind
+
+    assert "PLATFORM" in ControllerKind.__members__
+    assert not unnamed_controller_kinds(_core_api(False), ControllerKind)
+
+
+def test_core_api_names_exist_in_the_code():
+    sections = _core_api(False)
+    assert len(sections) > 15 and sum(len(n) for _, n in sections) > 80
+    assert not unresolved_api_names(sections)
+
+
+@pytest.mark.ros
+def test_core_api_names_of_the_node_modules_exist_in_the_code():
+    sections = _core_api(True)
+    assert {m for ms, _ in sections for m in ms} >= {"nodes.wire", "nodes.conversions"}
+    assert not unresolved_api_names(sections)
+
+
+def test_the_core_api_checks_can_fail():
+    from omni_polar_control.core.types import ControllerKind
+
+    doc = ("### `core.types`, `core.errors`\n\nNames: `Measurement`, `ParameterError`,\n"
+           "`LimitFlags.NO_SUCH_FLAG`, `no_such_name`, `ControllerKind.ROBUST`.\n\nText `x`.\n")
+    sections = api_sections(doc)
+    assert sections == [(["core.types", "core.errors"], [
+        "Measurement", "ParameterError", "LimitFlags.NO_SUCH_FLAG", "no_such_name",
+        "ControllerKind.ROBUST"])]
+    assert unresolved_api_names(sections) == ["core.types, core.errors: LimitFlags.NO_SUCH_FLAG",
+                                              "core.types, core.errors: no_such_name"]
+    assert "PLATFORM" in unnamed_controller_kinds(sections, ControllerKind)
+    assert "ROBUST" not in unnamed_controller_kinds(sections, ControllerKind)
