@@ -4,8 +4,12 @@ The test publishes polar_pose, wheel_states and reference at 100 Hz from its
 own process and records wheel_voltage_cmd. A valid set (robot 5 cm short of
 a regulation goal) must give a non-zero command — so the zero checks below
 can fail. Then each bad input in turn (NaN, inf, wrong frame, old stamp) is
-published instead of the good one; every command received from 50 ms after
-the switch (two periods of slack for messages in flight) must be exactly 0 V.
+published instead of the good one; every command the controller stamped from
+50 ms after the first bad input was published (two periods of slack for the
+message in flight) must be exactly 0 V. Judged on the controller's stamps (each
+command carries the time its cycle judged the inputs) and the instant this test
+published the bad input, not on when this process heard the commands: a starved
+listener hears late, and a command stamped before the switch would look late.
 """
 
 import math
@@ -26,6 +30,10 @@ def _now_stamp(offset=0.0):
 
     t = time.time() + offset
     return Time(sec=int(t), nanosec=int((t - int(t)) * 1e9))
+
+
+def _stamp_s(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
 def good():
@@ -71,6 +79,7 @@ class Feeder:
     def __init__(self, listener):
         self.pubs = input_publishers(listener.node)
         self.bad = None
+        self.first_bad = None  # wall time [s] after the first bad set was published
         self.run = True
         self.thread = threading.Thread(target=self.loop, daemon=True)
         self.thread.start()
@@ -79,13 +88,16 @@ class Feeder:
         while self.run:
             msgs = good()
             offsets = {"pose": 0.0, "wheels": 0.0, "ref": 0.0}
-            if self.bad is not None:
-                slot, mutate, offset = self.bad
+            bad = self.bad
+            if bad is not None:
+                slot, mutate, offset = bad
                 mutate(msgs[slot])
                 offsets[slot] = offset
             for slot, msg in msgs.items():
                 msg.header.stamp = _now_stamp(offsets[slot])
                 self.pubs[slot].publish(msg)
+            if bad is not None and self.first_bad is None:
+                self.first_bad = time.time()
             time.sleep(0.01)
 
 
@@ -104,10 +116,12 @@ def test_bad_inputs_never_give_a_nonzero_command(tmp_path):
         assert wait_for(nonzero_recent, 20.0), "valid inputs never gave a non-zero command"
         failures = []
         for name, bad in bad_cases().items():
+            feeder.first_bad = None
             feeder.bad = bad
-            t_switch = time.monotonic()
+            assert wait_for(lambda: feeder.first_bad is not None, 5.0), name
             time.sleep(0.4)
-            cmds = [m for t, m in listener.get("wheel_voltage_cmd") if t > t_switch + 0.05]
+            t_bad = feeder.first_bad
+            cmds = [m for _, m in listener.get("wheel_voltage_cmd") if _stamp_s(m) > t_bad + 0.05]
             nonzero = [list(m.voltage) for m in cmds if any(v != 0.0 for v in m.voltage)]
             if not cmds or nonzero:
                 failures.append(f"{name}: {len(cmds)} commands, non-zero: {nonzero[:3]}")

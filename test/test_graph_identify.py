@@ -30,6 +30,10 @@ VOLTAGE_LIMIT, SPEED_LIMIT, RADIUS = 12.0, 10.0, 0.5   # the excitation's safe d
 DAC_STEP = 48.0 / 2 ** 14   # one code of the 14-bit DAC over the +-24 V model range [V]
 
 
+def _stamp_s(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
 def _close(estimate, truth, bound):
     """Within ``bound`` (relative) of ``truth``, or within its interval (see the module doc)."""
     err, half = abs(estimate["value"] - truth), estimate["half_width_95"]
@@ -77,13 +81,16 @@ def test_excite_estop_and_identify_recovers_the_hidden_drives(tmp_path):
         time.sleep(12.0)
         fut = cli.call_async(Trigger.Request())
         assert wait_for(fut.done, 5.0) and fut.result().success
-        t_stop = time.monotonic()  # latched by now; the listener stamps receipts so too
+        t_stop = time.time()  # latched by now (the service answered)
         time.sleep(0.6)
-        # Within a cycle or two of the e-stop the DAC holds 0 V, whatever the excitation asks.
-        after = [m for t, m in listener.get("wheel_states") if t > t_stop + 0.05]
+        # Within a cycle or two of the e-stop the DAC holds 0 V, whatever the excitation asks:
+        # judged on the hardware's stamps (each wheel state's reading instant, the same wall
+        # clock), not on when this process heard the states (a starved listener hears late).
+        states = [(_stamp_s(m), m) for _, m in listener.get("wheel_states")]
+        after = [m for t, m in states if t > t_stop + 0.05]
         assert len(after) > 20
         seen = [(round(t - t_stop, 3), list(m.applied_voltage), m.faults)
-                for t, m in listener.get("wheel_states") if t > t_stop - 0.05]
+                for t, m in states if t > t_stop - 0.05]
         assert all(list(m.applied_voltage) == [0.0, 0.0, 0.0]
                    and m.faults & WheelState.FAULT_ESTOP for m in after), seen[:12]
         assert proc.wait(60) == 0, log.read_text()
