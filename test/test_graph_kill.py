@@ -123,6 +123,8 @@ def test_sigkill_controller_hardware_zero_within_timeout(graph):
     zeros = [t for t, v in rows if t > t_last and v == [0.0, 0.0, 0.0]]
     assert zeros, f"applied voltage never went to 0: {around}"
     t_zero = zeros[0]
+    print(f"0 V {t_zero - t_last:.3f} s after the last command taken, "
+          f"{t_zero - t_kill:.3f} s after the kill")
     assert t_zero - t_last <= 0.2 + PERIOD + MARGIN, (t_zero - t_last, around)
     # It stays at 0 V.
     later = [v for t, v in rows if t > t_zero]
