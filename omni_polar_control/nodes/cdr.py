@@ -94,34 +94,24 @@ class Layout:
     def pack(self, values):
         """Return the serialized message of one value per segment (header included)."""
         parts, n = [_HEAD], 0
+        append = parts.append
         for (kind, align, st), value in zip(self.segments, values):
-            if kind == "run":
-                pad = (-n) % align
-                if pad:
-                    parts.append(bytes(pad))
-                b = st.pack(*value)
-                n += pad + len(b)
-                parts.append(b)
-                continue
-            pad = (-n) % 4
+            pad = -n % align
             if pad:
-                parts.append(bytes(pad))
-            n += pad
-            if kind == "string":
-                n = _put_string(parts, n, value)
-                continue
-            parts.append(_COUNT.pack(len(value)))
-            n += 4
-            if kind == "sequence<string>":
-                for text in value:
-                    pad = (-n) % 4
-                    parts.append(bytes(pad))
-                    n = _put_string(parts, n + pad, text)
-            elif value:
-                pad = (-n) % 8
-                b = struct.pack(f"<{pad}x{len(value)}d", *value)
-                n += len(b)
-                parts.append(b)
+                append(_ZEROS[pad])
+                n += pad
+            if st is not None:
+                b = st.pack(*value)
+            elif kind == "string":
+                b = _string(value)
+            elif kind == "sequence<string>":
+                b = _strings(value)
+            else:
+                b = _COUNT.pack(len(value))
+                if value:  # the values 8-aligned after the count (none: no padding)
+                    b += _ZEROS[-(n + 4) % 8] + struct.pack(f"<{len(value)}d", *value)
+            append(b)
+            n += len(b)
         return b"".join(parts)
 
     def unpack(self, data):
@@ -159,11 +149,20 @@ class Layout:
         return out
 
 
-def _put_string(parts, n, text):
-    b = text.encode() + b"\0"
-    parts.append(_COUNT.pack(len(b)))
-    parts.append(b)
-    return n + 4 + len(b)
+_ZEROS = [bytes(k) for k in range(8)]
+
+
+def _string(text):
+    b = text.encode()
+    return _COUNT.pack(len(b) + 1) + b + b"\0"
+
+
+def _strings(texts):
+    """Return a sequence of strings as CDR from a 4-aligned offset (each string 4-aligned)."""
+    out = _COUNT.pack(len(texts))
+    for text in texts:
+        out += _ZEROS[-len(out) % 4] + _string(text)
+    return out
 
 
 def message_fields(msg_class):
