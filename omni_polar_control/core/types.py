@@ -123,7 +123,7 @@ class ReferenceSample:
     z_d, z_d_dot, z_d_ddot : numpy.ndarray, shape (3,), or 3 floats
         ``[r, phi, theta]`` [m, rad, rad] and their rates [/s, /s²]. The
         controller node carries its reference as floats; a law's ``_compute``
-        always gets arrays (`limits.ControllerBase`).
+        always gets arrays (`control.base.ControllerBase`).
     kind : ReferenceKind
         Tracking, path following or regulation.
     path_parameter : float
