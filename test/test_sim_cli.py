@@ -27,8 +27,9 @@ def test_scenario_run_writes_outputs(tmp_path):
     lines = (out / "timeseries.csv").read_text().splitlines()
     assert lines[0].startswith("t_s,z_r,z_phi,z_theta")
     assert len(lines) == 301
-    for name in ("xy", "errors", "voltages", "estimates", "speed_scale"):
+    for name in ("xy", "errors", "voltages", "speed_scale"):
         assert (out / f"{name}.png").stat().st_size > 1000
+    assert not (out / "estimates.png").exists()  # the robust law estimates nothing
 
 
 def test_curve_run_with_realism(tmp_path):

@@ -2,7 +2,7 @@
 
 Shared by the simulator and the bag report (both hand over a
 `omni_polar_control.sim.analysis.SimResult`). matplotlib is imported inside
-`write_figures` only (Agg), so nothing on the control path ever imports it.
+the figure functions only (Agg), so nothing on the control path ever imports it.
 """
 
 import csv
@@ -68,12 +68,29 @@ def _curve_xy(curve, phi_lo, phi_hi, n=800):
     return f * np.cos(phi), f * np.sin(phi)
 
 
-def write_figures(run, outdir, fmt="png"):
-    """Draw the paper's figures for a run into ``outdir``.
+#: estimate name -> (label, unit) for the figures; the laws' ``estimates()`` names.
+ESTIMATE_LABELS = {
+    "alpha_hat": ("α̂", "rad/(s²·V)"), "beta_hat": ("β̂", "1/s"), "f_hat": ("f̂", "rad/s²"),
+    "mass_hat": ("mass", "kg"), "yaw_inertia_hat": ("yaw inertia", "kg·m²"),
+    "viscous_hat": ("viscous friction", "N·m·s/rad"), "coulomb_hat": ("Coulomb friction", "N·m"),
+    "excite_time_s": ("excitation time", "s"), "excite_distance_m": ("excitation distance", "m"),
+    "excite_gate": ("excitation gate", "1"),
+}
+_SUFFIX_UNITS = {"_s": "s", "_m": "m", "_rad": "rad", "_v": "V"}
 
-    Files: ``xy.<fmt>`` (path vs reference), ``errors.<fmt>`` (r, φ, θ errors
-    over time), ``voltages.<fmt>``, ``estimates.<fmt>`` (α̂, β̂ with the true
-    values) and, for path following, ``speed_scale.<fmt>``.
+
+def estimate_label(name):
+    """Return ``"label [unit]"`` for an estimate's name (`ESTIMATE_LABELS`, else its suffix)."""
+    if name in ESTIMATE_LABELS:
+        label, unit = ESTIMATE_LABELS[name]
+    else:
+        unit = next((u for sfx, u in _SUFFIX_UNITS.items() if name.endswith(sfx)), "1")
+        label = name
+    return f"{label} [{unit}]"
+
+
+def write_figures(run, outdir, fmt="png"):
+    """Draw the paper's figures for a run into ``outdir`` (`figures`; one file each).
 
     Returns
     -------
@@ -88,16 +105,31 @@ def write_figures(run, outdir, fmt="png"):
 
     out = pathlib.Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    title = f"{run.name} — {run.controller} ({run.preset})"
     paths = []
-
-    def save(fig, name):
+    for name, fig in figures(run):
         p = out / f"{name}.{fmt}"
         fig.tight_layout()
         fig.savefig(p, dpi=110)
         plt.close(fig)
         paths.append(p)
+    return paths
 
+
+def figures(run):
+    """Yield ``(name, matplotlib figure)`` for each of a run's figures.
+
+    ``xy`` (path vs reference), ``errors`` (r, φ, θ errors over time),
+    ``voltages``, ``estimates`` (one panel per estimate of the law that ran,
+    named with its unit, beside the true α, β where known; none for a law
+    without estimates) and, for path following, ``speed_scale``. The caller
+    closes them.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    title = f"{run.name} — {run.controller} ({run.preset})"
     fig, ax = plt.subplots(figsize=(6, 6))
     zd = run.z_d
     ok = np.all(np.isfinite(zd), axis=1)
@@ -119,7 +151,7 @@ def write_figures(run, outdir, fmt="png"):
     ax.set_title(title)
     ax.legend(loc="best", fontsize=8)
     ax.grid(True, alpha=0.3)
-    save(fig, "xy")
+    yield "xy", fig
 
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     err = run.z - run.z_d
@@ -131,7 +163,7 @@ def write_figures(run, outdir, fmt="png"):
         ax.axvline(run.settle_time_s, color="0.6", ls=":", lw=1)
     axes[0].set_title(title)
     axes[-1].set_xlabel("t [s]")
-    save(fig, "errors")
+    yield "errors", fig
 
     fig, ax = plt.subplots(figsize=(8, 4))
     for i in range(3):
@@ -141,21 +173,11 @@ def write_figures(run, outdir, fmt="png"):
     ax.set_title(title)
     ax.legend(loc="best", fontsize=8)
     ax.grid(True, alpha=0.3)
-    save(fig, "voltages")
+    yield "voltages", fig
 
-    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
-    for ax, name, true, lab in ((axes[0], "alpha_hat", run.alpha_true, "α"),
-                                (axes[1], "beta_hat", run.beta_true, "β")):
-        if name in run.estimates:
-            ax.plot(run.t, run.estimates[name], lw=1.2, label=f"{lab} estimate")
-        if np.any(np.isfinite(true)):
-            ax.plot(run.t, true, "k--", lw=1, label=f"true {lab}")
-        ax.set_ylabel(lab)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
-    axes[0].set_title(title)
-    axes[-1].set_xlabel("t [s]")
-    save(fig, "estimates")
+    fig = _estimates_figure(run, title, plt)
+    if fig is not None:
+        yield "estimates", fig
 
     if run.kind is ReferenceKind.PATH_FOLLOWING:
         fig, ax = plt.subplots(figsize=(8, 3))
@@ -165,8 +187,30 @@ def write_figures(run, outdir, fmt="png"):
         ax.set_ylabel("speed scale")
         ax.set_title(title)
         ax.grid(True, alpha=0.3)
-        save(fig, "speed_scale")
-    return paths
+        yield "speed_scale", fig
+
+
+def _estimates_figure(run, title, plt):
+    """One panel per estimate with a finite value (None without any), true α, β beside."""
+    shown = {k: np.asarray(v, dtype=float) for k, v in run.estimates.items()
+             if np.any(np.isfinite(np.asarray(v, dtype=float)))}
+    if not shown:
+        return None
+    truth = {"alpha_hat": run.alpha_true, "beta_hat": run.beta_true}
+    fig, axes = plt.subplots(len(shown), 1, figsize=(8, 1.2 + 1.6 * len(shown)), sharex=True,
+                             squeeze=False)
+    for ax, (name, values) in zip(axes[:, 0], shown.items()):
+        label = estimate_label(name)
+        ax.plot(run.t, values, lw=1.2, label=f"{name} (estimate)")
+        true = np.asarray(truth.get(name, ()), dtype=float)
+        if true.size and np.any(np.isfinite(true)):
+            ax.plot(run.t, true, "k--", lw=1, label="true value")
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=7)
+    axes[0, 0].set_title(f"{title}: the law's estimates")
+    axes[-1, 0].set_xlabel("t [s]")
+    return fig
 
 
 def latency_figures(latency_s):
@@ -199,6 +243,22 @@ def write_latency_histogram(latency_s, path, title=""):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    fig = latency_histogram_figure(latency_s, title)
+    if fig is None:
+        return None
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def latency_histogram_figure(latency_s, title=""):
+    """Return the figure of `write_latency_histogram` (None without a finite latency)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     lat = np.asarray(latency_s, dtype=float)
     lat = lat[np.isfinite(lat)] * 1e3
     if not lat.size:
@@ -214,7 +274,4 @@ def write_latency_histogram(latency_s, path, title=""):
     ax.set_title(title or f"read→write latency, {lat.size} samples")
     ax.legend(loc="best", fontsize=8)
     ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
