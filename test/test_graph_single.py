@@ -81,3 +81,49 @@ def test_single_process_sigint_mid_run_exits_zero_at_zero_volts(tmp_path, inheri
         assert_drove_then_zero(volts(log))
     finally:
         stop(proc)
+
+
+def test_single_process_records_the_graphs_topics_and_bag_report_reads_them(tmp_path):
+    # The same recorder and topics as the multi-process graph (cli/recorder.py's TOPICS).
+    from figure_check import axes_without_data
+
+    from omni_polar_control.cli.recorder import TOPICS
+    from omni_polar_control.cli.report import main as bag_report
+    from omni_polar_control.cli.report import read_bag, run_from_bag, sample_clock
+    from omni_polar_control.sim.run_files import figures, latency_histogram_figure
+
+    bag = tmp_path / "bag"
+    out = subprocess.run([str(executable("bringup")), "--sim", "--single-process", "--record",
+                          str(bag), "--duration", "5", "--status-period", "0"],
+                         env=ros_env(157), capture_output=True, text=True, timeout=90)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert (bag / "metadata.yaml").is_file(), out.stdout + out.stderr
+    data = read_bag(bag)
+    counts = {t: len(v) for t, v in data.items()}
+    # 5 s at 100 Hz after the recorder subscribed: about 500 of each sample topic.
+    for topic in ("wheel_states", "wheel_voltage_cmd", "polar_pose", "odom", "reference",
+                  "controller_state", "sim/true_pose"):
+        assert counts[topic] > 400, counts
+    assert counts["/diagnostics"] > 0, counts
+    from rosbags.rosbag2 import Reader
+
+    with Reader(bag) as reader:
+        recorded = {c.topic for c in reader.connections}
+    assert {t if t.startswith("/") else f"/{t}" for t in TOPICS} <= recorded, recorded
+    assert bag_report([str(bag), "--out", str(tmp_path / "report"), "--settle-time", "1"]) == 0
+    assert (tmp_path / "report" / "estimates.png").stat().st_size > 10_000
+    # Every figure bag_report draws (the demo's graph figures) shows data.
+    import matplotlib.pyplot as plt
+
+    run = run_from_bag(bag, settle_time_s=1.0, data=data)
+    drawn = dict(figures(run))
+    drawn["latency"] = latency_histogram_figure(sample_clock(data)["latency_s"])
+    try:
+        assert {"xy", "errors", "voltages", "estimates", "latency"} <= set(drawn)
+        for name, fig in drawn.items():
+            assert not axes_without_data(fig), (name, axes_without_data(fig))
+        # The platform law of config/sim.yaml: its own estimates, in their units.
+        assert drawn["estimates"].axes[0].get_ylabel() == "mass [kg]"
+    finally:
+        for fig in drawn.values():
+            plt.close(fig)

@@ -1,7 +1,6 @@
 """The multi-process graph of `omni_polar_control.cli.bringup`: children and a monitor node."""
 
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -15,8 +14,7 @@ from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from omni_polar_control.cli.bringup_args import child_param_args, executable, processes
-from omni_polar_control.cli.processes import spawn, stop_process
-from omni_polar_control.cli.recorder import TOPICS
+from omni_polar_control.cli.processes import record_command, spawn, stop_process
 from omni_polar_control.cli.service_calls import CallBudget, ServiceCaller
 from omni_polar_control.nodes.ros_shutdown import try_shutdown
 from omni_polar_msgs.msg import ControllerState, PolarPose, WheelState
@@ -103,19 +101,8 @@ class Graph:
                                       *self.ros_args]
             self.procs[name] = spawn(cmd)
         if a.record is not None:
-            self.procs["recorder"] = spawn(self._record_cmd())
-
-    def _record_cmd(self):
-        a = self.args
-        if shutil.which("ros2") and subprocess.run(["ros2", "bag", "-h"], capture_output=True,
-                                                   check=False).returncode == 0:
-            # The robot PC: the real rosbag2 recorder, MCAP storage.
-            # Full names: the graph's namespace, whatever the recorder resolves relative ones to.
-            ns = f"/{a.namespace}" if getattr(a, "namespace", "") else ""
-            topics = [t if t.startswith("/") else f"{ns}/{t}" for t in TOPICS]
-            return ["ros2", "bag", "record", "-s", "mcap", "-o", str(a.record), *topics,
-                    *self.ros_args]
-        return executable("record") + [str(a.record), *self.ros_args]
+            self.procs["recorder"] = spawn(record_command(a.record, getattr(a, "namespace", ""),
+                                                          self.ros_args))
 
     def _check_children(self):
         for name, proc in self.procs.items():

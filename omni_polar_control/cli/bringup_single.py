@@ -13,6 +13,14 @@ no intra-process transport, and each executor hop costs about 0.5 ms. The
 topics are still published (monitoring, bags); the subscriptions those calls
 replace are removed, so nothing is handled twice. The hardware node's
 real-time options apply to the whole process.
+
+``--record DIR`` records in a child process, the multi-process graph's
+recorder with the same topics (`omni_polar_control.cli.processes.record_command`),
+so the bag's writes take nothing from this process's cycle. The hardware
+is activated once the recorder subscribes to every topic published here,
+and stopped once the nodes are gone (the last 0 V writes are in the bag); a
+recorder that dies stops the run (exit 1), as a dead child does in the
+multi-process graph.
 """
 
 import shutil
@@ -24,6 +32,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import TransitionCallbackReturn
 
+from omni_polar_control.cli.processes import record_command, spawn, stop_process
 from omni_polar_control.nodes.ros_shutdown import (
     freeze_startup_objects,
     init,
@@ -58,7 +67,11 @@ def run_single(args, ros_args):
     nodes = []
     code = 0
     hw = None
+    recorder = None
     try:
+        if args.record is not None:
+            recorder = spawn(record_command(args.record, getattr(args, "namespace", ""),
+                                            ros_args))
         hw = HardwareNode(parameter_overrides=overrides["hardware_node"])
         nodes.append(hw)
         for cls, name in ((OdometryNode, "odometry_node"), (TrajectoryNode, "trajectory_node"),
@@ -68,6 +81,8 @@ def run_single(args, ros_args):
         executor = make_executor(hw.get_parameter("executor").value)
         for n in nodes:
             executor.add_node(n)
+        if recorder is not None:
+            _wait_for_recorder(executor, hw, recorder, stop, args.startup_timeout)
         for name, transition in (("configure", hw.trigger_configure),
                                  ("activate", hw.trigger_activate)):
             if transition() != TransitionCallbackReturn.SUCCESS:
@@ -80,6 +95,8 @@ def run_single(args, ros_args):
             executor.spin_once(timeout_sec=0.05)
             if args.duration and time.monotonic() - t0 >= args.duration:
                 break
+            if recorder is not None and recorder.poll() is not None:
+                raise RuntimeError(f"the recorder died (exit code {recorder.returncode})")
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # noqa: BLE001 - any failure: motors to 0 V, then report
@@ -94,7 +111,32 @@ def run_single(args, ros_args):
         for n in reversed(nodes):
             n.destroy_node()
         try_shutdown()
+        if recorder is not None:
+            stop_process(recorder)  # SIGINT: it closes the bag
+            print(f"bringup: recorded into {args.record}", flush=True)
     return code
+
+
+def _wait_for_recorder(executor, node, recorder, stop, timeout):
+    """Spin until the recorder subscribes to every recorded topic published here.
+
+    Raises ``RuntimeError`` if it dies or is not there within ``timeout`` [s].
+    """
+    from omni_polar_control.cli.recorder import TOPICS
+
+    def missing():
+        # Only topics with a publisher: ros2 bag record subscribes once it sees one.
+        return [t for t in TOPICS
+                if node.count_publishers(t) > 0 and node.count_subscribers(t) == 0]
+
+    deadline = time.monotonic() + timeout
+    while not stop and (left := missing()):
+        if recorder.poll() is not None:
+            raise RuntimeError(f"the recorder died (exit code {recorder.returncode})")
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"timed out after {timeout:.0f} s waiting for the recorder "
+                               f"to subscribe to {', '.join(left)}")
+        executor.spin_once(timeout_sec=0.05)
 
 
 def link_direct(hw, odometry, controller):
