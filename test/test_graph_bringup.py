@@ -3,6 +3,7 @@
 Graphs run one after another (2-core machines), each on its own domain.
 """
 
+import contextlib
 import json
 import os
 import signal
@@ -12,7 +13,16 @@ import time
 import pytest
 
 from omni_polar_msgs.msg import WheelState
-from rosproc import Listener, alive, children_of, executable, start, stop, wait_for
+from rosproc import (
+    Listener,
+    alive,
+    children_of,
+    executable,
+    read_writes,
+    start,
+    stop,
+    wait_for,
+)
 
 pytestmark = pytest.mark.graph
 
@@ -131,6 +141,60 @@ def test_hardware_process_death_takes_the_odometry_and_stops_the_graph(tmp_path)
     finally:
         listener.close()
         stop(proc)
+
+
+# bringup killed with SIGKILL: its children get SIGTERM from the kernel (parent-death
+# signal, cli/processes.py) and stop within this, the hardware writing 0 V on the way.
+ORPHAN_DEADLINE_S = 1.0
+# Stalls of these shared 2-core machines (several 5-15 ms ones can stack, and four
+# processes shut down at once): added to the deadline where the test's own polling of
+# the process table judges it. The 0 V is judged on the hardware node's write log.
+STALL_MARGIN_S = 0.5
+
+
+def test_sigkilled_bringup_children_stop_within_a_second_motors_at_zero(tmp_path):
+    log = tmp_path / "writes.log"
+    bag = tmp_path / "bag"
+    proc = start([executable("bringup"), "--sim", "--status-period", "0", "--record", str(bag),
+                  "-p", f"hardware_node:write_log_path:={log}"], 158,
+                 log_path=tmp_path / "bringup.log")
+    kids = {}
+    try:
+        def driving():
+            writes = read_writes(log)[-20:] if log.exists() else []
+            return len(writes) == 20 and all(max(map(abs, u)) > 0.05 for _, u in writes)
+
+        assert wait_for(driving, 40.0, interval=0.1), (tmp_path / "bringup.log").read_text()
+        kids = children_of(proc.pid)
+        assert len(kids) == 4, kids  # three node processes and the recorder
+        t_kill = time.time()
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+        gone = {}
+        deadline = time.monotonic() + ORPHAN_DEADLINE_S + 5.0
+        while len(gone) < len(kids) and time.monotonic() < deadline:
+            for pid in kids:
+                if pid not in gone and not alive(pid):
+                    gone[pid] = time.time() - t_kill
+            time.sleep(0.01)
+        left = [kids[p] for p in kids if p not in gone]
+        assert not left, f"children still running after bringup's SIGKILL: {left}"
+        assert max(gone.values()) < ORPHAN_DEADLINE_S + STALL_MARGIN_S, {
+            kids[p]: round(t, 3) for p, t in gone.items()}
+        # The hardware node's own record: it was driving up to the kill, and its last
+        # write is 0 V on every wheel, within the deadline of the kill.
+        writes = read_writes(log)
+        assert any(max(map(abs, u)) > 0.05 for t, u in writes if t < t_kill)
+        t_last, last = writes[-1]
+        assert last == [0.0, 0.0, 0.0], writes[-3:]
+        assert t_last - t_kill < ORPHAN_DEADLINE_S, t_last - t_kill
+        # The recorder stopped on its SIGTERM too: the bag is closed (metadata written).
+        assert (bag / "metadata.yaml").is_file()
+    finally:
+        stop(proc)
+        for pid in kids:  # each in its own session: not reached by stop(proc)
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(pid, signal.SIGKILL)
 
 
 def test_bad_arguments_are_refused_with_the_name():

@@ -16,6 +16,10 @@ controller, trajectory (odometry, when apart) and the recorder get SIGINT,
 the hardware's process (with the odometry it hosts) last; anything still
 alive after a grace period is killed with its process group. If a child
 died, bringup names it (and the nodes it hosted) and exits 1.
+If bringup itself dies without that stop (SIGKILL), the kernel sends each
+child SIGTERM (a parent-death signal, `omni_polar_control.cli.processes`):
+the hardware writes 0 V and the recorder closes its bag, as on their own
+SIGTERM.
 
 ``--single-process`` runs all four nodes in one executor in this process
 (lowest latency; no DDS hop between processes). ``--namespace NAME`` runs

@@ -1,20 +1,58 @@
-"""Child processes of bringup: each in its own process group, stopped by signal then SIGKILL."""
+"""Child processes of bringup: each in its own process group, stopped by signal then SIGKILL.
 
+Each child is in a session of its own (bringup's safe stop signals each one
+in its order), so a signal to bringup's group does not reach it. If bringup
+dies without that stop (SIGKILL, a crash), nobody would signal the children:
+on Linux each one is therefore started with a parent-death signal
+(``prctl(PR_SET_PDEATHSIG, SIGTERM)``, `_die_with_parent`), kept across its
+``exec``. SIGTERM is the children's own clean stop: the hardware node writes
+0 V on it and releases the device, the recorder closes its bag.
+"""
+
+import ctypes
 import os
 import pathlib
 import shutil
 import signal
 import subprocess
+import sys
 import time
+
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def _parent_death_hook():
+    """Return a ``preexec_fn`` that sets SIGTERM as the child's parent-death signal.
+
+    None off Linux. The libc function is looked up here, in the parent: the
+    child, between fork and exec, only calls it. If the parent died before the
+    call took effect (the child was already re-parented), the child exits at once.
+    """
+    if not sys.platform.startswith("linux"):
+        return None
+    prctl = ctypes.CDLL(None, use_errno=True).prctl
+    parent = os.getpid()
+
+    def _die_with_parent():
+        prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+        if os.getppid() != parent:
+            os._exit(1)
+
+    return _die_with_parent
 
 
 def spawn(cmd, log_dir=None, name=None):
-    """Start a child in its own process group (signals reach all of it)."""
+    """Start a child in its own process group (signals reach all of it).
+
+    It gets SIGTERM when this thread's process dies (module doc); call it from
+    the main thread, since Linux sends the signal when the creating thread ends.
+    """
     out = None
     if log_dir is not None:
         out = open(pathlib.Path(log_dir) / f"{name}.log", "wb")  # noqa: SIM115
     return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT if out else None,
-                            start_new_session=True, env=dict(os.environ))
+                            start_new_session=True, env=dict(os.environ),
+                            preexec_fn=_parent_death_hook())
 
 
 def stop_process(proc, sig=signal.SIGINT, grace=5.0):
