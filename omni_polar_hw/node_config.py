@@ -132,7 +132,7 @@ PARAMETERS = (
       "rad/(s^2 V)", SAME, 1000.0),
     P("sim.beta", SAME, "plant's Eq. 11 beta; -1 = robot.drive.beta_nominal", "1/s",
       SAME, 1000.0),
-    P("sim.f", [0.3, 0.3, 0.3], "Eq. 11 f per wheel", "rad/s^2"),
+    P("sim.f", [0.3, 0.3, 0.3], "Eq. 11 f per wheel", "rad/s^2", -1000.0, 1000.0, length=3),
     P("sim.coulomb_friction", True, "f opposes motion and holds a wheel at rest", "-"),
     P("sim.schedule", "", "alpha/beta intervals 't0 t1 alpha beta; ...'",
       "s, s, rad/(s^2 V), 1/s"),

@@ -4,11 +4,19 @@
 angles from the counts, applied volts, the switching latency, faults) and,
 if recorded, ``excitation`` (the injected part of each command), fits the
 models of `omni_polar_control.core.identification.result.identify`, and
-writes next to ``params.yaml``: ``params.json`` (every estimate with its
-95 % interval, the lumped matrices, the fit quality, the warnings) and
-``params_validation.png`` (measured against simulated wheel speeds on the
-held-back part). ``params.yaml`` is a robot description overlay: pass it
-last to bringup (``--params platform.yaml robot.yaml params.yaml``).
+writes next to ``params.yaml``: ``params.sim.yaml`` (the simulator's Eq. 11
+plant with the fitted drives), ``params.json`` (every estimate with its 95 %
+interval, the lumped matrices, the fit quality, the warnings, the verdict)
+and ``params_validation.png`` (measured against simulated wheel speeds on
+the held-back part). ``params.yaml`` is a robot description overlay: pass it
+last to bringup (``--params platform.yaml robot.yaml params.yaml``). Every
+value written passed the checks of the tables the nodes declare (the robot
+description; the hardware node's for ``params.sim.yaml``); one that did not
+is left out and named.
+
+Exit status, the verdict (`omni_polar_control.core.identification.verdict`):
+0 trusted, 3 not trusted (the files written, with a warning), 1 refused
+(nothing usable; no YAML written), 2 a bad command line.
 
 Messages are decoded with the definitions stored in the bag (rosbags'
 ``AnyReader``), and fields are read by name, so bags recorded before or
@@ -29,7 +37,19 @@ import numpy as np
 from omni_polar_control.core.identification.body import MotorConstants
 from omni_polar_control.core.identification.fit import Recording, RecordingError
 from omni_polar_control.core.identification.output import summary_lines, to_dict, yaml_text
+from omni_polar_control.core.identification.overlay import (
+    check_overlay,
+    description_overlay,
+    sim_rows,
+)
 from omni_polar_control.core.identification.result import identify
+from omni_polar_control.core.identification.verdict import (
+    MAX_FREE_RUN_PCT,
+    MAX_INTERVAL_PCT,
+    Verdict,
+    judge,
+    refused,
+)
 from omni_polar_control.core.params import robot_description
 
 WHEEL_STATE = "omni_polar_msgs/msg/WheelState"
@@ -135,6 +155,45 @@ def geometry_from_params(paths):
     return robot_description.geometry(values)
 
 
+def hardware_checks(description):
+    """Return ``(row_check, set_check)`` of the hardware node's own table.
+
+    ``row_check(name, value)`` is the row's check (`Param.check`, as the node
+    runs on each value it is given); ``set_check(values)`` builds the node's
+    configuration (`omni_polar_hw.node_config.build`) from the description
+    ``{name: value}`` and ``values``, and returns ``(parameter, reason)`` of
+    what it refuses (None: accepted).
+    """
+    from omni_polar_control.core.errors import ParameterError
+    from omni_polar_hw import node_config
+
+    rows = {p.name: p for p in node_config.PARAMETERS}
+
+    def row_check(name, value):
+        return rows[name].check(value)
+
+    def set_check(values):
+        try:
+            node_config.build({**description, **values})
+        except ParameterError as e:
+            return e.name, e.reason
+        return None
+
+    return row_check, set_check
+
+
+def overlays(result):
+    """Return ``{"description" | "sim": Overlay}``: the two files' rows, checked."""
+    desc = description_overlay(result)
+    sim = check_overlay("hardware_node", sim_rows(result), *hardware_checks(desc.values()))
+    return {"description": desc, "sim": sim}
+
+
+def sim_path(out):
+    """Return the simulator overlay beside ``out``: ``params.yaml`` -> ``params.sim.yaml``."""
+    return out.with_name(f"{out.stem}.sim{out.suffix or '.yaml'}")
+
+
 def write_figure(result, path):
     """Draw measured against simulated wheel speeds on the held-back part into ``path``."""
     import matplotlib
@@ -177,6 +236,13 @@ def _parser():
                    help="half-width of the fit's window [s] (default 0.05)")
     p.add_argument("--estimator", choices=("ls", "iv"), default="ls",
                    help="per-wheel fit: least squares or the injected signal as instrument")
+    p.add_argument("--max-free-run-pct", type=float, default=MAX_FREE_RUN_PCT,
+                   help="trusted only if the held-back free-run error of every wheel is at most "
+                        f"this [%%] (default {MAX_FREE_RUN_PCT:g})")
+    p.add_argument("--max-interval-pct", type=float, default=MAX_INTERVAL_PCT,
+                   help="trusted only if every written drive (and body) value has a 95 %% "
+                        f"interval of at most this share of it [%%] (default "
+                        f"{MAX_INTERVAL_PCT:g})")
     g = p.add_argument_group("stated motor constants (all four for body mass and yaw inertia)")
     g.add_argument("--gear-ratio", type=float, help="N, motor turns per wheel turn")
     g.add_argument("--torque-constant", type=float, help="k_t [N m/A], motor side")
@@ -188,7 +254,7 @@ def _parser():
 
 
 def main(argv=None):
-    """Entry point: ``identify BAG --out params.yaml``; returns the exit code."""
+    """Entry point: ``identify BAG --out params.yaml``; returns the exit code (the verdict)."""
     p = _parser()
     args = p.parse_args(argv)
     if not (args.bag / "metadata.yaml").is_file():
@@ -198,6 +264,11 @@ def main(argv=None):
     if any(given) and not all(given):
         p.error("the motor constants go together: --gear-ratio, --torque-constant, "
                 "--armature-resistance and --wheel-inertia")
+    for name in ("max_free_run_pct", "max_interval_pct"):
+        if not getattr(args, name) > 0.0:
+            p.error(f"--{name.replace('_', '-')} must be > 0, got {getattr(args, name)}")
+    out = args.out
+    record = out.with_suffix(".json")
     try:
         constants = MotorConstants(*(getattr(args, n) for n in names),
                                    emf_constant=args.emf_constant) if all(given) else None
@@ -207,18 +278,38 @@ def main(argv=None):
         result = identify(rec, geometry, constants, args.validation_share, args.window,
                           estimator=args.estimator)
     except (RecordingError, ValueError) as exc:
+        judgement = refused(str(exc))
+        out.parent.mkdir(parents=True, exist_ok=True)
+        record.write_text(json.dumps({"verdict": judgement.to_dict()}, indent=1) + "\n")
         print(f"identify: {exc}", file=sys.stderr)
-        return 1
-    out = args.out
+        print(f"identify: VERDICT: refused; wrote {record} only", file=sys.stderr)
+        return judgement.verdict.exit_code
+    files = overlays(result)
+    judgement = judge(result, [files["description"], files["sim"]],
+                      args.max_free_run_pct, args.max_interval_pct)
+    lines = summary_lines(result, judgement, files["description"])
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(yaml_text(result, str(args.bag)))
-    out.with_suffix(".json").write_text(json.dumps(to_dict(result), indent=1) + "\n")
+    wrote = []
+    if judgement.verdict is not Verdict.REFUSED:
+        sim = sim_path(out)
+        out.write_text(yaml_text(files["description"], lines, str(args.bag),
+                                 "Overlay it last: bringup --params platform.yaml robot.yaml "
+                                 f"{out.name} (later wins)."))
+        sim.write_text(yaml_text(files["sim"], lines, str(args.bag),
+                                 "The simulator's Eq. 11 plant: bringup --sim --params "
+                                 f"platform.yaml sim.yaml {out.name} {sim.name}."))
+        wrote += [out, sim]
+    record.write_text(json.dumps(to_dict(result, judgement, files), indent=1) + "\n")
     figure = out.with_name(f"{out.stem}_validation.png")
     write_figure(result, figure)
-    for line in summary_lines(result):
+    wrote += [record, figure]
+    for line in lines:
         print(f"identify: {line}")
-    print(f"identify: wrote {out}, {out.with_suffix('.json')}, {figure}")
-    return 0
+    print(f"identify: wrote {', '.join(str(w) for w in wrote)}")
+    if judgement.verdict is not Verdict.TRUSTED:
+        print(f"identify: WARNING: {judgement.verdict.value}: "
+              + "; ".join(judgement.reasons), file=sys.stderr)
+    return judgement.verdict.exit_code
 
 
 if __name__ == "__main__":

@@ -87,6 +87,8 @@ class BodyFit:
         Per-wheel factor on the torque constant (mean 1 by assumption).
     viscous_friction, coulomb_friction : Estimate
         b [N m s/rad] and tau_c [N m] at the axle, mean over the wheels.
+    viscous_per_wheel, coulomb_per_wheel : list of Estimate
+        The same per wheel (the description has one row for the three).
     mass_from_kappa : float
         The mass the velocity-product term alone implies, ``kappa lambda_t`` [kg]
         (a check that needs J only).
@@ -101,6 +103,8 @@ class BodyFit:
     coulomb_friction: object
     mass_from_kappa: float
     assumed: dict
+    viscous_per_wheel: list = ()
+    coulomb_per_wheel: list = ()
 
 
 def _inertia_and_spread(b, constants):
@@ -119,7 +123,7 @@ def _inertia_and_spread(b, constants):
 
 
 def _physical(theta, constants, geometry):
-    """Return ``[m, I_z, s1, s2, s3, b, tau_c, lambda_t]`` of the lumped parameters ``theta``."""
+    """Return ``[m, I_z, s1..s3, b, tau_c, lambda_t, b_1..b_3, tau_c1..tau_c3]`` of ``theta``."""
     a_mat, b_mat, nu, _, _ = unpack_lumped(theta)
     a_t, c_r, s = _inertia_and_spread(b_mat, constants)
     big_r, big_l = geometry.R, geometry.L
@@ -127,9 +131,10 @@ def _physical(theta, constants, geometry):
     i_z = 3.0 * big_l ** 2 * c_r / big_r ** 2
     m_w = constants.wheel_inertia * np.eye(3) + a_t * _PI + c_r * _PI1
     damping = np.diag(-m_w @ a_mat) / s
-    visc = float(np.mean(damping)) - constants.gain * constants.gear_ratio * constants.k_e
-    tau_c = constants.gain * float(np.mean(nu))   # nu_i = s_i tau_c / (g s_i)
-    return np.array([m, i_z, *s, visc, tau_c, constants.wheel_inertia + a_t])
+    visc = damping - constants.gain * constants.gear_ratio * constants.k_e
+    tau_c = constants.gain * nu   # nu_i = s_i tau_c / (g s_i)
+    return np.array([m, i_z, *s, np.mean(visc), np.mean(tau_c), constants.wheel_inertia + a_t,
+                     *visc, *tau_c])
 
 
 def body_from_lumped(fit, constants, geometry):
@@ -145,4 +150,5 @@ def body_from_lumped(fit, constants, geometry):
                "wheel_inertia": constants.wheel_inertia}
     return BodyFit(body_mass=est[0], yaw_inertia=est[1], spread=est[2:5],
                    viscous_friction=est[5], coulomb_friction=est[6],
-                   mass_from_kappa=float(fit.kappa * lam_t), assumed=assumed)
+                   mass_from_kappa=float(fit.kappa * lam_t), assumed=assumed,
+                   viscous_per_wheel=est[8:11], coulomb_per_wheel=est[11:14])

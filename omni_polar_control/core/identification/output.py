@@ -1,20 +1,24 @@
-"""What `identify` writes: a robot description overlay (YAML), a summary, a JSON record.
+"""What `identify` writes: two overlays (YAML), a summary, a JSON record.
 
-The YAML is in the form of ``config/platform.yaml``: a ``/**`` section with
-``robot.*`` rows, which bringup overlays on the robot description and the
-node file when it comes last (``--params platform.yaml robot.yaml
-identified.yaml``: a later file wins). What it sets:
+Both YAMLs are in the form of ``config/platform.yaml``; bringup overlays them
+when they come last (a later file wins). Each holds only what passed the
+nodes' own checks (`omni_polar_control.core.identification.overlay`); a
+value left out is named in a comment, and the verdict
+(`omni_polar_control.core.identification.verdict`) heads both.
 
-- ``robot.drive.alpha_nominal``, ``robot.drive.beta_nominal``: the means of
-  the per-wheel values. Every law here has one alpha and one beta (the
-  kinematic, robust, adaptive and Cartesian PI laws, and the ``sim`` plant's
-  ``sim.alpha = sim.beta = -1``); they take the mean. The per-wheel values,
-  their intervals and the fit quality are in the file's comments and the JSON.
-- with stated motor constants, the physical rows the rigid-body and
-  multibody plants read (body mass, yaw inertia, viscous and Coulomb
-  friction), and the stated constants themselves (marked as assumed);
-- ``hardware_node``'s ``sim.f`` per wheel and ``sim.coulomb_friction``: the
-  friction the ``sim`` backend's Eq. 11 plant has per wheel.
+- ``params.yaml``, the description overlay: a ``/**`` section with
+  ``robot.*`` rows. ``robot.drive.alpha_nominal`` / ``beta_nominal`` are the
+  means of the per-wheel values (the kinematic, robust, adaptive and
+  Cartesian PI laws have one alpha and one beta). With stated motor
+  constants, also every row the platform law (the default) reads: body mass,
+  yaw inertia, viscous friction, the stated constants (marked as assumed),
+  and the Coulomb friction the rigid-body and multibody plants read; rows
+  with per-wheel values get the wheels' mean, the wheels listed in comments.
+  Without them the platform law reads none of its rows, and the summary
+  says so.
+- ``params.sim.yaml``, the simulator overlay: ``hardware_node``'s
+  ``sim.plant: eq11`` with that plant's rows (``sim.alpha``, ``sim.beta``,
+  ``sim.f`` per wheel, ``sim.coulomb_friction``).
 """
 
 import datetime
@@ -23,42 +27,9 @@ import math
 
 import numpy as np
 
-from omni_polar_control.core.identification.models import FrictionModel
+from omni_polar_control.core.identification.overlay import PLATFORM_LAW_ROWS, g6
 
-_ROW_OF = {"gear_ratio": "robot.gear_ratio",
-           "torque_constant": "robot.motor.torque_constant_nm_per_a",
-           "emf_constant": "robot.motor.emf_constant_v_s_per_rad",
-           "armature_resistance": "robot.motor.armature_resistance_ohm",
-           "wheel_inertia": "robot.wheel_inertia_kg_m2"}
-
-
-def _g(x):
-    """Return ``x`` as YAML reads back a float (always a '.', 6 digits)."""
-    s = f"{float(x):.6g}"
-    mant, e, exp = s.partition("e")
-    if "." not in mant and mant.lstrip("-").isdigit():
-        mant += ".0"
-    return mant + e + exp
-
-
-def sim_friction(result):
-    """Return ``(f per wheel [rad/s²], coulomb: bool)`` for the ``sim`` plant.
-
-    Coulomb or constant as most wheels' Eq. 11 fits chose; with the drive
-    parameters from the lumped model, its values: ``B_ii nu_i`` (the Coulomb
-    voltage seen through the wheel's own input) or ``-c0_i``.
-    """
-    coulomb = sum(w.friction in (FrictionModel.COULOMB, FrictionModel.BOTH)
-                  for w in result.wheels) >= 2
-    if result.coupled:
-        lf = result.lumped
-        f = np.diag(lf.b) * lf.nu if coulomb else -lf.c0
-        return f.tolist(), coulomb
-    f = []
-    for w in result.wheels:
-        part = w.fc if coulomb else w.f0
-        f.append(part.value if part is not None else 0.0)
-    return f, coulomb
+_g = g6
 
 
 def wheel_lines(result):
@@ -72,7 +43,24 @@ def wheel_lines(result):
     return out
 
 
-def summary_lines(result):
+def law_lines(description):
+    """Return what the platform law (the default) gets from the description `Overlay`."""
+    names = description.values()
+    got = [n for n in PLATFORM_LAW_ROWS if n in names]
+    if not got:
+        return ["the default law (controller: platform) reads none of these rows: it takes its "
+                "drive from robot.motor.*, robot.gear_ratio, robot.wheel_inertia_kg_m2 and the "
+                "body rows, not robot.drive.*; this overlay changes nothing for it (state the "
+                "motor constants: --gear-ratio, --torque-constant, --armature-resistance, "
+                "--wheel-inertia)"]
+    rest = [n for n in PLATFORM_LAW_ROWS if n not in names and n != "robot.com_offset_m"]
+    return [f"the default law (controller: platform) reads {len(got)} of its "
+            f"{len(PLATFORM_LAW_ROWS)} rows from this overlay; the description's own "
+            "robot.com_offset_m stays (not identified)"
+            + (f", and so do {', '.join(rest)} (left out)" if rest else "")]
+
+
+def summary_lines(result, judgement=None, description=None):
     """Return the human-readable summary (the YAML's comments, the command's output)."""
     q, info = result.quality, result.info
     lines = [f"{info['readings']} readings over {info['duration_s']:.1f} s at "
@@ -103,57 +91,89 @@ def summary_lines(result):
         b = result.body
         lines.append(f"body (given the stated constants): mass {b.body_mass:.4g} kg, yaw inertia "
                      f"{b.yaw_inertia:.4g} kg m^2, viscous {b.viscous_friction:.3g} N m s/rad, "
-                     f"Coulomb {b.coulomb_friction:.3g} N m, spread "
-                     + " ".join(f"{s.value:.3f}" for s in b.spread))
+                     f"Coulomb {b.coulomb_friction:.3g} N m (means of the wheels)")
+        lines.append("  per wheel: spread " + " ".join(f"{s.value:.3f}" for s in b.spread)
+                     + ", viscous " + " ".join(f"{e.value:.3g}" for e in b.viscous_per_wheel)
+                     + ", Coulomb " + " ".join(f"{e.value:.3g}" for e in b.coulomb_per_wheel))
         lines.append("assumed (stated, not identified): "
                      + ", ".join(f"{k} {_g(v)}" for k, v in b.assumed.items()))
+    if description is not None:
+        lines += law_lines(description)
     lines += [f"WARNING: {w}" for w in result.warnings]
+    if judgement is not None:
+        lines += verdict_lines(judgement)
     return lines
+
+
+def verdict_lines(judgement):
+    """Return the verdict and its reasons, as the summary ends."""
+    v = judgement.verdict.value
+    head = {"trusted": "VERDICT: trusted", "not trusted": "VERDICT: NOT TRUSTED (files "
+            "written; see docs/identification.md, \"The YAML\", for what to do)",
+            "refused": "VERDICT: refused: nothing usable was written"}[v]
+    return [head + f" (free-run bound {judgement.max_free_run_pct:g} %, interval bound "
+            f"{judgement.max_interval_pct:g} %)"] + [f"  - {r}" for r in judgement.reasons]
 
 
 def _matrix(a):
     return "[" + "; ".join(" ".join(f"{v:+.4g}" for v in row) for row in a) + "]"
 
 
-def yaml_text(result, source=""):
-    """Return the robot description overlay (see the module docstring)."""
+def _value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return v
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_g(x) for x in v) + "]"
+    return _g(v)
+
+
+def yaml_text(overlay, lines, source="", use=""):
+    """Return the YAML of a checked `Overlay`, headed by the summary ``lines``.
+
+    ``use`` says where the file goes on bringup's command line.
+    """
     stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    head = [f"Identified by `identify` from {source or 'a recording'} on {stamp}.",
-            "Overlay it last: bringup --params platform.yaml robot.yaml THIS (later wins).", ""]
-    lines = ["# " + s if s else "#" for s in head + summary_lines(result)]
-    lines += ["/**:", "  ros__parameters:",
-              f"    robot.drive.alpha_nominal: {_g(float(np.mean(result.alpha)))}"
-              "   # mean of the wheels [rad/(s^2 V)]",
-              f"    robot.drive.beta_nominal: {_g(float(np.mean(result.beta)))}"
-              "    # mean of the wheels [1/s]"]
-    b = result.body
-    if b is not None:
-        lines += [f"    robot.body_mass_kg: {_g(b.body_mass.value)}",
-                  f"    robot.yaw_inertia_kg_m2: {_g(b.yaw_inertia.value)}",
-                  "    robot.friction.viscous_nm_s_per_rad: "
-                  f"{_g(max(b.viscous_friction.value, 0.0))}",
-                  f"    robot.friction.coulomb_nm: {_g(max(b.coulomb_friction.value, 0.0))}",
-                  "    # assumed: stated by the user (volts and wheel speeds cannot separate the",
-                  "    # mass from these)"]
-        lines += [f"    {_ROW_OF[k]}: {_g(v)}" for k, v in b.assumed.items()]
-    f, coulomb = sim_friction(result)
-    lines += ["hardware_node:", "  ros__parameters:",
-              f"    sim.f: [{', '.join(_g(v) for v in f)}]   # per wheel [rad/s^2]",
-              f"    sim.coulomb_friction: {'true' if coulomb else 'false'}", ""]
-    return "\n".join(lines)
+    head = [f"Identified by `identify` from {source or 'a recording'} on {stamp}.", use, ""]
+    out = ["# " + s if s else "#" for s in head + lines]
+    out += [f"{overlay.section}:", "  ros__parameters:"]
+    for row in overlay.rows:
+        note = row.note
+        if row.per_wheel:
+            note += ("; " if note else "") + "wheels " + " ".join(_g(v) for v in row.per_wheel)
+        out.append(f"    {row.name}: {_value(row.value)}" + (f"   # {note}" if note else ""))
+    for row, why in overlay.left_out:
+        out.append(f"    # LEFT OUT {row.name}: {_value(row.value)} ({why})")
+    return "\n".join(out + [""])
 
 
 def _est(e):
     return None if e is None else {"value": e.value, "half_width_95": e.half_width}
 
 
-def to_dict(result):
-    """Return every number of ``result`` as plain JSON-able data."""
+def _overlay_dict(ov):
+    return {"section": ov.section, "rows": ov.values(),
+            "per_wheel": {r.name: list(r.per_wheel) for r in ov.rows if r.per_wheel},
+            "left_out": [{"row": r.name, "value": r.value, "reason": why}
+                         for r, why in ov.left_out],
+            "flagged": list(ov.flagged)}
+
+
+def to_dict(result, judgement=None, overlays=None):
+    """Return every number of ``result`` (and the verdict, the overlays) as JSON-able data.
+
+    ``overlays``: ``{"description" | "sim": Overlay}``.
+    """
     out = {"info": {k: list(v) if isinstance(v, tuple) else v for k, v in result.info.items()},
            "shift": result.shift, "window_half_width": result.m,
            "coupled": result.coupled, "alpha": result.alpha.tolist(),
            "beta": result.beta.tolist(), "quality": result.quality,
            "warnings": list(result.warnings), "wheels": []}
+    if judgement is not None:
+        out["verdict"] = judgement.to_dict()
+    if overlays:
+        out["overlays"] = {k: _overlay_dict(ov) for k, ov in overlays.items()}
     for w in result.wheels:
         item = {"alpha": _est(w.alpha), "beta": _est(w.beta), "f0": _est(w.f0),
                 "fc": _est(w.fc), "friction": w.friction.value, "bic": w.bic,
@@ -177,6 +197,8 @@ def to_dict(result):
                        "spread": [_est(s) for s in b.spread],
                        "viscous_friction": _est(b.viscous_friction),
                        "coulomb_friction": _est(b.coulomb_friction),
+                       "viscous_per_wheel": [_est(e) for e in b.viscous_per_wheel],
+                       "coulomb_per_wheel": [_est(e) for e in b.coulomb_per_wheel],
                        "mass_from_kappa": b.mass_from_kappa, "assumed": b.assumed}
     return json.loads(json.dumps(out, default=_plain))
 
