@@ -25,11 +25,10 @@ import sys
 import time
 
 import numpy as np
-import yaml
 
 from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
 from omni_polar_control.core.identification.excitation import ExcitationConfig
-from omni_polar_control.core.identification.output import yaml_text
+from omni_polar_control.core.identification.overlay import description_overlay
 from omni_polar_control.core.identification.result import identify
 from omni_polar_control.plants.base import PlantKind
 from omni_polar_control.plants.rigid_body import RigidBodyPlant
@@ -65,11 +64,13 @@ def run_seed(seed, duration_s=60.0):
     rec = run_excitation(RigidBodyPlant(params), ExcitationConfig(duration_s=duration_s),
                          params.geometry)
     res = identify(rec, params.geometry, stated_constants(params))
-    overlay = yaml.safe_load(yaml_text(res, f"seed {seed}"))["/**"]["ros__parameters"]
+    overlay = description_overlay(res).values()   # the rows the YAML holds, as written
     fit_s = time.perf_counter() - t0
     a_true, b_true = lumped_truth(params)
     truth = (float(np.mean(np.diag(b_true))), float(-np.mean(np.diag(a_true))))
-    ident = (overlay["robot.drive.alpha_nominal"], overlay["robot.drive.beta_nominal"])
+    # A row the nodes would refuse is left out: the description's own value stays.
+    ident = (overlay.get("robot.drive.alpha_nominal", NOMINAL[0]),
+             overlay.get("robot.drive.beta_nominal", NOMINAL[1]))
     return {
         "seed": seed, "params": params, "result": res, "fit_s": fit_s,
         "sets": {"identified": ident, "true": truth, "nominal": NOMINAL},

@@ -24,9 +24,13 @@ from omni_polar_control.core.identification.excitation import (
 )
 from omni_polar_control.core.identification.fit import Recording, RecordingError, check_recording
 from omni_polar_control.core.identification.models import FrictionModel
-from omni_polar_control.core.identification.output import yaml_text
+from omni_polar_control.core.identification.output import summary_lines
+from omni_polar_control.core.identification.overlay import PLATFORM_LAW_ROWS
 from omni_polar_control.core.identification.result import identify
+from omni_polar_control.core.identification.verdict import Verdict, judge
 from omni_polar_control.core.kinematics import Geometry, p_matrix
+from omni_polar_control.core.params.robot_description import ROBOT, platform_fields
+from omni_polar_control.core.platform.model import PlatformModel
 from omni_polar_control.core.types import Measurement
 from omni_polar_control.plants.eq11 import Eq11Config, Eq11Plant, Friction
 from omni_polar_control.plants.motor import MotorParams
@@ -61,9 +65,82 @@ def _within(estimate, truth, share):
     return abs(estimate / truth - 1.0) <= share
 
 
+def written_files(res, tmp_path):
+    """Check ``res`` as identify does, write both YAMLs; return (judgement, desc, sim, texts)."""
+    from omni_polar_control.cli.identify import overlays, write_overlays
+
+    files = overlays(res)
+    judgement = judge(res, [files["description"], files["sim"]])
+    lines = summary_lines(res, judgement, files["description"])
+    paths = write_overlays(files, lines, tmp_path / "params.yaml", "test")
+    texts = [path.read_text() for path in paths]
+    desc, sim = (yaml.safe_load(t) for t in texts)
+    return judgement, desc["/**"]["ros__parameters"], sim["hardware_node"]["ros__parameters"], \
+        texts
+
+
+def assert_the_nodes_take(desc, sim):
+    """Every row passes its node table's own check, and the nodes build from the files."""
+    from omni_polar_hw import node_config
+
+    robot = {p.name: p for p in ROBOT}
+    hardware = {p.name: p for p in node_config.PARAMETERS}
+    assert set(desc) <= set(robot) and set(sim) <= set(hardware)
+    for name, value in desc.items():
+        assert robot[name].check(value) is None, (name, value)
+        assert hardware[name].check(value) is None, (name, value)
+    for name, value in sim.items():
+        assert hardware[name].check(value) is None, (name, value)
+    assert sim["sim.plant"] == "eq11"
+    # The hardware node on the simulator overlay (its Eq. 11 plant), and on the description
+    # alone with the shipped rigid-body plant; the controller's platform from the description.
+    assert node_config.build({**desc, **sim}).sim.plant_kind.value == "eq11"
+    node_config.build({**desc, "sim.plant": "rigid_body"})
+    PlatformModel.from_fields(**platform_fields(desc))
+
+
+class NegativeDamping:
+    """Three independent wheels whose speed feeds itself: ``omega' = alpha U + b omega - fc``.
+
+    ``b > 0``: Eq. 11 with a negative beta, which the robot description
+    refuses; the pose follows the wheels (``P(theta)^-1 R omega``). Stepped by
+    Euler in 10 substeps of a reading.
+    """
+
+    def __init__(self, alpha=0.3, b=0.1, fc=0.2):
+        self.alpha, self.b, self.fc = alpha, b, fc
+        self.q, self.w, self.x = np.zeros(3), np.zeros(3), np.zeros(3)
+
+    def pose(self):
+        return self.x.copy()
+
+    def wheel_angles(self):
+        return self.q.copy()
+
+    def wheel_speeds(self):
+        return self.w.copy()
+
+    def step(self, u, dt, n=10):
+        h = dt / n
+        for _ in range(n):
+            self.w = self.w + h * (self.alpha * np.asarray(u) + self.b * self.w
+                                   - self.fc * np.sign(self.w))
+            self.q = self.q + h * self.w
+            self.x = self.x + h * GEOMETRY.R * np.linalg.solve(
+                p_matrix(self.x[2], GEOMETRY.L), self.w)
+
+
+def negative_beta_run(duration=20.0):
+    """Return the identification of a `NegativeDamping` excitation run."""
+    rec = run_excitation(NegativeDamping(), ExcitationConfig(duration_s=duration, seed=5),
+                         GEOMETRY)
+    return identify(rec, GEOMETRY)
+
+
 @pytest.mark.parametrize("seed,friction,model", [(11, Friction.COULOMB, FrictionModel.COULOMB),
                                                  (12, Friction.CONSTANT, FrictionModel.CONSTANT)])
-def test_eq11_alpha_beta_within_5_and_friction_within_10_percent(seed, friction, model):
+def test_eq11_alpha_beta_within_5_and_friction_within_10_percent(seed, friction, model,
+                                                                 tmp_path):
     cfg, rec = _eq11_run(seed, friction)
     alpha, beta = cfg.motor.alpha, cfg.motor.beta
     # The draw really is 25-50 % away from the nominal 0.4, 0.4, 0.3.
@@ -84,15 +161,21 @@ def test_eq11_alpha_beta_within_5_and_friction_within_10_percent(seed, friction,
     assert _within(float(np.mean(res.alpha)), alpha, 0.05)
     assert _within(float(np.mean(res.beta)), beta, 0.05)
     assert max(res.quality["wheels"]["free_run_pct"]) < 15.0
-    overlay = yaml.safe_load(yaml_text(res, "test"))
-    robot = overlay["/**"]["ros__parameters"]
+    judgement, robot, sim, (text, sim_text) = written_files(res, tmp_path)
+    assert judgement.verdict is Verdict.TRUSTED, judgement.reasons
     assert _within(robot["robot.drive.alpha_nominal"], alpha, 0.05)
-    sim = overlay["hardware_node"]["ros__parameters"]
+    # The simulator's rows are in their own file, with the plant they are for.
+    assert not any(name.startswith("sim.") for name in robot)
+    assert sim["sim.plant"] == "eq11" and _within(sim["sim.beta"], beta, 0.05)
     assert sim["sim.coulomb_friction"] is (friction is Friction.COULOMB)
     assert all(_within(f, t, 0.10) for f, t in zip(sim["sim.f"], cfg.f))
+    assert_the_nodes_take(robot, sim)
+    # Without motor constants the default (platform) law reads none of it, and is told so.
+    assert not set(robot) & set(PLATFORM_LAW_ROWS)
+    assert "changes nothing for it" in text and "VERDICT: trusted" in sim_text
 
 
-def test_rigid_body_mass_and_yaw_inertia_within_10_percent_given_the_motor_constants():
+def test_rigid_body_mass_and_yaw_inertia_within_10_percent_given_the_motor_constants(tmp_path):
     params = hidden_platform(3)
     assert 0.25 <= abs(params.body_mass / 12.0 - 1.0) <= 0.5
     assert 0.25 <= abs(params.yaw_inertia / 0.47 - 1.0) <= 0.5
@@ -117,13 +200,59 @@ def test_rigid_body_mass_and_yaw_inertia_within_10_percent_given_the_motor_const
     np.testing.assert_allclose(res.lumped.b, b_true, atol=0.03 * np.max(b_true))
     off = ~np.eye(3, dtype=bool)
     assert np.mean(res.lumped.b[off]) == pytest.approx(np.mean(b_true[off]), rel=0.1)
-    text = yaml_text(res, "test")
-    robot = yaml.safe_load(text)["/**"]["ros__parameters"]
+    judgement, robot, sim, (text, _) = written_files(res, tmp_path)
+    assert judgement.verdict is Verdict.TRUSTED, judgement.reasons
     assert _within(robot["robot.body_mass_kg"], params.body_mass, 0.10)
     # The assumed constants are written out, and said to be assumed.
     assert robot["robot.motor.armature_resistance_ohm"] == pytest.approx(
         params.armature_resistance, rel=1e-5)
     assert "assumed" in text
+    # Every row the default (platform) law reads is written but the centre of mass (not
+    # identified), each the wheels' mean, with the wheels listed.
+    assert set(PLATFORM_LAW_ROWS) - set(robot) == {"robot.com_offset_m"}
+    assert _within(robot["robot.friction.viscous_nm_s_per_rad"], params.viscous_friction, 0.10)
+    line = next(t for t in text.splitlines() if t.lstrip().startswith("robot.motor.torque"))
+    per_wheel = [float(v) for v in line.split("wheels")[-1].split()]
+    np.testing.assert_allclose(per_wheel, params.torque_constant
+                               * np.array(params.wheel_spread), rtol=0.02)
+    assert np.mean(per_wheel) == pytest.approx(robot["robot.motor.torque_constant_nm_per_a"],
+                                               rel=1e-4)
+    assert_the_nodes_take(robot, sim)
+
+
+def test_a_negative_beta_is_left_out_named_and_makes_the_verdict_not_trusted(tmp_path):
+    res = negative_beta_run()
+    # The honest fit: the plant feeds its speed back, every wheel's beta is negative.
+    assert np.all(res.beta < -0.05), res.beta
+    judgement, robot, sim, (text, sim_text) = written_files(res, tmp_path)
+    assert "robot.drive.beta_nominal" not in robot and "sim.beta" not in sim
+    assert _within(robot["robot.drive.alpha_nominal"], 0.3, 0.05)   # the rest is written
+    assert "# LEFT OUT robot.drive.beta_nominal: -0." in text
+    assert "# LEFT OUT sim.beta: -0." in sim_text
+    assert judgement.verdict is Verdict.NOT_TRUSTED and judgement.verdict.exit_code == 3
+    assert judgement.left_out == 2
+    assert any(r.startswith("robot.drive.beta_nominal") for r in judgement.reasons)
+    assert "VERDICT: NOT TRUSTED" in text
+    assert_the_nodes_take(robot, sim)
+
+
+def test_the_verdict_weighs_the_free_run_error_and_the_intervals(tmp_path):
+    cfg, rec = _eq11_run(12, Friction.CONSTANT, duration=24.0)
+    res = identify(rec, GEOMETRY)
+    from omni_polar_control.cli.identify import overlays
+
+    files = [overlays(res)[k] for k in ("description", "sim")]
+    assert judge(res, files).verdict is Verdict.TRUSTED
+    worst = max(res.quality["wheels"]["free_run_pct"])
+    tight = judge(res, files, max_free_run_pct=0.5 * worst)
+    assert tight.verdict is Verdict.NOT_TRUSTED and "free-run error" in tight.reasons[0]
+    widest = max(e.relative for w in res.wheels for e in (w.alpha, w.beta))
+    narrow = judge(res, files, max_interval_pct=50.0 * widest)
+    assert narrow.verdict is Verdict.NOT_TRUSTED
+    assert all("95 % interval" in r for r in narrow.reasons)
+    # Nothing left to write: refused.
+    files[0].rows = []
+    assert judge(res, files).verdict is Verdict.REFUSED
 
 
 def test_excitation_stays_inside_its_bounds_on_a_fast_drive():
@@ -278,9 +407,19 @@ def test_identify_reads_the_bag_and_writes_yaml_json_and_figure(excite_bag, tmp_
     robot = yaml.safe_load(out.read_text())["/**"]["ros__parameters"]
     assert _within(robot["robot.drive.alpha_nominal"], cfg.motor.alpha, 0.05)
     assert _within(robot["robot.drive.beta_nominal"], cfg.motor.beta, 0.05)
+    sim = yaml.safe_load((tmp_path / "params.sim.yaml").read_text())
+    assert sim["hardware_node"]["ros__parameters"]["sim.plant"] == "eq11"
     record = json.loads(out.with_suffix(".json").read_text())
     assert record["wheels"][0]["friction"] == "coulomb"
+    assert record["verdict"]["verdict"] == "trusted" and record["verdict"]["exit_code"] == 0
+    assert record["overlays"]["description"]["per_wheel"]["robot.drive.alpha_nominal"]
     assert (tmp_path / "params_validation.png").stat().st_size > 10_000
+    # A bound the run cannot meet: not trusted, exit 3, the files still written.
+    strict = tmp_path / "strict.yaml"
+    assert main([str(path), "--out", str(strict), "--max-free-run-pct", "0.01"]) == 3
+    assert strict.is_file() and (tmp_path / "strict.sim.yaml").is_file()
+    assert json.loads(strict.with_suffix(".json").read_text())["verdict"]["verdict"] == \
+        "not trusted"
 
 
 @pytest.mark.ros
@@ -307,6 +446,8 @@ def test_bad_bags_name_the_problem(excite_bag, tmp_path):
     # Too short and no motion come through the command as exit code 1 with the reason.
     _write_bag(tmp_path / "short", rec.part(0, 400))
     assert main([str(tmp_path / "short"), "--out", str(tmp_path / "p.yaml")]) == 1
+    assert not (tmp_path / "p.yaml").exists()   # refused: no overlay, the verdict recorded
+    assert json.loads((tmp_path / "p.json").read_text())["verdict"]["verdict"] == "refused"
     still = Recording(rec.t, np.zeros_like(rec.angle), rec.volts, rec.injected)
     _write_bag(tmp_path / "still", still)
     with pytest.raises(RecordingError, match="no motion"):

@@ -194,6 +194,20 @@ def sim_path(out):
     return out.with_name(f"{out.stem}.sim{out.suffix or '.yaml'}")
 
 
+def write_overlays(files, lines, out, source=""):
+    """Write the description overlay to ``out`` and the simulator's beside it; return both paths.
+
+    ``files``: `overlays`; ``lines``: the summary, each file's heading comments.
+    """
+    sim = sim_path(out)
+    out.write_text(yaml_text(files["description"], lines, source, "Overlay it last: bringup "
+                             f"--params platform.yaml robot.yaml {out.name} (later wins)."))
+    sim.write_text(yaml_text(files["sim"], lines, source, "The simulator's Eq. 11 plant: "
+                             f"bringup --sim --params platform.yaml sim.yaml {out.name} "
+                             f"{sim.name}."))
+    return [out, sim]
+
+
 def write_figure(result, path):
     """Draw measured against simulated wheel speeds on the held-back part into ``path``."""
     import matplotlib
@@ -289,16 +303,8 @@ def main(argv=None):
                       args.max_free_run_pct, args.max_interval_pct)
     lines = summary_lines(result, judgement, files["description"])
     out.parent.mkdir(parents=True, exist_ok=True)
-    wrote = []
-    if judgement.verdict is not Verdict.REFUSED:
-        sim = sim_path(out)
-        out.write_text(yaml_text(files["description"], lines, str(args.bag),
-                                 "Overlay it last: bringup --params platform.yaml robot.yaml "
-                                 f"{out.name} (later wins)."))
-        sim.write_text(yaml_text(files["sim"], lines, str(args.bag),
-                                 "The simulator's Eq. 11 plant: bringup --sim --params "
-                                 f"platform.yaml sim.yaml {out.name} {sim.name}."))
-        wrote += [out, sim]
+    wrote = [] if judgement.verdict is Verdict.REFUSED \
+        else write_overlays(files, lines, out, str(args.bag))
     record.write_text(json.dumps(to_dict(result, judgement, files), indent=1) + "\n")
     figure = out.with_name(f"{out.stem}_validation.png")
     write_figure(result, figure)

@@ -12,6 +12,10 @@ free_run
     Free-run validation of the identified models.
 result
     `identify`: every model fitted and checked on held-back data.
+overlay
+    The rows of the two overlays, each checked as the nodes check it.
+verdict
+    Trusted, not trusted or refused, from the held-back data and the intervals.
 output
-    The overlay YAML, the summary and the JSON record.
+    The overlay YAMLs, the summary and the JSON record.
 """
