@@ -79,7 +79,7 @@ from omni_polar_control.core.controllers import (
     make_controller,
 )
 from omni_polar_control.core.errors import OmniPolarError
-from omni_polar_control.core.identification.fit import excitation
+from omni_polar_control.core.identification import excitation
 from omni_polar_control.core.params import platform_params, robot_description
 from omni_polar_control.core.platform.model import PlatformModel
 from omni_polar_control.core.reference.references import carry
