@@ -9,6 +9,11 @@ interval of +-13 %: each estimate must be within its bound (5 %, 5 %, 10 %),
 or else within 1.5 of its own 95 % half-widths where that half-width is under
 1.5 bounds (a noisy run may widen the interval, never leave the truth outside
 it, and a wide interval is no identification).
+
+The files `identify` writes start the graph: a fit whose honest beta is
+negative (the nodes refuse it) leaves it out of both overlays, and
+``bringup --sim --params platform.yaml sim.yaml params.yaml params.sim.yaml``
+starts, its hardware node on the Eq. 11 plant the simulator overlay names.
 """
 
 import json
@@ -17,14 +22,20 @@ import time
 
 import numpy as np
 import pytest
+import yaml
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.srv import GetParameters
+from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
+from test_identify import negative_beta_run, written_files
 
 from omni_polar_msgs.msg import WheelState
-from rosproc import Listener, executable, start, stop, wait_for
+from rosproc import REPO, Listener, executable, start, stop, wait_for
 
 pytestmark = pytest.mark.graph
 
 DOMAIN = 66
+OVERLAY_DOMAIN = 67   # no other test uses it
 ALPHA, BETA, F = 0.3, 0.55, (0.2, 0.35, 0.3)
 VOLTAGE_LIMIT, SPEED_LIMIT, RADIUS = 12.0, 10.0, 0.5   # the excitation's safe defaults
 DAC_STEP = 48.0 / 2 ** 14   # one code of the 14-bit DAC over the +-24 V model range [V]
@@ -107,3 +118,45 @@ def test_excite_estop_and_identify_recovers_the_hidden_drives(tmp_path):
         assert _close(w["beta"], BETA, 0.05), (i, w)
         assert w["friction"] == "coulomb" and _close(w["fc"], F[i], 0.10), (i, w)
     assert (tmp_path / "params_validation.png").is_file()
+
+
+def _get_params(listener, node, names):
+    """Return ``{name: value}`` of ``node`` over its ``get_parameters`` service."""
+    client = listener.node.create_client(GetParameters, f"/{node}/get_parameters")
+    try:
+        assert client.wait_for_service(timeout_sec=10.0), f"{node} has no parameter service"
+        future = client.call_async(GetParameters.Request(names=list(names)))
+        assert wait_for(future.done, 10.0), f"{node} did not answer"
+        values = future.result().values
+    finally:
+        listener.node.destroy_client(client)
+    return {n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
+            for n, v in zip(names, values)}
+
+
+def test_the_written_overlays_start_the_graph_on_the_plant_they_name(tmp_path):
+    # The fit's beta is negative: left out of both files, which bringup must then take.
+    judgement, desc, sim, _ = written_files(negative_beta_run(), tmp_path)
+    assert judgement.verdict.value == "not trusted" and "sim.beta" not in sim
+    params, sim_params = tmp_path / "params.yaml", tmp_path / "params.sim.yaml"
+    cfg = REPO / "config"
+    shipped = yaml.safe_load((cfg / "sim.yaml").read_text())["hardware_node"]["ros__parameters"]
+    assert shipped["sim.plant"] != "eq11"   # so the plant seen is the overlay's
+    log = tmp_path / "bringup.log"
+    listener = Listener(OVERLAY_DOMAIN, {"wheel_states": WheelState})
+    proc = start([executable("bringup"), "--sim", "--status-period", "0", "--duration", "6",
+                  "--params", cfg / "platform.yaml", cfg / "sim.yaml", params, sim_params],
+                 OVERLAY_DOMAIN, log_path=log)
+    try:
+        assert wait_for(lambda: len(listener.get("wheel_states")) > 20, 40.0), log.read_text()
+        got = _get_params(listener, "hardware_node",
+                          ["sim.plant", "sim.alpha", "sim.f", "robot.drive.alpha_nominal"])
+        assert got["sim.plant"] == "eq11", got
+        assert got["sim.alpha"] == sim["sim.alpha"]
+        assert list(got["sim.f"]) == sim["sim.f"]
+        assert got["robot.drive.alpha_nominal"] == desc["robot.drive.alpha_nominal"]
+        # Every node came up and ran to the end (a refused value would have killed one).
+        assert proc.wait(60) == 0, log.read_text()
+    finally:
+        listener.close()
+        stop(proc)
