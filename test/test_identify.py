@@ -255,6 +255,16 @@ def test_the_verdict_weighs_the_free_run_error_and_the_intervals(tmp_path):
     assert judge(res, files).verdict is Verdict.REFUSED
 
 
+def test_the_hardware_tables_sim_f_has_a_range():
+    from omni_polar_hw import node_config
+
+    row = {p.name: p for p in node_config.PARAMETERS}["sim.f"]
+    assert row.check([0.2, -0.1, 0.3]) is None   # a constant term of either sign
+    assert "finite" in row.check([0.2, float("nan"), 0.3])
+    assert "<= 1000.0" in row.check([0.2, 1e4, 0.3])
+    assert "3 entries" in row.check([0.2, 0.3])
+
+
 def test_excitation_stays_inside_its_bounds_on_a_fast_drive():
     # alpha / beta = 3: 12 V would hold a wheel at 36 rad/s; the governor keeps it under 10.
     cfg = Eq11Config(motor=MotorParams(0.9, 0.3), f=(0.1, 0.1, 0.1), friction=Friction.COULOMB)
