@@ -45,7 +45,7 @@ from omni_polar_control.nodes.conversions import (
     stamp_to_seconds,
     wheel_sample_from_msg,
 )
-from omni_polar_control.nodes.ros_params import check_update
+from omni_polar_control.nodes.ros_params import check_update, declare_selected
 from omni_polar_control.nodes.ros_shutdown import (
     freeze_startup_objects,
     init,
@@ -56,7 +56,14 @@ from omni_polar_hw import hw_messages
 from omni_polar_hw.backends.base import Backend, BackendError
 from omni_polar_hw.encoders import EncoderDecoder, EncoderFault
 from omni_polar_hw.hw_services import EstopAndDiagnostics
-from omni_polar_hw.node_config import PARAMETERS, BackendKind, build, make_backend
+from omni_polar_hw.node_config import (
+    PARAMETERS,
+    SELECTORS,
+    BackendKind,
+    build,
+    make_backend,
+    refuse,
+)
 from omni_polar_hw.safety import CommandGate, Fault
 from omni_polar_hw.sample_sync import AnswerTracker, SampledWrites
 
@@ -86,8 +93,8 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
 
         from omni_polar_msgs.msg import WheelState, WheelVoltages
 
-        for p in PARAMETERS:
-            self.declare_parameter(p.name, p.default, p.descriptor())
+        # The rows its backend and plant read; a value given for another is refused.
+        _, self.rows = declare_selected(self, PARAMETERS, SELECTORS, refuse)
         # Run-time changes (applied at the next configure) are refused with a reason
         # naming the parameter when they are NaN, out of range or of the wrong type.
         self.add_on_set_parameters_callback(lambda ps: check_update(PARAMETERS, ps))
@@ -136,7 +143,7 @@ class HardwareNode(EstopAndDiagnostics, LifecycleNode):
     # -- lifecycle -------------------------------------------------------------
     def on_configure(self, state):
         """Build the configuration, open the backend, write 0 V."""
-        values = {p.name: self.get_parameter(p.name).value for p in PARAMETERS}
+        values = {p.name: self.get_parameter(p.name).value for p in self.rows}
         try:
             self.cfg = build(values)
         except OmniPolarError as e:

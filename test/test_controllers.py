@@ -95,10 +95,14 @@ def test_validation_names_field_and_value(field, value, pattern):
         ControllerConfig.preset(Preset.PRACTICAL, **{field: value})
 
 
-def test_unlimited_spellings():
-    for v in (None, math.inf):
-        c = ControllerConfig.preset(Preset.PAPER, voltage_limit=v, omega_star_limit=v)
-        assert c.voltage_limit_value == math.inf
+def test_unlimited_is_inf_only():
+    c = ControllerConfig.preset(Preset.PAPER)
+    assert c.voltage_limit == math.inf and c.omega_star_limit == math.inf
+    c = ControllerConfig.preset(Preset.PAPER, voltage_limit=math.inf, omega_star_limit=math.inf)
+    assert c.voltage_limit_value == math.inf
+    for name in ("voltage_limit", "omega_star_limit"):
+        with pytest.raises(ParameterError, match=rf"{name} must be a number \(inf = unlimited\)"):
+            ControllerConfig.preset(Preset.PAPER, **{name: None})
 
 
 # ---------------------------------------------------------------- robustness check

@@ -261,13 +261,11 @@ def test_node_parameter_table_gives_the_defaults_and_reconfigures_in_place():
 
     values = {p.name: p.default for p in PARAMS}
     assert config_from_values(values) == PlatformLawConfig()
-    # delay_periods -1 (the default) is the sync mode's: the answer acts within its
-    # reading's period sample-triggered (0), a cycle later free-running (1); a value wins.
-    assert values["platform.delay_periods"] == -1
+    # delay_periods is the sync mode's, no row: the answer acts within its reading's
+    # period sample-triggered (0), a cycle later free-running (1).
+    assert "platform.delay_periods" not in values
     assert config_from_values(values, sync=SyncMode.SAMPLE_TRIGGERED).delay_periods == 0
     assert config_from_values(values, sync=SyncMode.FREE_RUNNING).delay_periods == 1
-    two = {**values, "platform.delay_periods": 2}
-    assert config_from_values(two, sync=SyncMode.SAMPLE_TRIGGERED).delay_periods == 2
     assert len(set(NAMES)) == len(NAMES) and all(p.unit for p in PARAMS)
     # A gain change while running keeps what the controller learnt.
     ctl = make_controller(ControllerKind.PLATFORM, PRACTICAL)

@@ -84,12 +84,12 @@ class ControllerConfig:
         [m] > 0: the estimates are also held while the position error
         ``|p - p_d|`` exceeds this (the error a saturated transient leaves
         behind is no parameter error either); None or inf = off.
-    voltage_limit : float or None
-        ``|U_i| <= voltage_limit`` [V] by uniform scaling of ``U``; None or inf
-        = unlimited.
-    omega_star_limit : float or None
+    voltage_limit : float
+        ``|U_i| <= voltage_limit`` [V] by uniform scaling of ``U``; inf (the
+        one encoding, as in the node's row) = unlimited.
+    omega_star_limit : float
         ``|omega*_i| <= omega_star_limit`` [rad/s] by uniform scaling of the
-        kinematic command; None or inf = unlimited.
+        kinematic command; inf = unlimited.
     boundary_layer : float
         ``eps`` [units of eta] of ``sat(eta/eps)``; 0 = ``sgn``.
     projection : bool
@@ -146,8 +146,8 @@ class ControllerConfig:
     normalisation: float = 0.0
     estimate_windup: EstimateWindup = EstimateWindup.FREEZE
     adaptation_error_limit: float | None = None
-    voltage_limit: float | None = None
-    omega_star_limit: float | None = None
+    voltage_limit: float = math.inf
+    omega_star_limit: float = math.inf
     boundary_layer: float = 0.0
     projection: bool = False
     alpha_min: float = 0.05
@@ -222,12 +222,12 @@ class ControllerConfig:
     @property
     def voltage_limit_value(self):
         """Return the voltage limit as a float [V] (inf when unlimited)."""
-        return _limit_or_inf(self.voltage_limit)
+        return float(self.voltage_limit)
 
     @property
     def omega_star_limit_value(self):
         """Return the ``omega*`` limit as a float [rad/s] (inf when unlimited)."""
-        return _limit_or_inf(self.omega_star_limit)
+        return float(self.omega_star_limit)
 
     @property
     def adaptation_error_limit_value(self):
@@ -271,6 +271,8 @@ class ControllerConfig:
         require_range("speed_voltage_margin", self.speed_voltage_margin, 0.0, 1.0, low_open=True)
         for name in ("voltage_limit", "omega_star_limit", "adaptation_error_limit"):
             value = getattr(self, name)
+            if value is None and name != "adaptation_error_limit":
+                raise ParameterError(name, value, "must be a number (inf = unlimited)")
             if value is None:
                 continue
             try:

@@ -63,7 +63,6 @@ the ``platform.*`` parameters (`omni_polar_control.core.params.platform_params`)
 and takes its nominal body, wheels, drives and friction from ``robot.*``.
 """
 
-import dataclasses
 import sys
 import time
 
@@ -72,18 +71,12 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
-from omni_polar_control.core.controllers import (
-    ControllerConfig,
-    ControllerKind,
-    Preset,
-    make_controller,
-)
+from omni_polar_control.core.controllers import make_controller
 from omni_polar_control.core.errors import OmniPolarError
 from omni_polar_control.core.identification.fit import excitation
-from omni_polar_control.core.params import platform_params, robot_description
-from omni_polar_control.core.platform.model import PlatformModel
+from omni_polar_control.core.params import robot_description
 from omni_polar_control.core.reference.references import carry
-from omni_polar_control.core.sampling import SYNC_CHOICES, SampleClock, SamplePairer, SyncMode
+from omni_polar_control.core.sampling import SampleClock, SamplePairer, SyncMode
 from omni_polar_control.core.types import (
     HoldReason,
     LimitFlags,
@@ -91,9 +84,10 @@ from omni_polar_control.core.types import (
     ReferenceSample,
     fast_frozen,
 )
+from omni_polar_control.nodes import controller_params as cp
 from omni_polar_control.nodes import conversions as conv
 from omni_polar_control.nodes import realtime, wire
-from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
+from omni_polar_control.nodes.ros_params import check_update, declare_all, given_values
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_msgs.msg import (
     ControllerState,
@@ -103,72 +97,6 @@ from omni_polar_msgs.msg import (
     WheelVoltages,
 )
 
-EXCITE = excitation.ExcitationController.kind_name
-FIXED = (
-    Param("controller", "adaptive", "control law; excite: the identification signal on a "
-          "weak hold (excite.*, core.identification.excitation)", "-", read_only=True,
-          choices=tuple(k.value for k in ControllerKind) + (EXCITE,)),
-    Param("preset", "practical", "paper (as printed) or practical (limits, guards)", "-",
-          read_only=True, choices=tuple(p.name.lower() for p in Preset)),
-    Param("rate_hz", 100.0, "control rate; sample_triggered: the rate the hardware's stamps "
-          "must show (a check)", "Hz", 1.0, 1000.0, True),
-    Param("sync", "sample_triggered", "sample_triggered: step on each hardware sample; "
-          "free_running: on a timer at rate_hz", "-", read_only=True, choices=SYNC_CHOICES),
-    Param("input_timeout_s", 0.1, "inputs that arrived longer ago than this give 0 V", "s",
-          0.001, 10.0),
-    Param("stamp_tolerance_s", 0.75, "inputs stamped further than this from their arrival "
-          "give 0 V; wider than clock offsets between hosts (0.5 s)", "s", 0.001, 60.0),
-    Param("stamp_offset_s", 0.0, "for tests only: shifts this node's outgoing header stamps "
-          "(commands, state), as a clock that far ahead would", "s", -10.0, 10.0),
-    Param("frame_id", "odom", "frame the pose and reference must be in", "-", read_only=True),
-    Param("base_frame", "base_link", "frame of the wheel voltage commands", "-", read_only=True),
-) + robot_description.ROBOT + realtime.REALTIME
-
-
-def gain_table(cfg):
-    """Return the run-time adjustable parameters, defaults from the preset ``cfg``."""
-    def lim(v):
-        return 0.0 if v is None or v == float("inf") else float(v)
-
-    return (
-        Param("kp", [float(k) for k in cfg.kp], "diagonal of K_p (Eq. 14)", "1/s", 1e-3, 1e3,
-              length=3),
-        Param("k1", float(cfg.k1), "backstepping gain k1 (Eq. 20)", "1/s", 0.0, 1e3),
-        Param("k2", float(cfg.k2), "robust gain k2 on sgn(eta) (Eq. 20)", "m/s^2", 0.0, 1e3),
-        Param("lambda_alpha", float(cfg.lambda_alpha), "adaptation gain (Eq. 33)", "-", 0.0,
-              1e3),
-        Param("lambda_beta", float(cfg.lambda_beta), "adaptation gain (Eq. 34)", "-", 0.0, 1e3),
-        Param("alpha_nominal", float(cfg.alpha_nominal), "drive input gain alpha (Eq. 11)",
-              "rad/(s^2 V)", 1e-3, 100.0),
-        Param("beta_nominal", float(cfg.beta_nominal), "drive damping beta (Eq. 11)", "1/s",
-              0.0, 100.0),
-        Param("boundary_layer", float(cfg.boundary_layer), "eps of sat(eta/eps); 0 = sgn",
-              "m/s", 0.0, 10.0),
-        Param("voltage_limit_v", lim(cfg.voltage_limit), "|U| limit; 0 = unlimited", "V", 0.0,
-              48.0),
-        Param("omega_star_limit", lim(cfg.omega_star_limit), "|omega*| limit; 0 = unlimited",
-              "rad/s", 0.0, 1e3),
-        Param("soft_start_time_s", float(cfg.soft_start_time_s),
-              "blend from the measured pose to the reference over this time", "s", 0.0, 60.0),
-        Param("r_min", float(cfg.r_min), "small-r guard: T evaluated at max(r, r_min)", "m",
-              0.0, 10.0),
-    )
-
-
-def config_with(cfg, values):
-    """Return ``cfg`` with the node parameter ``values`` applied (and validated)."""
-    def lim(v):
-        return None if v == 0.0 else float(v)
-
-    mapping = dict(kp=tuple(values["kp"]), k1=values["k1"], k2=values["k2"],
-                   lambda_alpha=values["lambda_alpha"], lambda_beta=values["lambda_beta"],
-                   alpha_nominal=values["alpha_nominal"], beta_nominal=values["beta_nominal"],
-                   boundary_layer=values["boundary_layer"],
-                   voltage_limit=lim(values["voltage_limit_v"]),
-                   omega_star_limit=lim(values["omega_star_limit"]),
-                   soft_start_time_s=values["soft_start_time_s"], r_min=values["r_min"])
-    return dataclasses.replace(cfg, **mapping).validate()
-
 
 class ControllerNode(Node):
     """Fixed-rate controller (see module doc)."""
@@ -176,32 +104,22 @@ class ControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("controller_node", **kwargs)
         self._clock_now = conv.NodeClock(self)  # the arrival times' clock
-        fixed = declare_all(self, FIXED)
+        # The law's rows only (controller_params): a value given for another's is refused.
+        sel = declare_all(self, cp.FIXED[:1])
+        cp.refuse(sel, given_values(self))
+        fixed = {**sel, **declare_all(self, cp.fixed_rows(sel)[1:])}
+        self.gains = cp.law_rows(fixed)
+        self.table = cp.fixed_rows(sel) + self.gains
+        self.values = {**fixed, **declare_all(self, self.gains)}
+        built = cp.build(self.values)
         # excite: not a law of the paper, so not a ControllerKind (sim, tables iterate those).
-        self.kind_name = fixed["controller"]
-        self.excite = self.kind_name == EXCITE
-        self.kind = None if self.excite else ControllerKind(self.kind_name)
-        self.preset = Preset[fixed["preset"].upper()]
-        self.sync = SyncMode.parse(fixed["sync"])  # before the law: it sets its delay
-        # The description's drive parameters are where alpha_nominal / beta_nominal start.
-        base = ControllerConfig.preset(
-            self.preset, geometry=robot_description.geometry(fixed),
-            alpha_nominal=fixed["robot.drive.alpha_nominal"],
-            beta_nominal=fixed["robot.drive.beta_nominal"])
-        self.gains = gain_table(base)
-        if self.kind is ControllerKind.PLATFORM:
-            # Its own gains (platform.*); its nominal platform is the robot description.
-            self.gains += platform_params.PARAMS
-            self.model = PlatformModel.from_fields(**robot_description.platform_fields(fixed))
-        self.table = FIXED + self.gains
-        values = declare_all(self, self.gains)
-        self.config = self._config_from(base, values)
-        self.values = {**fixed, **values}
+        self.kind_name, self.kind, self.preset = built.law, built.kind, built.preset
+        self.excite = self.kind is None
+        self.sync = built.sync
+        self.config = built.control
         if self.excite:
-            ex = declare_all(self, excitation.PARAMS)
-            self.values.update(ex)
             self.controller = excitation.ExcitationController(
-                excitation.config_from_values(ex), robot_description.geometry(fixed))
+                built.excite, robot_description.geometry(fixed))
             # The injected part alone, answering the same reading: the fit's instrument.
             self.excite_pub = self.create_publisher(WheelVoltages, "excitation", 10)
         else:
@@ -261,7 +179,7 @@ class ControllerNode(Node):
             v = prm.value
             new[prm.name] = list(v) if hasattr(v, "__len__") and not isinstance(v, str) else v
         try:
-            cfg = self._config_from(self.config, new)
+            cfg = cp.build(new).control
         except OmniPolarError as exc:
             result.successful, result.reason = False, str(exc)
             return result
@@ -269,14 +187,6 @@ class ControllerNode(Node):
         if not self.excite:
             self.controller.config = cfg
         return result
-
-    def _config_from(self, cfg, values):
-        """Return ``cfg`` with the gains of ``values`` (and ``platform.*`` for that law)."""
-        cfg = config_with(cfg, values)
-        if self.kind is ControllerKind.PLATFORM:
-            pc = platform_params.config_from_values(values, self.model, self.sync)
-            cfg = dataclasses.replace(cfg, platform=pc).validate()
-        return cfg
 
     # --------------------------------------------------------------- inputs
     def on_pose(self, data):

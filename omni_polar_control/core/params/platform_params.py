@@ -3,19 +3,19 @@
 One `Param` row per `PlatformLawConfig` setting, named ``platform.<field>``
 (the four ``adapt`` switches as ``platform.adapt_<estimate>``). The nominal
 physical platform is not here: it is the robot description (``robot.*``,
-`omni_polar_control.core.params.robot_description`), read once. Only
-``platform.delay_periods`` is read-only; the others may be changed while
-running (the controller keeps its estimates, integral and observer).
+`omni_polar_control.core.params.robot_description`), read once. Every row
+may be changed while running (the controller keeps its estimates, integral
+and observer). The defaults are `PlatformLawConfig`'s, the one place they
+are written.
 
-``platform.delay_periods`` defaults to -1: the delay the sync mode makes
+``delay_periods`` is no row: the node's is the one its sync mode makes
 (`delay_periods_for`). Sample-triggered, the hardware writes the answer within
 the period of the reading it answers, so the law predicts over no whole
-period; free-running, the command waits for the hardware's next cycle: one.
+period; free-running, the command waits for the hardware's next cycle: one
+(`PlatformLawConfig`'s default, the offline simulator's).
 """
 
-from dataclasses import fields
-
-from omni_polar_control.core.params.param_table import Param
+from omni_polar_control.core.params.param_table import Param, fields_from
 from omni_polar_control.core.platform.config import ESTIMATE_NAMES, PlatformLawConfig
 from omni_polar_control.core.platform.model import PlatformModel
 from omni_polar_control.core.sampling import SyncMode
@@ -24,12 +24,8 @@ _D = PlatformLawConfig()
 _ADAPT = tuple(f"platform.adapt_{n.removesuffix('_hat')}" for n in ESTIMATE_NAMES)
 
 
-#: ``platform.delay_periods`` of this value: the sync mode's (`delay_periods_for`).
-DELAY_FROM_SYNC = -1
-
-
-def _row(field, description, unit, low, high, value=None, **kw):
-    value = getattr(_D, field) if value is None else value
+def _row(field, description, unit, low, high, **kw):
+    value = getattr(_D, field)
     if isinstance(value, tuple):
         value = [float(v) for v in value]
         kw.setdefault("length", len(value))
@@ -52,9 +48,6 @@ PARAMS = (
     _row("integral_limit", "bound of each integral component (rim length times time)",
          "m s", 1e-6, 10.0),
     _row("observer_bandwidth", "poles of the wheel-angle observer", "rad/s", 0.1, 200.0),
-    _row("delay_periods", "periods from a reading to the voltage computed from it acting "
-         "(predicted over); -1 = the sync mode's: 0 sample_triggered, 1 free_running",
-         "-", DELAY_FROM_SYNC, 5, value=DELAY_FROM_SYNC, read_only=True),
     _row("feedforward_lead", "extra prediction into the zero-order hold", "periods", 0.0, 2.0),
     _row("friction_width", "Coulomb model tau_c tanh(omega / width) (observer, adaptation)",
          "rad/s", 1e-4, 10.0),
@@ -69,8 +62,8 @@ PARAMS = (
     _row("adaptation_dead_zone", "no adaptation while the torque prediction error is under",
          "N m", 0.0, 10.0),
     _row("leakage", "sigma-modification towards the nominal values", "1/s", 0.0, 100.0),
-    *(Param(name, True, f"adapt {est.removesuffix('_hat').replace('_', ' ')}", "-")
-      for name, est in zip(_ADAPT, ESTIMATE_NAMES)),
+    *(Param(name, bool(on), f"adapt {est.removesuffix('_hat').replace('_', ' ')}", "-")
+      for name, est, on in zip(_ADAPT, ESTIMATE_NAMES, _D.adapt)),
     _row("mass_bounds", "projection box of the body mass estimate", "kg", -1e3, 1e4),
     _row("yaw_inertia_bounds", "projection box of the yaw inertia estimate", "kg m^2",
          -1e2, 1e3),
@@ -111,26 +104,19 @@ def config_from_values(values, model=None, sync=SyncMode.FREE_RUNNING):
     Parameters
     ----------
     values : dict
-        Every name of `NAMES`.
+        ``platform.*`` values (a missing row: `PlatformLawConfig`'s default).
     model : PlatformModel or None
         The nominal platform (None = the defaults).
     sync : SyncMode
-        The node's; it sets ``delay_periods`` when that is `DELAY_FROM_SYNC`.
+        The node's; it sets ``delay_periods`` (`delay_periods_for`).
 
     Raises
     ------
     ParameterError
         Naming the first bad field (`PlatformLawConfig.validate`).
     """
-    kw = {}
-    for f in fields(PlatformLawConfig):
-        name = f"platform.{f.name}"
-        if name in values:
-            v = values[name]
-            kw[f.name] = tuple(float(x) for x in v) if isinstance(v, (list, tuple)) else v
-    kw["adapt"] = tuple(bool(values[n]) for n in _ADAPT)
-    kw["delay_periods"] = int(kw["delay_periods"])
-    if kw["delay_periods"] == DELAY_FROM_SYNC:
-        kw["delay_periods"] = delay_periods_for(sync)
+    kw = fields_from(PlatformLawConfig, values, prefix="platform.")
+    kw["adapt"] = tuple(bool(values.get(n, on)) for n, on in zip(_ADAPT, _D.adapt))
+    kw["delay_periods"] = delay_periods_for(sync)
     return PlatformLawConfig(model=model if model is not None else PlatformModel(),
                              **kw).validate()
