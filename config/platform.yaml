@@ -1,7 +1,16 @@
-# The robot description, stated once for every node ("/**": all of them).
-# hardware_node (encoder decoding, sim plant), odometry_node (dead reckoning),
-# controller_node (the law) and trajectory_node all declare these names, so a
-# value measured on the robot and changed here reaches them all alike.
+# The robot description, for every node ("/**": all of them). Its rows
+# (robot.*: geometry, encoder resolution, drives, the physical platform) and
+# their defaults are one table, omni_polar_control/core/params/robot_description.py,
+# which every node declares: `ros2 param describe /controller_node robot.body_mass_kg`
+# shows a value, its unit and its range. The defaults are the paper's robot
+# (geometry, encoders: measured) and an assumed platform until the robot is
+# identified (omni_polar_control/core/platform/description.py explains how the
+# motor constants follow from a lifted wheel's alpha and beta).
+#
+# State here only what your robot measures differently, e.g.
+#   robot.body_mass_kg: 14.2
+#   robot.gear_ratio: 19.7
+# (`identify` writes such an overlay: pass it after this file).
 #
 # Load it first, then the node file: bringup does so by default
 #   bringup --sim            = --params platform.yaml sim.yaml
@@ -13,37 +22,5 @@
 # For the same reason a plain "--ros-args -p name:=value" (filed under "/**")
 # loses to a node file's own value: name the node, as bringup does
 # ("-p hardware_node:auto_activate:=false").
-#
-# "measured" = the paper's robot; "assumed" = a plausible value until the
-# robot is identified (omni_polar_control/plants/platform.py explains how the
-# motor constants follow from a lifted wheel's alpha and beta).
 /**:
-  ros__parameters:
-    # Geometry [m] (measured).
-    robot.wheel_distance_l: 0.23                 # L, centre to wheel contact
-    robot.wheel_radius_r: 0.0508                 # R
-    # Encoder resolution: counts per wheel turn = 300 x 4 x 20 = 24000.
-    robot.encoder.pulses_per_rev: 300            # lines per motor turn (measured)
-    robot.encoder.quadrature: 4                  # 4X decoding of the HCTL-2032
-    robot.gear_ratio: 20.0                       # motor turns per wheel turn N; assumed:
-                                                 # check the gearheads (encoders on the motors)
-    # Drives, Eq. 11: the controller's nominal alpha, beta (the adaptive law
-    # starts its estimates here; the sim plant uses them unless sim.* is set).
-    robot.drive.alpha_nominal: 0.4               # [rad/(s^2 V)]
-    robot.drive.beta_nominal: 0.4                # [1/s]
-    # Physical platform: all assumed until identified.
-    robot.body_mass_kg: 12.0                     # assumed
-    robot.yaw_inertia_kg_m2: 0.47                # assumed (disc of r = 0.28 m: m r^2 / 2)
-    robot.com_offset_m: [0.0, 0.0]               # assumed (x, y) in base_link
-    robot.wheel_inertia_kg_m2: 0.04              # assumed, wheel + reflected rotor
-    robot.motor.torque_constant_nm_per_a: 0.035  # assumed, k_t (motor side)
-    robot.motor.emf_constant_v_s_per_rad: 0.035  # assumed, k_e (motor side)
-    robot.motor.armature_resistance_ohm: 43.75   # assumed, R_a
-    robot.motor.armature_inductance_h: 0.0       # assumed, L_a neglected
-    robot.motor.supply_voltage_v: 24.0           # assumed
-    robot.friction.viscous_nm_s_per_rad: 0.0048  # assumed, b at the wheel axle
-    robot.friction.coulomb_nm: 0.0192            # assumed, tau_c at the wheel axle
-    robot.friction.floor_mu: 0.6                 # assumed, wheel-floor mu
-    robot.wheel.roller_length_m: 0.017           # assumed (~12 mm quoted; 17 mm covers the
-                                                 # rim: pitch 2 pi R / 20 = 16 mm)
-    robot.wheel.rollers: 20                      # assumed, passive rollers per wheel
+  ros__parameters: {}

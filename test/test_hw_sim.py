@@ -129,8 +129,10 @@ def test_sim_plant_parameter_chooses_the_plant(monkeypatch):
     from omni_polar_hw.node_config import PARAMETERS, build, make_backend
 
     row = next(p for p in PARAMETERS if p.name == "sim.plant")
-    assert row.default == "eq11" and row.choices == ("eq11", "rigid_body", "mujoco")
-    cfg = build({})
+    # The product's plant is the default (the shipped sim.yaml does not restate it).
+    assert row.default == "rigid_body" and row.choices == ("eq11", "rigid_body", "mujoco")
+    assert build({}).sim.plant_kind is PlantKind.RIGID_BODY
+    cfg = build({"sim.plant": "eq11"})
     assert cfg.sim.plant_kind is PlantKind.EQ11 and cfg.sim.platform is None
     sim = make_backend(cfg)
     sim.open()
@@ -143,7 +145,7 @@ def test_sim_plant_parameter_chooses_the_plant(monkeypatch):
     with pytest.raises(ParameterError, match="sim.plant"):
         build({"sim.plant": "ode"})
     with pytest.raises(ParameterError, match="sim.f"):  # Coulomb friction is >= 0
-        build({"sim.f": [-0.1, 0.3, 0.3]})
+        build({"sim.f": [-0.1, 0.3, 0.3], "sim.plant": "eq11"})
     # A plant that cannot be built fails the open (the node reports it), not the build.
     monkeypatch.setitem(sys.modules, "omni_polar_control.plants.rigid_body", None)
     sim = make_backend(cfg)

@@ -295,17 +295,20 @@ def test_shipped_configs_give_the_node_the_law_the_offline_runs_use(node_file):
     )
     from omni_polar_control.core.platform.law import platform_config
     from omni_polar_control.core.sampling import SyncMode
+    from omni_polar_control.nodes import controller_params
 
     config = pathlib.Path(__file__).resolve().parents[1] / "config"
     robot = yaml.safe_load((config / "platform.yaml").read_text())["/**"]["ros__parameters"]
-    node = yaml.safe_load((config / node_file).read_text())["controller_node"]
-    node = node["ros__parameters"]
-    assert node["controller"] == "platform" and node["preset"] == "practical"
+    doc = yaml.safe_load((config / node_file).read_text())
+    node = doc.get("controller_node", {"ros__parameters": {}})["ros__parameters"]
+    built = controller_params.build({**robot, **node})  # the table's defaults, the file's values
+    assert built.law == "platform" and built.preset.value == "practical"
     values = {**{p.name: p.default for p in PARAMS}, **node}
     model = PlatformModel.from_fields(**robot_description.platform_fields(
         {**robot_description.DEFAULTS, **robot}))
-    # The delay is the one the file's sync mode makes (sample-triggered: 0 periods).
-    sync = SyncMode.parse(node["sync"])
+    # The delay is the one the node's sync mode makes (sample-triggered: 0 periods).
+    sync = built.sync
     expected = replace(platform_config(PRACTICAL), delay_periods=delay_periods_for(sync))
     assert config_from_values(values, model, sync) == expected
+    assert built.control.platform == expected
     assert expected.delay_periods == (0 if sync is SyncMode.SAMPLE_TRIGGERED else 1)

@@ -1,7 +1,8 @@
-"""One robot description: config/ states L, R and the encoder resolution once (no ROS).
+"""One robot description: its defaults are written once, in the core (no ROS).
 
-``config/platform.yaml`` holds the robot description (``robot.*``) in a
-``/**:`` section for every node; the node files hold only what is theirs.
+`robot_description.ROBOT`'s defaults come from `Geometry` and `PlatformParams`;
+``config/platform.yaml``'s ``/**:`` section (for every node) holds only what a
+robot measures differently, and the node files never restate ``robot.*``.
 """
 
 import math
@@ -49,34 +50,31 @@ def config_keys():
     return out
 
 
-def test_config_states_geometry_and_encoder_resolution_once():
+def test_config_never_restates_geometry_or_encoder_resolution():
     keys = config_keys()
-    assert {f for f, _, _ in keys} >= {"platform.yaml", "sim.yaml", "robot.yaml"}
-    where = {}
+    assert {f for f, _, _ in keys} <= {"platform.yaml", "sim.yaml", "robot.yaml"}
     for name, pattern in QUANTITIES.items():
-        where[name] = [(f, s, k) for f, s, k in keys
-                       if re.fullmatch(pattern, k.rsplit(".", 1)[-1])]
-    # Counts per wheel turn is derived (300 x 4 x 20), never stated.
-    assert where.pop("counts per wheel turn") == []
-    for name, hits in where.items():
-        assert len(hits) == 1, (name, hits)
-        assert hits[0][:2] == ("platform.yaml", "/**"), (name, hits)
+        hits = [(f, s, k) for f, s, k in keys if re.fullmatch(pattern, k.rsplit(".", 1)[-1])]
+        # Only platform.yaml's "/**" may state one (a measured robot), and once.
+        assert len(hits) <= 1, (name, hits)
+        assert all(h[:2] == ("platform.yaml", "/**") for h in hits), (name, hits)
 
 
-def test_platform_yaml_states_the_whole_description_for_every_node():
+def test_platform_yaml_states_only_description_rows_that_differ():
     doc = yaml.safe_load((CONFIG / "platform.yaml").read_text())
     assert list(doc) == ["/**"]
     values = doc["/**"]["ros__parameters"]
     rows = {p.name: p for p in rd.ROBOT}
-    assert set(values) == set(rows)
+    assert set(values) <= set(rows)
     for name, value in values.items():
         assert rows[name].check(value) is None, rows[name].check(value)
+        assert value != rows[name].default, f"{name}: restates the default"
     # The node files restate none of it.
     for name in ("sim.yaml", "robot.yaml"):
         for section, body in yaml.safe_load((CONFIG / name).read_text()).items():
             assert not [k for k in body["ros__parameters"] if k.startswith("robot.")], section
     # 300 lines x 4 x gear 20 = 24000 counts per wheel turn.
-    assert rd.counts_per_wheel_rev(values) == 24000.0
+    assert rd.counts_per_wheel_rev({**rd.DEFAULTS, **values}) == 24000.0
 
 
 def test_description_defaults_are_the_platform_model_defaults():
@@ -104,21 +102,24 @@ def test_hardware_node_encoder_and_sim_plant_follow_the_description():
     assert names >= set(rd.DEFAULTS)
     assert not names & {"encoder.pulses_per_rev", "encoder.quadrature", "encoder.gear_ratio"}
     cfg = build({"robot.wheel_distance_l": 0.25, "robot.wheel_radius_r": 0.05,
-                 "robot.encoder.pulses_per_rev": 500, "robot.drive.alpha_nominal": 0.6})
+                 "robot.encoder.pulses_per_rev": 500, "robot.drive.alpha_nominal": 0.6,
+                 "sim.plant": "eq11"})
     # 500 x 4 x 20 = 40000 counts per wheel turn, decoded and simulated alike.
     assert cfg.encoder.counts_per_rev == 40000 and cfg.sim.encoder.counts_per_rev == 40000
     assert (cfg.sim.geometry.L, cfg.sim.geometry.R) == (0.25, 0.05)
     assert cfg.sim.motor.alpha == 0.6 and cfg.sim.motor.beta == 0.4
     # Plant truth set on purpose (a test hiding the real plant) wins.
-    cfg = build({"robot.wheel_distance_l": 0.25, "sim.wheel_base": 0.24, "sim.beta": 0.0})
+    cfg = build({"robot.wheel_distance_l": 0.25, "sim.wheel_base": 0.24, "sim.beta": 0.0,
+                 "sim.plant": "eq11"})
     assert cfg.sim.geometry.L == 0.24 and cfg.sim.motor.beta == 0.0
     for name, bad in (("sim.wheel_base", 0.0), ("sim.alpha", -0.5)):
         with pytest.raises(ParameterError, match=re.escape(name)):
-            build({name: bad})
+            build({name: bad, "sim.plant": "eq11"})
 
 
 def test_shipped_configs_build_the_same_robot_on_every_node():
     platform = yaml.safe_load((CONFIG / "platform.yaml").read_text())["/**"]["ros__parameters"]
+    platform = {**rd.DEFAULTS, **platform}
     for name in ("sim.yaml", "robot.yaml"):
         hw = yaml.safe_load((CONFIG / name).read_text())["hardware_node"]["ros__parameters"]
         cfg = build({**platform, **hw})
