@@ -226,8 +226,7 @@ def test_path_speed_falls_at_a_bounded_rate_and_waits_for_the_robot():
 
 
 @pytest.mark.parametrize("field,value", [("kp", (1.0, 2.0)), ("observer_bandwidth", 0.0),
-                                         ("delay_periods", 1.5), ("mass_bounds", (13.0, 20.0)),
-                                         ("speed_voltage_margin", 1.5)])
+                                         ("delay_periods", 1.5), ("mass_bounds", (13.0, 20.0))])
 def test_config_validation_names_the_field(field, value):
     with pytest.raises(ParameterError, match=field.split("_bounds")[0]):
         ControllerConfig.preset(Preset.PRACTICAL, platform=PlatformLawConfig(**{field: value}))

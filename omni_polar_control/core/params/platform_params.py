@@ -80,8 +80,6 @@ PARAMS = (
          1e-3, 100.0),
     _row("path_error_scale", "path following waits as 1 / (1 + (|p - p_d| / this)^2)", "m",
          1e-5, 10.0),
-    _row("speed_voltage_margin", "path following keeps max |U| at this share of the limit",
-         "-", 0.01, 1.0),
 )
 NAMES = tuple(p.name for p in PARAMS)
 

@@ -110,9 +110,9 @@ class PlatformLawConfig:
         [m] > 0: path following also slows to ``1 / (1 + (|p - p_d| / e0)²)``
         of its speed: a robot left behind (a saturated transient, a slip) is
         waited for instead of chased.
-    speed_voltage_margin : float
-        In (0, 1]: path following keeps ``max |U_i|`` at this share of the
-        voltage limit by its speed scale (the rest is the feedback's headroom).
+
+    Path following's voltage headroom is ``ControllerConfig.speed_voltage_margin``,
+    one value for every law.
     """
 
     model: PlatformModel = field(default_factory=PlatformModel)
@@ -145,7 +145,6 @@ class PlatformLawConfig:
     soft_start_max_s: float = 8.0
     speed_scale_max_decrease: float = 1.5
     path_error_scale: float = 0.01
-    speed_voltage_margin: float = 0.95
 
     def bounds(self):
         """Return the projection boxes: 4 ``(low, high)`` in `ESTIMATE_NAMES` order."""
@@ -179,8 +178,6 @@ class PlatformLawConfig:
         if not (isinstance(self.delay_periods, int) and 0 <= self.delay_periods <= 5):
             raise ParameterError("platform.delay_periods", self.delay_periods,
                                  "must be an int in [0, 5]")
-        require_range("platform.speed_voltage_margin", self.speed_voltage_margin, 0.0, 1.0,
-                      low_open=True)
         if len(self.adapt) != 4 or not all(isinstance(a, bool) for a in self.adapt):
             raise ParameterError("platform.adapt", self.adapt, "must be 4 bools")
         for name, (lo, hi), value in zip(ESTIMATE_NAMES, self.bounds(), self.nominal()):

@@ -100,7 +100,7 @@ class PlatformController(ControllerBase):
         self._map = InputMap(pc.model, config.geometry)
         # g and d_emf [N·m/V, N·m·s/rad]: properties that compute, read three times a period.
         self.drive = (pc.model.drive_gain, pc.model.emf_damping)
-        margin_v = pc.speed_voltage_margin * config.voltage_limit_value
+        margin_v = config.speed_voltage_margin * config.voltage_limit_value
         if first:
             self._est = ParameterEstimator(pc.nominal(), pc.bounds(), pc.adaptation_rate,
                                            pc.adaptation_excitation, pc.adaptation_dead_zone,
