@@ -73,7 +73,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 
 from omni_polar_control.core.controllers import make_controller
 from omni_polar_control.core.errors import OmniPolarError
-from omni_polar_control.core.identification.fit import excitation
+from omni_polar_control.core.identification import excitation
 from omni_polar_control.core.params import robot_description
 from omni_polar_control.core.reference.references import carry
 from omni_polar_control.core.sampling import SampleClock, SamplePairer, SyncMode
