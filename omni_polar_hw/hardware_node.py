@@ -36,7 +36,7 @@ from rclpy.qos import qos_profile_sensor_data
 from omni_polar_control.core.errors import OmniPolarError
 from omni_polar_control.nodes import realtime
 from omni_polar_control.nodes.conversions_fields import NodeClock
-from omni_polar_control.nodes.ros_params import check_update
+from omni_polar_control.nodes.ros_params import check_update, declare_selected
 from omni_polar_control.nodes.ros_shutdown import (
     freeze_startup_objects,
     init,
@@ -49,7 +49,14 @@ from omni_polar_hw.encoders import EncoderDecoder
 from omni_polar_hw.hw_loop import IDLE_PHASE, MAX_IDLE_PERIOD_S, SampleLoop
 from omni_polar_hw.hw_services import EstopAndDiagnostics
 from omni_polar_hw.hw_writes import OutputWrites
-from omni_polar_hw.node_config import PARAMETERS, BackendKind, build, make_backend
+from omni_polar_hw.node_config import (
+    PARAMETERS,
+    SELECTORS,
+    BackendKind,
+    build,
+    make_backend,
+    refuse,
+)
 from omni_polar_hw.safety import CommandGate
 from omni_polar_hw.sample_sync import AnswerTracker, SampledWrites
 
@@ -71,8 +78,8 @@ class HardwareNode(SampleLoop, OutputWrites, EstopAndDiagnostics, LifecycleNode)
 
         from omni_polar_msgs.msg import WheelState, WheelVoltages
 
-        for p in PARAMETERS:
-            self.declare_parameter(p.name, p.default, p.descriptor())
+        # The rows its backend and plant read; a value given for another is refused.
+        _, self.rows = declare_selected(self, PARAMETERS, SELECTORS, refuse)
         # Run-time changes (applied at the next configure) are refused with a reason
         # naming the parameter when they are NaN, out of range or of the wrong type.
         self.add_on_set_parameters_callback(lambda ps: check_update(PARAMETERS, ps))
@@ -121,7 +128,7 @@ class HardwareNode(SampleLoop, OutputWrites, EstopAndDiagnostics, LifecycleNode)
     # -- lifecycle -------------------------------------------------------------
     def on_configure(self, state):
         """Build the configuration, open the backend, write 0 V."""
-        values = {p.name: self.get_parameter(p.name).value for p in PARAMETERS}
+        values = {p.name: self.get_parameter(p.name).value for p in self.rows}
         try:
             self.cfg = build(values)
         except OmniPolarError as e:

@@ -1,35 +1,29 @@
-"""The hardware node's parameter table and what it builds, free of ROS.
+"""What the hardware node builds from its parameters, free of ROS.
 
-`PARAMETERS` is the one table, rows of the shared
-`omni_polar_control.core.params.param_table.Param` (name, default, description, unit,
-range, choices). The node declares each with the ParameterDescriptor made
-from it and checks run-time changes with it; `build` turns
+`PARAMETERS` is the one table (`omni_polar_hw.node_params`, re-exported
+here), rows of the shared `omni_polar_control.core.params.param_table.Param`.
+The node declares the rows its backend and plant read, with the
+ParameterDescriptor made from each, and checks run-time changes with them; `build` turns
 a ``{name: value}`` dict into the configured objects (and raises
 `ParameterError` naming the parameter), so the mapping is tested without
 ROS. Register offsets are plain integers (ROS parameters have no hex).
 
 The robot description (`omni_polar_control.core.params.robot_description.ROBOT`:
 geometry, encoder resolution, drives) is part of the table, as in every
-node. The sim backend's plant truth (``sim.alpha``, ``sim.beta``,
+node. `build` refuses a value for a row the backend or plant does not read
+(`omni_polar_hw.node_params.refuse`). The sim backend's plant truth (``sim.alpha``, ``sim.beta``,
 ``sim.wheel_radius``, ``sim.wheel_base``) defaults to -1, meaning "the robot
 description's value"; set it to make the plant differ from what the
 controller and the odometry believe.
 """
 
-import enum
 from dataclasses import dataclass, field
 
 from omni_polar_control.core.errors import ParameterError
 from omni_polar_control.core.kinematics import Geometry
-from omni_polar_control.core.params.param_table import Param
-from omni_polar_control.core.params.robot_description import (
-    PLATFORM_FIELDS,
-    ROBOT,
-    platform_fields,
-)
-from omni_polar_control.core.sampling import SYNC_CHOICES, SyncMode
+from omni_polar_control.core.params.robot_description import PLATFORM_FIELDS, platform_fields
+from omni_polar_control.core.sampling import SyncMode
 from omni_polar_control.nodes.realtime import NAMES as REALTIME_NAMES
-from omni_polar_control.nodes.realtime import REALTIME
 from omni_polar_control.plants.base import PlantKind
 from omni_polar_control.plants.factory import parse_plant_kind
 from omni_polar_control.plants.motor import MotorParams
@@ -40,119 +34,19 @@ from omni_polar_hw.backends.pio_da import PioDaWiring
 from omni_polar_hw.backends.serial_bridge import SerialConfig
 from omni_polar_hw.backends.sim import SimConfig
 from omni_polar_hw.encoders import EncoderConfig
+from omni_polar_hw.node_params import (  # noqa: F401 - the table's home for the node
+    DEFAULTS,
+    PARAMETERS,
+    PLANT_TRUTH,
+    SAME,
+    SELECTORS,
+    BackendKind,
+    declared,
+    refuse,
+    selection,
+)
 from omni_polar_hw.outputs import ChannelMap, OutputMode, OutputStage
 from omni_polar_hw.safety import SafetyConfig
-
-
-class BackendKind(enum.Enum):
-    """Which backend the node runs."""
-
-    SIM = "sim"
-    PIO = "pio"
-    SERIAL = "serial"
-
-    @classmethod
-    def parse(cls, text):
-        """Return the kind named ``text`` or raise `ParameterError`."""
-        try:
-            return cls(str(text).strip().lower())
-        except ValueError:
-            raise ParameterError("backend", text, "must be one of sim, pio, serial") from None
-
-
-P = Param
-SAME = -1.0  # a sim.* plant-truth value that follows the robot description
-# sim.* plant truth -> the robot description row it follows when SAME.
-PLANT_TRUTH = {"sim.alpha": ("robot.drive.alpha_nominal", 1e-6),
-               "sim.beta": ("robot.drive.beta_nominal", 0.0),
-               "sim.wheel_radius": ("robot.wheel_radius_r", 0.001),
-               "sim.wheel_base": ("robot.wheel_distance_l", 0.001)}
-PARAMETERS = (
-    P("backend", "sim", "hardware backend: sim, pio or serial",
-      "-", choices=("sim", "pio", "serial")),
-    P("rate_hz", 100.0, "loop rate: the robot's sample clock", "Hz", 1.0, 2000.0),
-    P("sync", "sample_triggered", "sample_triggered: a command is written when it arrives if "
-      "it answers the newest reading (or the one before); free_running: written at the next "
-      "cycle (omni_polar_hw.sample_sync)", "-", choices=SYNC_CHOICES),
-    P("auto_activate", False, "configure and activate at start (standalone use)", "-"),
-    P("exit_on_error", True, "leave the process with code 1 after a fault (0 V written)", "-"),
-    P("command_timeout_s", 0.2, "command age beyond which 0 V is applied", "s", 0.001, 10.0),
-    P("check_command_stamp", True, "refuse commands stamped further than stamp_tolerance_s "
-      "from their arrival (ages count from arrival either way)", "-"),
-    P("stamp_tolerance_s", 0.75, "largest |arrival - stamp| of a command taken; wider than "
-      "clock offsets between hosts (0.5 s), far wider than path delays", "s", 0.001, 60.0),
-    P("stamp_offset_s", 0.0, "for tests only: shifts this node's outgoing header stamps "
-      "(wheel_states, sim/true_pose), as a clock that far ahead would", "s", -10.0, 10.0),
-    P("slew_rate_v_per_s", 480.0, "slew limit of normal commands; 0 = off", "V/s", 0.0, 1e6),
-    P("frozen_voltage_v", 6.0, "|U| that must move a wheel (frozen-counter check)",
-      "V", 0.01, 1000.0),
-    P("frozen_cycles", 50, "cycles of frozen counter at that |U| that make a fault; 0 = off",
-      "-", 0, 100000),
-    P("diagnostics_period_s", 1.0, "/diagnostics period", "s", 0.05, 60.0),
-    P("frame_id", "base_link", "frame of the wheel state header; child frame of sim/true_pose",
-      "-"),
-    P("odom_frame", "odom", "frame of sim/true_pose (REP-105 odom; sim backend)", "-"),
-    P("write_log_path", "", "if set, append every DAC write (codes, volts) to this file", "-"),
-    P("encoder.signs", [1, 1, 1], "+1/-1 per wheel: count direction vs model", "-"),
-    P("encoder.max_wheel_speed", 60.0, "above this an increment is a jump fault",
-      "rad/s", 0.1, 10000.0),
-    P("encoder.filter_tau_s", 0.0, "wheel-speed low-pass time constant; 0 = off", "s", 0.0, 10.0),
-    P("output.mode", "bipolar", "bipolar or magnitude_direction",
-      "-", choices=("bipolar", "magnitude_direction")),
-    P("output.model_limit_v", 24.0, "|U| clamp (model volts)", "V", 0.01, 1000.0),
-    P("output.card_full_scale_v", 10.0, "card output at the model limit", "V", 0.01, 100.0),
-    P("output.card_min_v", -10.0, "card output at code 0", "V", -100.0, 100.0),
-    P("output.card_max_v", 10.0, "card output at code 2^bits", "V", -100.0, 100.0),
-    P("output.bits", 14, "DAC resolution", "bits", 1, 24),
-    P("output.signs", [1, 1, 1], "+1/-1 per wheel: driver wiring polarity", "-"),
-    P("output.direction_high_is_negative", True, "direction bit set means U < 0", "-"),
-    P("pio.device", "/dev/port", "port I/O device (needs root or CAP_SYS_RAWIO)", "-"),
-    P("pio.dio_base", 0, "DIO card I/O base; 0 = from PCI sysfs", "-", 0, 65535),
-    P("pio.da_base", 0, "DAC card I/O base; 0 = from PCI sysfs", "-", 0, 65535),
-    P("pio.dio_pci_slot", "", "DIO card PCI slot for the sysfs lookup (e.g. 0000:03:01.0)", "-"),
-    P("pio.da_pci_slot", "", "DAC card PCI slot for the sysfs lookup", "-"),
-    P("pio.settle_s", 0.0, "extra wait per counter control step", "s", 0.0, 0.001),
-    P("pio.dio.data_port", 0xC0, "offset of the data-bus input port", "-", 0, 255),
-    P("pio.dio.control_port", 0xC4, "offset of the SEL/XY/OE output port", "-", 0, 255),
-    P("pio.dio.aux_port", 0xC8, "offset of the reset/EN output port", "-", 0, 255),
-    P("pio.dio.config_port", 0xCC, "offset of the 8255 control word", "-", 0, 255),
-    P("pio.dio.wheels", [0, 0, 0, 1, 1, 0], "(chip, axis) of wheels 1, 2, 3, flattened", "-"),
-    P("pio.da.dal", 0xF0, "offset of the DA low byte", "-", 0, 255),
-    P("pio.da.dah", 0xF4, "offset of the DA high byte", "-", 0, 255),
-    P("pio.da.strobe_base", 0xE0, "offset of DAC chip select 0", "-", 0, 255),
-    P("pio.da.dout_low", 0xF8, "offset of the digital output (direction bits)", "-", 0, 255),
-    P("pio.da.channels", [0, 1, 2], "DAC channel of wheels 1, 2, 3", "-"),
-    P("pio.da.direction_bits", [0, 1, 2], "digital output bit of each wheel's direction", "-"),
-    P("serial.port", "/dev/ttyACM0", "serial bridge tty", "-"),
-    P("serial.baudrate", 115200, "serial line speed", "Bd", 1200, 4000000),
-    P("serial.timeout_s", 0.02, "response wait per attempt", "s", 0.001, 1.0),
-    P("serial.retries", 2, "extra attempts per request", "-", 0, 20),
-    P("serial.watchdog_ms", 250, "board-side watchdog", "ms", 10, 60000),
-    P("sim.alpha", SAME, "plant's Eq. 11 alpha; -1 = robot.drive.alpha_nominal",
-      "rad/(s^2 V)", SAME, 1000.0),
-    P("sim.beta", SAME, "plant's Eq. 11 beta; -1 = robot.drive.beta_nominal", "1/s",
-      SAME, 1000.0),
-    P("sim.f", [0.3, 0.3, 0.3], "Eq. 11 f per wheel", "rad/s^2", -1000.0, 1000.0, length=3),
-    P("sim.coulomb_friction", True, "f opposes motion and holds a wheel at rest", "-"),
-    P("sim.schedule", "", "alpha/beta intervals 't0 t1 alpha beta; ...'",
-      "s, s, rad/(s^2 V), 1/s"),
-    P("sim.initial_pose", [0.0, 0.0, 0.0], "x, y, theta at configure", "m, m, rad"),
-    P("sim.slip", [0.0, 0.0, 0.0], "fraction of rim speed lost per wheel", "-"),
-    P("sim.accel_noise", 0.0, "std of wheel acceleration noise", "rad/s^2", 0.0, 100.0),
-    P("sim.count_noise", 0, "uniform jitter on readings", "counts", 0, 1000),
-    P("sim.encoder_phase", 0.5, "start within the first count: 0.5 mid-count (unbiased), "
-      "0 on an edge (readings half a count low)", "counts", 0.0, 0.999),
-    P("sim.wheel_radius", SAME, "plant's wheel radius R; -1 = robot.wheel_radius_r", "m",
-      SAME, 10.0),
-    P("sim.wheel_base", SAME, "plant's L, centre to wheel; -1 = robot.wheel_distance_l", "m",
-      SAME, 10.0),
-    P("sim.seed", 0, "noise seed", "-", 0, 2**31 - 1),
-    P("sim.plant", "eq11", "plant model: eq11 (the paper's Eq. 11 drives: sim.alpha, beta, f, "
-      "schedule, coulomb_friction, slip, accel_noise), rigid_body (one body on three "
-      "motor-driven wheels, with slip) or mujoco (multibody, passive rollers); these two take "
-      "the robot.* platform rows", "-", choices=("eq11", "rigid_body", "mujoco")),
-) + ROBOT + REALTIME
-DEFAULTS = {p.name: p.default for p in PARAMETERS}
 
 
 def _signs(name, v):
@@ -236,7 +130,14 @@ class NodeConfig:
 
 
 def build(values):
-    """Build a `NodeConfig` from ``{parameter name: value}`` (missing: defaults)."""
+    """Build a `NodeConfig` from ``{parameter name: value}`` (missing: defaults).
+
+    Raises `ParameterError` for a bad value or one the backend or plant does
+    not read (`refuse`).
+    """
+    BackendKind.parse(values.get("backend", DEFAULTS["backend"]))
+    parse_plant_kind(values.get("sim.plant", DEFAULTS["sim.plant"]), "sim.plant")
+    refuse(values, values)
     v = dict(DEFAULTS)
     v.update(values)
     for p in PARAMETERS:

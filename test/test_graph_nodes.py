@@ -83,7 +83,8 @@ def node_proc(request, tmp_path):
 
 
 # ----------------------------------------------------------------- controller
-@pytest.mark.parametrize("node_proc", [("controller_node", 81, ["-p", "rate_hz:=200"], {})],
+@pytest.mark.parametrize("node_proc", [("controller_node", 81, ["-p", "rate_hz:=200", "-p",
+                                                              "controller:=adaptive"], {})],
                          indirect=True)
 def test_controller_gains_validated_at_run_time(node_proc):
     _proc, lis, _tmp = node_proc

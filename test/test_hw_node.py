@@ -255,9 +255,12 @@ def test_bad_parameter_changes_refused_with_the_reason(listener, tmp_path):
         res = set_param("rate_hz", 5000.0)
         assert not res.successful and "rate_hz" in res.reason and "5000" in res.reason
         # Choices: the table's check (before this node had one, 'can' was accepted).
-        res = set_param("backend", "can")
+        res = set_param("output.mode", "can")
         assert not res.successful
-        assert res.reason == "backend must be one of sim, pio, serial, got 'can'"
+        assert res.reason == "output.mode must be one of bipolar, magnitude_direction, got 'can'"
+        # The backend decides which rows the node declares: fixed once it started.
+        res = set_param("backend", "pio")
+        assert not res.successful and "backend" in res.reason
         assert set_param("command_timeout_s", 0.3).successful  # a good one goes through
         assert proc.poll() is None
     finally:

@@ -226,8 +226,7 @@ def test_path_speed_falls_at_a_bounded_rate_and_waits_for_the_robot():
 
 
 @pytest.mark.parametrize("field,value", [("kp", (1.0, 2.0)), ("observer_bandwidth", 0.0),
-                                         ("delay_periods", 1.5), ("mass_bounds", (13.0, 20.0)),
-                                         ("speed_voltage_margin", 1.5)])
+                                         ("delay_periods", 1.5), ("mass_bounds", (13.0, 20.0))])
 def test_config_validation_names_the_field(field, value):
     with pytest.raises(ParameterError, match=field.split("_bounds")[0]):
         ControllerConfig.preset(Preset.PRACTICAL, platform=PlatformLawConfig(**{field: value}))
@@ -261,13 +260,11 @@ def test_node_parameter_table_gives_the_defaults_and_reconfigures_in_place():
 
     values = {p.name: p.default for p in PARAMS}
     assert config_from_values(values) == PlatformLawConfig()
-    # delay_periods -1 (the default) is the sync mode's: the answer acts within its
-    # reading's period sample-triggered (0), a cycle later free-running (1); a value wins.
-    assert values["platform.delay_periods"] == -1
+    # delay_periods is the sync mode's, no row: the answer acts within its reading's
+    # period sample-triggered (0), a cycle later free-running (1).
+    assert "platform.delay_periods" not in values
     assert config_from_values(values, sync=SyncMode.SAMPLE_TRIGGERED).delay_periods == 0
     assert config_from_values(values, sync=SyncMode.FREE_RUNNING).delay_periods == 1
-    two = {**values, "platform.delay_periods": 2}
-    assert config_from_values(two, sync=SyncMode.SAMPLE_TRIGGERED).delay_periods == 2
     assert len(set(NAMES)) == len(NAMES) and all(p.unit for p in PARAMS)
     # A gain change while running keeps what the controller learnt.
     ctl = make_controller(ControllerKind.PLATFORM, PRACTICAL)
@@ -297,17 +294,20 @@ def test_shipped_configs_give_the_node_the_law_the_offline_runs_use(node_file):
     )
     from omni_polar_control.core.platform.law import platform_config
     from omni_polar_control.core.sampling import SyncMode
+    from omni_polar_control.nodes import controller_params
 
     config = pathlib.Path(__file__).resolve().parents[1] / "config"
     robot = yaml.safe_load((config / "platform.yaml").read_text())["/**"]["ros__parameters"]
-    node = yaml.safe_load((config / node_file).read_text())["controller_node"]
-    node = node["ros__parameters"]
-    assert node["controller"] == "platform" and node["preset"] == "practical"
+    doc = yaml.safe_load((config / node_file).read_text())
+    node = doc.get("controller_node", {"ros__parameters": {}})["ros__parameters"]
+    built = controller_params.build({**robot, **node})  # the table's defaults, the file's values
+    assert built.law == "platform" and built.preset.value == "practical"
     values = {**{p.name: p.default for p in PARAMS}, **node}
     model = PlatformModel.from_fields(**robot_description.platform_fields(
         {**robot_description.DEFAULTS, **robot}))
-    # The delay is the one the file's sync mode makes (sample-triggered: 0 periods).
-    sync = SyncMode.parse(node["sync"])
+    # The delay is the one the node's sync mode makes (sample-triggered: 0 periods).
+    sync = built.sync
     expected = replace(platform_config(PRACTICAL), delay_periods=delay_periods_for(sync))
     assert config_from_values(values, model, sync) == expected
+    assert built.control.platform == expected
     assert expected.delay_periods == (0 if sync is SyncMode.SAMPLE_TRIGGERED else 1)
