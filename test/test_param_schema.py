@@ -32,7 +32,7 @@ CORE = pathlib.Path(cp.__file__).resolve().parents[1] / "core"
 FIXED = {"controller", "rate_hz", "sync", "frame_id", "base_frame", "odom_frame", "backend",
          "sim.plant", realtime.EXECUTOR.name, *realtime.NAMES}
 # Values a perturbation of a free string row takes (valid for the row, unlike the default).
-STRINGS = {"sim.schedule": "0 1 0.5 0.5", "write_log_path": "/tmp/writes.log",
+STRINGS = {"sim.schedule": "0 1 0.5 0.5", "write_log_path": "writes.log",
            "pio.device": "/dev/null", "pio.dio_pci_slot": "0000:03:01.0",
            "pio.da_pci_slot": "0000:03:02.0", "serial.port": "/dev/ttyUSB0"}
 # ... and of rows whose valid values depend on another row's.
