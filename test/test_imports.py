@@ -13,7 +13,8 @@ import pytest
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 NEEDS_ROS = ("omni_polar_control.nodes", "omni_polar_control.cli",
-             "omni_polar_hw.hardware_node", "omni_polar_hw.hw_messages")
+             "omni_polar_hw.hardware_node", "omni_polar_hw.hw_messages",
+             "omni_polar_hw.hw_loop")
 
 
 def package_modules():
