@@ -128,6 +128,13 @@ class HardwareNode(SampleLoop, OutputWrites, EstopAndDiagnostics, LifecycleNode)
     # -- lifecycle -------------------------------------------------------------
     def on_configure(self, state):
         """Build the configuration, open the backend, write 0 V."""
+        try:
+            return self._configure()
+        except Exception as e:  # rclpy's lifecycle would turn it into a silent ERROR
+            self.get_logger().error(f"configure failed: {e!r}")
+            raise
+
+    def _configure(self):
         values = {p.name: self.get_parameter(p.name).value for p in self.rows}
         try:
             self.cfg = build(values)
@@ -144,7 +151,8 @@ class HardwareNode(SampleLoop, OutputWrites, EstopAndDiagnostics, LifecycleNode)
             if done:
                 self.get_logger().info(f"real-time: {', '.join(done)}")
         self._frame = self.get_parameter("frame_id").value
-        self._odom_frame = self.get_parameter("odom_frame").value  # of sim/true_pose
+        if self.cfg.backend is BackendKind.SIM:  # declared on the sim backend only
+            self._odom_frame = self.get_parameter("odom_frame").value  # of sim/true_pose
         self._check_stamp = bool(self.get_parameter("check_command_stamp").value)
         self._stamp_offset_ns = int(round(self.get_parameter("stamp_offset_s").value * 1e9))
         self._offset_warned = False
@@ -249,6 +257,7 @@ def main(args=None, companions=None):
             others = list(companions(node))
         if node.auto_activate:
             if node.trigger_configure() != OK or node.trigger_activate() != OK:
+                node.get_logger().error("configure/activate failed: outputs stay at 0 V")
                 node.exit_code = 1  # standalone and not running: say so
         executor = make_executor(node.get_parameter("executor").value)
         for n in (node, *others):

@@ -29,6 +29,7 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 from test_identify import negative_beta_run, written_files
 
+from omni_polar_hw.node_params import DEFAULTS
 from omni_polar_msgs.msg import WheelState
 from rosproc import REPO, Listener, executable, start, stop, wait_for
 
@@ -147,7 +148,8 @@ def test_the_written_overlays_start_the_graph_on_the_plant_they_name(tmp_path):
     assert judgement.verdict.value == "not trusted" and "sim.beta" not in sim
     params, sim_params = tmp_path / "params.yaml", tmp_path / "params.sim.yaml"
     cfg = REPO / "config"
-    shipped = yaml.safe_load((cfg / "sim.yaml").read_text())["hardware_node"]["ros__parameters"]
+    shipped = {**DEFAULTS, **yaml.safe_load((cfg / "sim.yaml").read_text())[
+        "hardware_node"]["ros__parameters"]}
     assert shipped["sim.plant"] != "eq11"   # so the plant seen is the overlay's
     log = tmp_path / "bringup.log"
     listener = Listener(OVERLAY_DOMAIN, {"wheel_states": WheelState})

@@ -46,6 +46,7 @@ def test_one_law_step_per_reading_and_the_offline_run_agrees(tmp_path):
     from omni_polar_control.core.params.platform_params import delay_periods_for
     from omni_polar_control.core.platform.law import platform_config
     from omni_polar_control.core.sampling import SyncMode
+    from omni_polar_control.nodes.controller_params import FIXED
     from omni_polar_control.plants.base import PlantKind
     from omni_polar_control.plants.eq11 import Friction
     from omni_polar_control.sim.scenarios import SCENARIOS
@@ -74,9 +75,11 @@ def test_one_law_step_per_reading_and_the_offline_run_agrees(tmp_path):
                                                  settle_time_s=SETTLE_S)
     cfg = REPO / "config"
     sim_yaml = yaml.safe_load((cfg / "sim.yaml").read_text())
+    # The files bringup loads (build() takes the table's defaults for the rest).
     values = {**yaml.safe_load((cfg / "platform.yaml").read_text())["/**"]["ros__parameters"],
               **sim_yaml["hardware_node"]["ros__parameters"]}
-    law = sim_yaml["controller_node"]["ros__parameters"]
+    law = {**{p.name: p.default for p in FIXED},
+           **sim_yaml.get("controller_node", {}).get("ros__parameters", {})}
     kind, preset = ControllerKind(law["controller"]), Preset[law["preset"].upper()]
     plant = build(values).sim  # what the graph's sim backend ran
     opts = SimOptions(real_encoders=True, dac_bits=14, dac_range_v=24.0, start_ramp_s=2.0,

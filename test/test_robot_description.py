@@ -166,7 +166,7 @@ def test_bringup_overrides_name_their_node(tmp_path):
 
 @pytest.mark.ros  # the node modules import rclpy
 def test_every_node_declares_the_whole_description():
-    from omni_polar_control.nodes.controller_node import FIXED
+    from omni_polar_control.nodes.controller_params import FIXED
     from omni_polar_control.nodes.odometry_node import PARAMS as ODOMETRY
     from omni_polar_control.nodes.trajectory_node import PARAMS as TRAJECTORY
 
