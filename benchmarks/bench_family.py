@@ -176,6 +176,8 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=2029)
     ap.add_argument("--duration", type=float, default=90.0, help="[s] per run")
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
+    ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS),
+                    help="laws to run (PI, the baseline, is always added)")
     ap.add_argument("--scheduler", default=None, help="tcp://HOST:PORT of a Dask cluster")
     ap.add_argument("--workers", type=int, default=None, help="LocalCluster workers")
     ap.add_argument("--no-progress", action="store_true")
@@ -186,7 +188,8 @@ def main(argv=None):
     draws = [args.draw] if args.draw is not None else list(range(args.draws))
     if args.draw is not None:
         args.draws = 1
-    case_list = cases(args.seed, draws, args.scenarios, CONTROLLERS, args.duration)
+    controllers = list(dict.fromkeys([*args.controllers, BASELINE]))
+    case_list = cases(args.seed, draws, args.scenarios, controllers, args.duration)
     t0 = time.perf_counter()
     results = run_all(case_list, args.scheduler, args.workers, not args.no_progress)
     rows = pair_rows(results)

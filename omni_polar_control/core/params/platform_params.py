@@ -69,6 +69,10 @@ PARAMS = (
     _row("adaptation_dead_zone", "no adaptation while the torque prediction error is under",
          "N m", 0.0, 10.0),
     _row("leakage", "sigma-modification towards the nominal values", "1/s", 0.0, 100.0),
+    _row("trust_band", "band about the nominal values (in nominal magnitudes) within "
+         "which the estimates learn without leakage", "-", 0.0, 100.0),
+    _row("trust_leakage", "leakage of an estimate's change beyond trust_band", "1/s",
+         0.0, 100.0),
     *(Param(name, True, f"adapt {est.removesuffix('_hat').replace('_', ' ')}", "-")
       for name, est in zip(_ADAPT, ESTIMATE_NAMES)),
     _row("mass_bounds", "projection box of the body mass estimate", "kg", -1e3, 1e4),
@@ -84,6 +88,8 @@ PARAMS = (
          1e-3, 100.0),
     _row("soft_start_max_s", "the longest soft start these rates stretch to", "s", 0.0, 60.0),
     _row("speed_scale_max_decrease", "fastest fall of path following's speed scale", "1/s",
+         1e-3, 100.0),
+    _row("speed_scale_max_increase", "fastest rise of path following's speed scale", "1/s",
          1e-3, 100.0),
     _row("path_error_scale", "path following waits as 1 / (1 + (|p - p_d| / this)^2)", "m",
          1e-5, 10.0),

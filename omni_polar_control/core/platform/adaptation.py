@@ -27,8 +27,19 @@ applied voltage the controller knows) do not bias it.
 Safeguards, each from the configuration (`PlatformLawConfig`): a dead zone
 (no update while ``|e|`` is under ``adaptation_dead_zone``: at rest, or with
 only quantisation noise, the estimates stay), sigma-modification
-``- leakage (p^ - p_nominal)`` (0 by default) and projection on a box
-(clipping after the step; flags which estimates sit at a bound).
+``- leakage (p^ - p_nominal)`` (0 by default), a switching sigma outside a
+trust band (below) and projection on a box (clipping after the step; flags
+which estimates sit at a bound).
+
+The trust band: within ``|p^ - p_nominal| <= band S`` (``S`` the scale of each
+estimate, its nominal magnitude) the estimates learn without bias; beyond it
+a strong leakage ``band_leakage`` pulls the excess back. A model that cannot
+explain what the robot does (rollers, contact, a friction per wheel) keeps
+feeding ``e`` one way; the gradient alone then walks an estimate to its box,
+where the inflated mass raises the law's gain and its chatter. With the band
+the estimate stops where that leak balances the gradient, a little past the
+band, far from the box, and comes back when the excitation ends. Inside the
+band nothing changes: a robot within the plausible range is learnt exactly.
 
 `ParameterEstimator.update` runs once a period on plain Python floats (the
 estimates are a list of 4): on a 3x4 regressor numpy's per-call cost is
@@ -53,14 +64,21 @@ class ParameterEstimator:
         ``lambda`` [1/s], ``e0`` [N·m], dead zone [N·m], ``sigma`` [1/s].
     active : sequence of 4 bool
         Which estimates adapt.
+    band : float
+        The trust band, in scales ``S`` of each estimate (inf = none), >= 0.
+    band_leakage : float
+        [1/s] >= 0: the leakage of the part of ``p^ - p_nominal`` beyond the band.
     """
 
-    def __init__(self, nominal, bounds, rate, excitation, dead_zone, leakage, active):
+    def __init__(self, nominal, bounds, rate, excitation, dead_zone, leakage, active,
+                 band=math.inf, band_leakage=0.0):
         self.value = None
-        self.configure(nominal, bounds, rate, excitation, dead_zone, leakage, active)
+        self.configure(nominal, bounds, rate, excitation, dead_zone, leakage, active,
+                       band, band_leakage)
         self.reset()
 
-    def configure(self, nominal, bounds, rate, excitation, dead_zone, leakage, active):
+    def configure(self, nominal, bounds, rate, excitation, dead_zone, leakage, active,
+                  band=math.inf, band_leakage=0.0):
         """Apply new settings (the parameters of the class); keep the estimates, clipped."""
         self.nominal = np.array(nominal, dtype=float)
         self.low = np.array([b[0] for b in bounds], dtype=float)
@@ -80,6 +98,8 @@ class ParameterEstimator:
         self._active = [1.0 if a else 0.0 for a in self.active.tolist()]
         self._scale = self.scale.tolist()
         self._scale_active = [s * a for s, a in zip(self._scale, self._active)]
+        self.band_leakage = float(band_leakage)
+        self._band = [float(band) * c for c in self._scale]  # [unit of each estimate]
         if self.value is not None:
             self.value = [_clip(v, lo, hi) for v, lo, hi in zip(self.value, self._lo, self._hi)]
 
@@ -135,6 +155,10 @@ class ParameterEstimator:
             k_leak = self.leakage * dt
             step = [st - k_leak * (v - n) * a for st, v, n, a in
                     zip(step, self.value, self._nominal, self._active)]
+        if self.band_leakage > 0.0:
+            k_out = min(1.0, self.band_leakage * dt)
+            step = [st - k_out * a * _excess(v - n, w) for st, v, n, w, a in
+                    zip(step, self.value, self._nominal, self._band, self._active)]
         clipped = [_clip(v + st, lo, hi) for v, st, lo, hi in
                    zip(self.value, step, self._lo, self._hi)]
         self.at_bound = [c <= lo or c >= hi for c, lo, hi in zip(clipped, self._lo, self._hi)]
@@ -143,6 +167,11 @@ class ParameterEstimator:
         self.value = clipped
         (b0, b1, b2, b3), (a0, a1, a2, a3) = self.at_bound, self._active
         return bool(b0 and a0 or b1 and a1 or b2 and a2 or b3 and a3)
+
+def _excess(x, width):
+    """Return the part of ``x`` beyond ``[-width, width]`` (0 inside)."""
+    return x - width if x > width else (x + width if x < -width else 0.0)
+
 
 def _clip(x, low, high):
     """Return ``x`` clipped to ``[low, high]`` (nan stays nan, as `numpy.clip`)."""

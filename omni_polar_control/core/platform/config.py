@@ -90,6 +90,13 @@ class PlatformLawConfig:
         [N·m] >= 0: no update while the prediction error is under this.
     leakage : float
         [1/s] >= 0: sigma-modification towards the nominal values.
+    trust_band : float
+        >= 0: half-width of the band about the nominal values, in units of each
+        estimate's nominal magnitude, within which the estimates learn without
+        bias (`ParameterEstimator`); beyond it ``trust_leakage`` pulls them back.
+    trust_leakage : float
+        [1/s] >= 0: the leakage of the part of an estimate's change beyond
+        ``trust_band`` (switching sigma-modification; 0 = none).
     adapt : tuple of 4 bool
         Which of `ESTIMATE_NAMES` adapt.
     mass_bounds, yaw_inertia_bounds, viscous_bounds, coulomb_bounds : tuple of 2 float
@@ -106,6 +113,9 @@ class PlatformLawConfig:
     speed_scale_max_decrease : float
         [1/s] > 0: path following's speed scale falls at most this fast (a
         sudden slowdown asks a deceleration that would slow the path further).
+    speed_scale_max_increase : float
+        [1/s] > 0: path following's speed scale rises at most this fast (a
+        scale that springs back runs into the voltage limit at the next bend).
     path_error_scale : float
         [m] > 0: path following also slows to ``1 / (1 + (|p - p_d| / e0)²)``
         of its speed: a robot left behind (a saturated transient, a slip) is
@@ -135,6 +145,8 @@ class PlatformLawConfig:
     adaptation_min_speed: float = 0.3
     adaptation_dead_zone: float = 2e-3
     leakage: float = 0.0
+    trust_band: float = 1.0
+    trust_leakage: float = 1.0
     adapt: tuple = (True, True, True, True)
     mass_bounds: tuple = (-15.0, 80.0)
     yaw_inertia_bounds: tuple = (-1.5, 6.0)
@@ -143,9 +155,10 @@ class PlatformLawConfig:
     soft_start_speed: float = 0.15
     soft_start_yaw_rate: float = 0.75
     soft_start_max_s: float = 8.0
-    speed_scale_max_decrease: float = 1.5
+    speed_scale_max_decrease: float = 0.3
+    speed_scale_max_increase: float = 0.3
     path_error_scale: float = 0.01
-    speed_voltage_margin: float = 0.95
+    speed_voltage_margin: float = 0.75
 
     def bounds(self):
         """Return the projection boxes: 4 ``(low, high)`` in `ESTIMATE_NAMES` order."""
@@ -169,11 +182,13 @@ class PlatformLawConfig:
                 require_range(f"platform.{name}[{i}]", k, 0.0, low_open=low_open)
         for name in ("k1", "k2", "integral_dead_zone", "hold_dead_zone", "feedforward_lead",
                      "adaptation_rate", "adaptation_dead_zone", "adaptation_min_speed", "leakage",
+                     "trust_band", "trust_leakage",
                      "integral_leak_s", "soft_start_max_s"):
             require_range(f"platform.{name}", getattr(self, name), 0.0)
         for name in ("robust_width", "integral_limit", "path_error_scale", "observer_bandwidth",
                      "friction_width", "friction_compensation_width",
-                     "speed_scale_max_decrease", "adaptation_excitation", "soft_start_speed",
+                     "speed_scale_max_decrease", "speed_scale_max_increase",
+                     "adaptation_excitation", "soft_start_speed",
                      "soft_start_yaw_rate"):
             require_range(f"platform.{name}", getattr(self, name), 0.0, low_open=True)
         if not (isinstance(self.delay_periods, int) and 0 <= self.delay_periods <= 5):

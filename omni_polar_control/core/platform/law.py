@@ -104,22 +104,25 @@ class PlatformController(ControllerBase):
         if first:
             self._est = ParameterEstimator(pc.nominal(), pc.bounds(), pc.adaptation_rate,
                                            pc.adaptation_excitation, pc.adaptation_dead_zone,
-                                           pc.leakage, pc.adapt)
+                                           pc.leakage, pc.adapt, pc.trust_band,
+                                           pc.trust_leakage)
             self._obs = WheelObserver(pc.observer_bandwidth)
             self._int = PoseIntegral(pc.integral_dead_zone, pc.hold_dead_zone,
                                      pc.integral_limit, pc.integral_leak_s, config.geometry.L,
                                      config.r_min)
             self._speed = PathSpeed(margin_v, config.speed_scale_time_constant,
-                                    pc.speed_scale_max_decrease, pc.path_error_scale)
+                                    pc.speed_scale_max_decrease, pc.path_error_scale,
+                                    pc.speed_scale_max_increase)
             return
         self._est.configure(pc.nominal(), pc.bounds(), pc.adaptation_rate,
                             pc.adaptation_excitation, pc.adaptation_dead_zone, pc.leakage,
-                            pc.adapt)
+                            pc.adapt, pc.trust_band, pc.trust_leakage)
         self._obs.set_bandwidth(pc.observer_bandwidth)
         self._int.configure(pc.integral_dead_zone, pc.hold_dead_zone, pc.integral_limit,
                             pc.integral_leak_s, config.geometry.L, config.r_min)
         self._speed.configure(margin_v, config.speed_scale_time_constant,
-                              pc.speed_scale_max_decrease, pc.path_error_scale)
+                              pc.speed_scale_max_decrease, pc.path_error_scale,
+                              pc.speed_scale_max_increase)
         if len(self._sent) != pc.delay_periods + 1:
             self._sent = collections.deque([_ZERO3] * (pc.delay_periods + 1))
 

@@ -15,6 +15,11 @@ and with two safeguards:
   wheel's friction reversal at the margin set it off, and the scale collapsed to
   0 within half a second, leaving the robot 3 cm behind. A bounded rate turns
   such a spike into a short saturation instead;
+- it rises at most ``max_increase`` per second: a scale that jumps back
+  as soon as the peak falls runs into the voltage limit again at the next
+  bend, the more so on a robot whose friction the model underrates (its
+  peak comes late); rising as slowly as it may fall, it settles below the
+  limit instead of cycling into it;
 - far from the reference point the path waits, ``s <= 1 / (1 + (gap/e0)²)``
   (``gap = |p - p_d|``): a robot left behind is waited for, not chased.
 
@@ -38,22 +43,28 @@ class PathSpeed:
         [1/s] > 0: fastest fall of the scale.
     error_scale : float
         [m] > 0: ``e0`` of the wait-for-the-robot factor.
+    max_increase : float
+        [1/s] > 0: fastest rise of the scale (inf = only the lag's).
     """
 
-    def __init__(self, margin_v, time_constant, max_decrease, error_scale):
-        self.configure(margin_v, time_constant, max_decrease, error_scale)
+    def __init__(self, margin_v, time_constant, max_decrease, error_scale,
+                 max_increase=math.inf):
+        self.configure(margin_v, time_constant, max_decrease, error_scale, max_increase)
         self.reset()
 
-    def configure(self, margin_v, time_constant, max_decrease, error_scale):
+    def configure(self, margin_v, time_constant, max_decrease, error_scale,
+                  max_increase=math.inf):
         """Apply new settings (the parameters of the class); keep the scale."""
         self.margin_v = float(margin_v)
         self.time_constant = float(time_constant)
         self.max_decrease = float(max_decrease)
         self.error_scale = float(error_scale)
+        self.max_increase = float(max_increase)
 
     def reset(self):
-        """Back to full speed."""
+        """Back to full speed (a path: from standstill, rising at ``max_increase``)."""
         self.value = 1.0
+        self.fresh = True
 
     def update(self, path, peak, s_u, s_w, gap, dt):
         """Advance over ``dt`` [s] and return the scale to publish.
@@ -70,6 +81,10 @@ class PathSpeed:
             ``|p - p_d|`` [m].
         dt : float
         """
+        if self.fresh:
+            self.fresh = False
+            if path and math.isfinite(self.max_increase):
+                self.value = 0.0  # a path starts from rest: at full speed it asks 24 V at once
         s = self.value
         if path:
             target = min(1.0, s * self.margin_v / peak) if peak > 0.0 else 1.0
@@ -82,6 +97,8 @@ class PathSpeed:
         tau = self.time_constant
         k = min(1.0, dt / tau) if tau > 0.0 else 1.0
         step = max(k * (target - s), -self.max_decrease * dt)
+        if path:  # outside path following the scale only reports the limits' factor
+            step = min(step, self.max_increase * dt)
         self.value = min(1.0, max(0.0, s + step))
         return self.value
 
