@@ -87,7 +87,8 @@ class PathSpeed:
                 self.value = 0.0  # a path starts from rest: at full speed it asks 24 V at once
         s = self.value
         if path:
-            target = min(1.0, s * self.margin_v / peak) if peak > 0.0 else 1.0
+            # The peak scales with s: from rest (s = 0) it is judged as at 0.1 of the speed.
+            target = min(1.0, max(s, 0.1) * self.margin_v / peak) if peak > 0.0 else 1.0
             if s_w < 1.0:
                 target = min(target, s * s_w)
             ratio = gap / self.error_scale
