@@ -74,6 +74,7 @@ class HardwareNode(SampleLoop, OutputWrites, EstopAndDiagnostics, LifecycleNode)
 
     def __init__(self, **kwargs):
         super().__init__("hardware_node", **kwargs)
+        from geometry_msgs.msg import PoseStamped
         from nav_msgs.msg import Odometry
 
         from omni_polar_msgs.msg import WheelState, WheelVoltages
@@ -114,8 +115,10 @@ class HardwareNode(SampleLoop, OutputWrites, EstopAndDiagnostics, LifecycleNode)
         self._WheelState = WheelState
         self._WheelVoltages = WheelVoltages
         self._Odometry = Odometry
+        self._PoseStamped = PoseStamped
         self.pub_state = self.create_publisher(WheelState, "wheel_states", qos_profile_sensor_data)
         self.pub_pose = None
+        self._mocap = self._pub_mocap = None  # sim.mocap: its captures and mocap/pose
         # Best-effort on the sample path (publishers stay reliable, so echo and bags match):
         # a late retransmission would answer an old reading anyway, and the reliable
         # protocol's acknowledgements are traffic on the path (docs/architecture.md).
@@ -168,6 +171,7 @@ class HardwareNode(SampleLoop, OutputWrites, EstopAndDiagnostics, LifecycleNode)
         self._log = open(path, "a", buffering=1) if path else None  # noqa: SIM115
         if self.cfg.backend is BackendKind.SIM and self.pub_pose is None:
             self.pub_pose = self.create_publisher(self._Odometry, "sim/true_pose", 10)
+        self._configure_mocap()
         self._fault_text = ""
         return OK if self._write_zero() else FAILURE
 

@@ -17,6 +17,7 @@ from omni_polar_control.core.sampling import SyncMode
 from omni_polar_control.nodes import wire
 from omni_polar_control.nodes.conversions import Answer, WheelSample
 from omni_polar_control.nodes.conversions_fields import ns_to_fields, stamp_to_seconds
+from omni_polar_control.sim.mocap import MocapFeed
 from omni_polar_hw import hw_messages
 from omni_polar_hw.backends.base import BackendError
 from omni_polar_hw.encoders import EncoderFault
@@ -112,6 +113,25 @@ class SampleLoop:
                 vel = None if vel is None else tuple(float(v) for v in vel)
                 self.later(lambda: self.pub_pose.publish(hw_messages.fill_true_pose(
                     self._Odometry(), stamp, pose, vel, self._odom_frame, self._frame)))
+                if self._mocap is not None:  # its captures of the truth, when due
+                    self._mocap.add_truth(stamp_ns * 1e-9, pose)
+                    self.later(lambda: self._publish_mocap(stamp_ns * 1e-9))
+
+    def _configure_mocap(self):
+        """Start the emulated motion capture if the configuration has it (sim backend)."""
+        self._mocap = None
+        if self.cfg.mocap is None:
+            return
+        self._mocap = MocapFeed(self.cfg.mocap)
+        if self._pub_mocap is None:
+            self._pub_mocap = self.create_publisher(self._PoseStamped, "mocap/pose", 10)
+
+    def _publish_mocap(self, now_s):
+        """Publish the emulated captures due by ``now_s`` [s], oldest first."""
+        for stamp_s, position, quaternion in self._mocap.due(now_s):
+            self._pub_mocap.publish(hw_messages.fill_mocap_pose(
+                self._PoseStamped(), round(stamp_s * 1e9), self.cfg.mocap_frame, position,
+                quaternion))
 
     def _publish_state(self, msg):
         self._last_state = msg
@@ -123,6 +143,8 @@ class SampleLoop:
             return
         try:
             self.backend.idle(self._next_read())
+            if self._mocap is not None:  # off the sample's path: captures due meanwhile
+                self._publish_mocap(self._clock_now.ns() * 1e-9 + self._stamp_offset_ns * 1e-9)
         except BackendError as e:
             self._stats.counts["backend_errors"] += 1
             self._fault(Fault.BACKEND, f"backend error: {e}")

@@ -158,6 +158,35 @@ def fill_true_pose(msg, stamp, pose, velocity=None, frame_id="odom", child_frame
     return msg
 
 
+def fill_mocap_pose(msg, stamp_ns, frame_id, position, quaternion):
+    """Fill a ``geometry_msgs/PoseStamped`` with one emulated motion-capture sample.
+
+    Parameters
+    ----------
+    msg : geometry_msgs.msg.PoseStamped
+        Message to fill (modified in place).
+    stamp_ns : int
+        Capture instant [ns] (the stamps' clock).
+    frame_id : str
+        The motion-capture world frame.
+    position : sequence of 3 float
+        ``(x, y, z)`` of the marker set [m].
+    quaternion : sequence of 4 float
+        ``(x, y, z, w)`` of the marker set.
+
+    Returns
+    -------
+    geometry_msgs.msg.PoseStamped
+        ``msg``.
+    """
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    msg.header.frame_id = frame_id
+    p, q = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z = (float(v) for v in position)
+    q.x, q.y, q.z, q.w = (float(v) for v in quaternion)
+    return msg
+
+
 def diagnostic_status(state, cfg, stats, estopped, gate, fault_text, backend, tracker=None):
     """Condense the hardware node's state into one diagnostic status.
 

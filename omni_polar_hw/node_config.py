@@ -28,6 +28,7 @@ from omni_polar_control.plants.base import PlantKind
 from omni_polar_control.plants.factory import parse_plant_kind
 from omni_polar_control.plants.motor import MotorParams
 from omni_polar_control.plants.platform import PlatformParams
+from omni_polar_control.sim.mocap import MocapOptions
 from omni_polar_hw.backends.hctl2032 import Hctl2032Wiring
 from omni_polar_hw.backends.pio import PioConfig
 from omni_polar_hw.backends.pio_da import PioDaWiring
@@ -127,6 +128,30 @@ class NodeConfig:
     sim: SimConfig
     sync: SyncMode = SyncMode.SAMPLE_TRIGGERED
     realtime: dict = field(default_factory=dict)
+    mocap: MocapOptions | None = None  # the sim backend's emulated motion capture, if on
+    mocap_frame: str = "world"
+
+
+def _mocap_options(v):
+    """Return the `MocapOptions` of the ``sim.mocap.*`` values, None when it is off."""
+    if not v["sim.mocap.enabled"]:
+        return None
+    start, end = (float(x) for x in v["sim.mocap.dropout_window_s"])
+    if end < start:
+        raise ParameterError("sim.mocap.dropout_window_s", [start, end], "end must be >= start")
+    at = float(v["sim.mocap.outlier_at_s"])
+    return MocapOptions(
+        rate_hz=float(v["sim.mocap.rate_hz"]), latency_s=float(v["sim.mocap.latency_s"]),
+        position_noise_m=float(v["sim.mocap.noise_m"]),
+        heading_noise_rad=float(v["sim.mocap.noise_rad"]),
+        dropouts=((start, end),) if end > start else (),
+        dropout_probability=float(v["sim.mocap.dropout_rate"]),
+        outlier_probability=float(v["sim.mocap.outlier_rate"]),
+        outlier_times=(at,) if at > 0.0 else (), outlier_m=float(v["sim.mocap.outlier_m"]),
+        world_from_odom=_vec3("sim.mocap.world_offset", v["sim.mocap.world_offset"]),
+        marker_offset=_vec3("sim.mocap.marker_offset", v["sim.mocap.marker_offset"]),
+        marker_height_m=float(v["sim.mocap.marker_height_m"]),
+        seed=int(v["sim.seed"]) + 1)  # its own stream: the plant's noise is not changed
 
 
 def build(values):
@@ -198,9 +223,12 @@ def build(values):
         stamp_tolerance_s=float(v["stamp_tolerance_s"]),
         slew_rate=float(v["slew_rate_v_per_s"]),
         frozen_voltage=float(v["frozen_voltage_v"]), frozen_cycles=int(v["frozen_cycles"]))
-    return NodeConfig(BackendKind.parse(v["backend"]), float(v["rate_hz"]), safety, enc,
+    kind = BackendKind.parse(v["backend"])
+    return NodeConfig(kind, float(v["rate_hz"]), safety, enc,
                       OutputStage(maps), pio, ser, sim, sync=SyncMode.parse(v["sync"]),
-                      realtime={n: v[n] for n in REALTIME_NAMES})
+                      realtime={n: v[n] for n in REALTIME_NAMES},
+                      mocap=_mocap_options(v) if kind is BackendKind.SIM else None,
+                      mocap_frame=str(v["sim.mocap.frame"]))
 
 
 def make_backend(cfg):

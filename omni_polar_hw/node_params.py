@@ -138,6 +138,32 @@ PARAMETERS = (
       "robot.* platform rows, or eq11 (the paper's Eq. 11 drives: sim.alpha, beta, f, "
       "schedule, coulomb_friction, slip, accel_noise, which only it reads)", "-",
       read_only=True, choices=tuple(k.value for k in PlantKind), when=SIM),
+    # Emulated motion capture of the plant's truth (omni_polar_control.sim.mocap).
+    P("sim.mocap.enabled", False, "publish mocap/pose (geometry_msgs/PoseStamped): the "
+      "plant's true pose as a motion-capture system sees it", "-", when=SIM),
+    P("sim.mocap.frame", "world", "frame of mocap/pose", "-", when=SIM),
+    P("sim.mocap.rate_hz", 120.0, "captures per second", "Hz", 1.0, 1000.0, when=SIM),
+    P("sim.mocap.latency_s", 0.02, "publication after capture (the stamp is the capture "
+      "instant; sent at the first loop cycle that late or later)", "s", 0.0, 0.5, when=SIM),
+    P("sim.mocap.noise_m", 0.0005, "1-sigma position noise per axis", "m", 0.0, 1.0,
+      when=SIM),
+    P("sim.mocap.noise_rad", 0.002, "1-sigma heading noise", "rad", 0.0, 1.0, when=SIM),
+    P("sim.mocap.dropout_rate", 0.0, "chance that a capture is lost", "-", 0.0, 1.0,
+      when=SIM),
+    P("sim.mocap.dropout_window_s", [0.0, 0.0], "start, end of a window without captures, "
+      "after the first capture (equal: none)", "s", 0.0, 1e6, length=2, when=SIM),
+    P("sim.mocap.outlier_rate", 0.0, "chance that a capture is displaced by outlier_m", "-",
+      0.0, 1.0, when=SIM),
+    P("sim.mocap.outlier_at_s", 0.0, "one capture this long after the first is displaced by "
+      "outlier_m (0: none)", "s", 0.0, 1e6, when=SIM),
+    P("sim.mocap.outlier_m", 0.5, "displacement of an outlier, in a random direction", "m",
+      0.0, 100.0, when=SIM),
+    P("sim.mocap.world_offset", [0.0, 0.0, 0.0], "pose (x, y, yaw) of odom in the mocap "
+      "world: what the fusion's alignment finds", "m, m, rad", -1e4, 1e4, length=3, when=SIM),
+    P("sim.mocap.marker_offset", [0.0, 0.0, 0.0], "pose (x, y, yaw) of the marker set in "
+      "base_link", "m, m, rad", -10.0, 10.0, length=3, when=SIM),
+    P("sim.mocap.marker_height_m", 0.3, "height of the marker set above the floor", "m",
+      0.0, 10.0, when=SIM),
 ) + ROBOT + REALTIME
 DEFAULTS = {p.name: p.default for p in PARAMETERS}
 #: The selector rows, in the order they are read: each decides which rows follow.

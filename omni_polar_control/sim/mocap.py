@@ -127,3 +127,73 @@ class MocapEmulator:
         if out:
             self._queue = [s for s in self._queue if s[0] > now]
         return [s[1:] for s in sorted(out)]
+
+
+#: A gap between two truth samples longer than this [s] (a stalled process) is not
+#: filled with interpolated captures: the capture grid starts again at the new sample.
+MAX_GAP_S = 0.25
+
+
+class MocapFeed:
+    """A capture clock of its own over a truth known only at the caller's instants.
+
+    The hardware loop knows the plant's true pose at each read (100 Hz); the
+    emulated system captures at ``rate_hz`` on a grid of its own, starting at
+    the first truth sample. Each capture instant between two truth samples
+    gets the pose interpolated between them (the plant is smooth over a
+    period). Dropout windows and outlier times of the options count from the
+    first capture (not from the clock's epoch), so parameters can name them.
+
+    Parameters
+    ----------
+    options : MocapOptions
+        ``dropouts`` and ``outlier_times`` relative to the first capture [s].
+    """
+
+    def __init__(self, options=None):
+        self.options = options or MocapOptions()
+        self.emulator = None
+        self._last = None       # (t, pose) of the previous truth sample
+        self._next = None       # the next capture instant [s]
+        self._k = 0             # captures on the current grid
+
+    def add_truth(self, t, pose):
+        """Capture every grid instant in (previous truth, ``t``]; ``pose`` is at ``t`` [s].
+
+        Parameters
+        ----------
+        t : float
+            Instant of the truth sample [s] (the stamps' clock); earlier or equal
+            ones than the previous are ignored.
+        pose : sequence of 3 float
+            True ``(x, y, theta)`` of ``base_link`` in ``odom`` [m, m, rad].
+        """
+        t, pose = float(t), tuple(float(v) for v in pose)
+        if self.emulator is None:
+            o = self.options
+            self.emulator = MocapEmulator(dataclasses.replace(
+                o, dropouts=tuple((t + a, t + b) for a, b in o.dropouts),
+                outlier_times=tuple(t + x for x in o.outlier_times)))
+            self._start_grid(t)
+        elif t <= self._last[0]:
+            return
+        elif t - self._last[0] > MAX_GAP_S:
+            self._start_grid(t)
+        while self._next <= t:
+            if self._last is None or self._next >= t:
+                at = pose
+            else:
+                t0, p0 = self._last
+                at = se2.interpolate(p0, pose, (self._next - t0) / (t - t0))
+                at = (at[0], at[1], p0[2] + se2.wrap(at[2] - p0[2]))  # theta stays unwrapped
+            self.emulator.capture(self._next, at)
+            self._k += 1
+            self._next = self._grid_t0 + self._k / self.options.rate_hz
+        self._last = (t, pose)
+
+    def _start_grid(self, t):
+        self._grid_t0, self._k, self._next = t, 0, t
+
+    def due(self, now):
+        """Return the samples due by ``now`` [s]: ``(stamp, position, quaternion)``."""
+        return [] if self.emulator is None else self.emulator.due(now)
