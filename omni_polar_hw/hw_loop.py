@@ -120,7 +120,7 @@ class SampleLoop:
     def _configure_mocap(self):
         """Start the emulated motion capture if the configuration has it (sim backend)."""
         self._mocap = None
-        if self.cfg.mocap is None:
+        if not self.cfg.mocap_enabled:
             return
         self._mocap = MocapFeed(self.cfg.mocap)
         if self._pub_mocap is None:

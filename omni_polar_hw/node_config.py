@@ -128,23 +128,20 @@ class NodeConfig:
     sim: SimConfig
     sync: SyncMode = SyncMode.SAMPLE_TRIGGERED
     realtime: dict = field(default_factory=dict)
-    mocap: MocapOptions | None = None  # the sim backend's emulated motion capture, if on
+    mocap: MocapOptions | None = None  # the sim backend's emulated motion capture
+    mocap_enabled: bool = False
     mocap_frame: str = "world"
 
 
 def _mocap_options(v):
-    """Return the `MocapOptions` of the ``sim.mocap.*`` values, None when it is off."""
-    if not v["sim.mocap.enabled"]:
-        return None
-    start, end = (float(x) for x in v["sim.mocap.dropout_window_s"])
-    if end < start:
-        raise ParameterError("sim.mocap.dropout_window_s", [start, end], "end must be >= start")
+    """Return the `MocapOptions` of the ``sim.mocap.*`` values."""
+    start, length = (float(x) for x in v["sim.mocap.dropout_s"])
     at = float(v["sim.mocap.outlier_at_s"])
     return MocapOptions(
         rate_hz=float(v["sim.mocap.rate_hz"]), latency_s=float(v["sim.mocap.latency_s"]),
         position_noise_m=float(v["sim.mocap.noise_m"]),
         heading_noise_rad=float(v["sim.mocap.noise_rad"]),
-        dropouts=((start, end),) if end > start else (),
+        dropouts=((start, start + length),) if length > 0.0 else (),
         dropout_probability=float(v["sim.mocap.dropout_rate"]),
         outlier_probability=float(v["sim.mocap.outlier_rate"]),
         outlier_times=(at,) if at > 0.0 else (), outlier_m=float(v["sim.mocap.outlier_m"]),
@@ -228,6 +225,7 @@ def build(values):
                       OutputStage(maps), pio, ser, sim, sync=SyncMode.parse(v["sync"]),
                       realtime={n: v[n] for n in REALTIME_NAMES},
                       mocap=_mocap_options(v) if kind is BackendKind.SIM else None,
+                      mocap_enabled=kind is BackendKind.SIM and bool(v["sim.mocap.enabled"]),
                       mocap_frame=str(v["sim.mocap.frame"]))
 
 

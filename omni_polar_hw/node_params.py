@@ -150,8 +150,8 @@ PARAMETERS = (
     P("sim.mocap.noise_rad", 0.002, "1-sigma heading noise", "rad", 0.0, 1.0, when=SIM),
     P("sim.mocap.dropout_rate", 0.0, "chance that a capture is lost", "-", 0.0, 1.0,
       when=SIM),
-    P("sim.mocap.dropout_window_s", [0.0, 0.0], "start, end of a window without captures, "
-      "after the first capture (equal: none)", "s", 0.0, 1e6, length=2, when=SIM),
+    P("sim.mocap.dropout_s", [0.0, 0.0], "start (after the first capture) and length of a "
+      "window without captures (length 0: none)", "s", 0.0, 1e6, length=2, when=SIM),
     P("sim.mocap.outlier_rate", 0.0, "chance that a capture is displaced by outlier_m", "-",
       0.0, 1.0, when=SIM),
     P("sim.mocap.outlier_at_s", 0.0, "one capture this long after the first is displaced by "

@@ -106,13 +106,12 @@ def test_the_hardware_node_table_builds_it_for_the_sim_backend_only():
     from omni_polar_hw.node_config import build
 
     on = {"sim.mocap.enabled": True, "sim.mocap.world_offset": [0.5, -0.3, 0.3],
-          "sim.mocap.outlier_at_s": 2.0, "sim.mocap.dropout_window_s": [1.0, 1.5]}
+          "sim.mocap.outlier_at_s": 2.0, "sim.mocap.dropout_s": [1.0, 0.5]}
     cfg = build(on)
     assert cfg.mocap.world_from_odom == (0.5, -0.3, 0.3) and cfg.mocap_frame == "world"
     assert cfg.mocap.outlier_times == (2.0,) and cfg.mocap.dropouts == ((1.0, 1.5),)
     assert cfg.mocap.rate_hz == 120.0 and cfg.mocap.latency_s == 0.02
-    assert build({}).mocap is None
-    with pytest.raises(ParameterError, match="sim.mocap.dropout_window_s"):
-        build({**on, "sim.mocap.dropout_window_s": [2.0, 1.0]})
+    assert cfg.mocap_enabled and not build({}).mocap_enabled
+    assert build({"backend": "serial"}).mocap is None
     with pytest.raises(ParameterError, match="sim.mocap.enabled"):
         build({"backend": "serial", "sim.mocap.enabled": True})

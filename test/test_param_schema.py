@@ -34,7 +34,8 @@ FIXED = {"controller", "rate_hz", "sync", "frame_id", "base_frame", "odom_frame"
 # Values a perturbation of a free string row takes (valid for the row, unlike the default).
 STRINGS = {"sim.schedule": "0 1 0.5 0.5", "write_log_path": "writes.log",
            "pio.device": "/dev/null", "pio.dio_pci_slot": "0000:03:01.0",
-           "pio.da_pci_slot": "0000:03:02.0", "serial.port": "/dev/ttyUSB0"}
+           "pio.da_pci_slot": "0000:03:02.0", "serial.port": "/dev/ttyUSB0",
+           "sim.mocap.frame": "mocap"}
 # ... and of rows whose valid values depend on another row's.
 OTHER = {"pio.dio.wheels": [1, 0, 0, 1, 1, 0], "pio.da.channels": [2, 1, 0],
          "pio.da.direction_bits": [2, 1, 0], "output.card_full_scale_v": 5.0,

@@ -155,7 +155,12 @@ def link_direct(hw, odometry, controller):
     if controller.sync is SyncMode.FREE_RUNNING:
         hw.state_sinks.append(controller.on_wheel_sample)
     hw.state_sinks.append(odometry.on_wheel_sample)
-    odometry.pose_sinks.append(controller.on_pose_sample)
+    if controller.pose_source == "fused":  # the fused pose only (none before the alignment)
+        if odometry.fusion is None:
+            raise RuntimeError("controller pose_source fused needs odometry fusion.enabled")
+        odometry.fusion.fused_sinks.append(controller.on_pose_sample)
+    else:
+        odometry.pose_sinks.append(controller.on_pose_sample)
     controller.command_sinks.append(hw.on_answer)
 
 

@@ -1,9 +1,11 @@
 """controller_node: runs one of the core's controllers, once per hardware sample.
 
 Inputs: ``polar_pose`` (z, and the ω and fault bits of the wheel state it
-came from; best effort, the newest only), ``wheel_states`` (ω and the fault
-bits again, for a pose that does not carry them; sensor-data QoS) and
-``reference``. Outputs: ``wheel_voltage_cmd`` and ``controller_state``.
+came from; best effort, the newest only; ``pose_source: fused``: the
+odometry node's ``fused/polar_pose``, the same with the motion-capture fused
+z), ``wheel_states`` (ω and the fault bits again, for a pose that does not
+carry them; sensor-data QoS) and ``reference``. Outputs: ``wheel_voltage_cmd``
+and ``controller_state``.
 
 Policy is the core's: `omni_polar_control.core.control.supervisor` (when to
 step, when to hold 0 V and why; ``sync``: ``sample_triggered`` steps once per
@@ -75,6 +77,7 @@ class ControllerNode(Node):
         self.config = built.control
         self.period = 1.0 / fixed["rate_hz"]
         self.frame, self.base_frame = fixed["frame_id"], fixed["base_frame"]
+        self.pose_source = built.pose_source  # odom: polar_pose; fused: fused/polar_pose
         ports = dict(period=self.period, sync=self.sync,
                      limits=InputLimits.from_values(self.values), command=self._command,
                      report=self._report, clock=self._clock_now.seconds,
@@ -98,8 +101,8 @@ class ControllerNode(Node):
         newest = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                             reliability=ReliabilityPolicy.BEST_EFFORT)
         # Raw: the pose's bytes are read by hand (wire), not through a message object.
-        self.sub_pose = self.create_subscription(PolarPose, "polar_pose", self.on_pose, newest,
-                                                 raw=True)
+        self.sub_pose = self.create_subscription(PolarPose, cp.POSE_TOPICS[self.pose_source],
+                                                 self.on_pose, newest, raw=True)
         self.sub_wheels = self.create_subscription(WheelState, "wheel_states", self.on_wheels,
                                                    qos_profile_sensor_data)
         # The reference stays reliable and ten deep: best-effort and one deep, a CI run saw

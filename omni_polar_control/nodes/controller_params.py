@@ -46,6 +46,10 @@ def _read_by(*kinds):
     return (("controller", tuple(getattr(k, "value", k) for k in kinds)),)
 
 
+#: ``pose_source`` -> the topic of the pose the law steps on (the odometry node's).
+POSE_TOPICS = {"odom": "polar_pose", "fused": "fused/polar_pose"}
+POSE_SOURCES = tuple(POSE_TOPICS)
+
 FIXED = (
     Param("controller", ControllerKind.PLATFORM.value,
           "control law; excite: the identification signal on a weak hold (excite.*, "
@@ -66,6 +70,10 @@ FIXED = (
           "(commands, state), as a clock that far ahead would", "s", -10.0, 10.0),
     Param("frame_id", "odom", "frame the pose and reference must be in", "-", read_only=True),
     Param("base_frame", "base_link", "frame of the wheel voltage commands", "-", read_only=True),
+    Param("pose_source", "odom", "pose the law steps on: odom (the wheel odometry's "
+          "polar_pose) or fused (motion capture fused by the odometry node, "
+          "fused/polar_pose: none until aligned, so 0 V until then)", "-", read_only=True,
+          choices=POSE_SOURCES),
 ) + robot_description.ROBOT + realtime.REALTIME
 
 #: Gain row -> the `ControllerConfig` field it sets (same name otherwise).
@@ -176,6 +184,8 @@ class ControllerNodeConfig:
     rate_hz, input_timeout_s, stamp_tolerance_s, stamp_offset_s : float
         [Hz], [s], [s], [s].
     frame_id, base_frame : str
+    pose_source : str
+        ``odom`` or ``fused`` (`POSE_TOPICS`).
     control : ControllerConfig
         The law's (its ``platform`` set for ``ControllerKind.PLATFORM``).
     excite : excitation.ExcitationConfig or None
@@ -194,6 +204,7 @@ class ControllerNodeConfig:
     base_frame: str
     control: ControllerConfig
     excite: object = None
+    pose_source: str = "odom"
 
 
 def law_config(base, kind, values, sync, model=None):
@@ -240,4 +251,5 @@ def build(values):
         input_timeout_s=float(v["input_timeout_s"]),
         stamp_tolerance_s=float(v["stamp_tolerance_s"]),
         stamp_offset_s=float(v["stamp_offset_s"]), frame_id=v["frame_id"],
-        base_frame=v["base_frame"], control=control, excite=ex)
+        base_frame=v["base_frame"], control=control, excite=ex,
+        pose_source=v["pose_source"])

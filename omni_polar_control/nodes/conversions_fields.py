@@ -106,3 +106,10 @@ def yaw_to_quaternion(yaw):
 def quaternion_to_yaw(q):
     """Return the yaw [rad] in (-pi, pi] of a ``geometry_msgs/Quaternion``."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def pose_stamped_fields(msg):
+    """``geometry_msgs/PoseStamped`` → ``(stamp [s], frame_id, (x, y, z), (qx, qy, qz, qw))``."""
+    p, q = msg.pose.position, msg.pose.orientation
+    return (stamp_to_seconds(msg.header.stamp), msg.header.frame_id, (p.x, p.y, p.z),
+            (q.x, q.y, q.z, q.w))

@@ -13,6 +13,10 @@ A wheel state with non-finite values, or stamped earlier than the previous
 one, is dropped and counted (no pose is published for it, so the controller
 sees its input go stale and commands 0 V).
 
+With ``fusion.enabled`` it also fuses ``mocap/pose`` (motion capture) and
+publishes ``odometry/fused`` (``map``) and the TF ``map -> odom``
+(`omni_polar_control.nodes.fusion`); ``odom`` is unchanged by it.
+
 With ``publish_tf`` (default) the same pose is broadcast as the TF
 ``odom -> base_link`` (REP-105) through ``tf2_ros.TransformBroadcaster``.
 tf2_ros ships with a system ROS 2 (the robot PC) but not with the PyPI
@@ -33,6 +37,7 @@ from omni_polar_control.core.odometry import DeadReckoning
 from omni_polar_control.core.params import robot_description
 from omni_polar_control.nodes import conversions as conv
 from omni_polar_control.nodes import realtime, wire
+from omni_polar_control.nodes.fusion import FUSION, FusionLink
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_msgs.msg import PolarPose, WheelState
@@ -51,7 +56,7 @@ PARAMS = (
     Param("base_frame", "base_link", "child frame of odom (REP-105)", "-", read_only=True),
     Param("publish_tf", True, "broadcast odom -> base_link on /tf (needs tf2_ros)", "-",
           read_only=True),
-) + robot_description.ROBOT + realtime.REALTIME  # ROBOT: geometry, encoder covariance
+) + FUSION + robot_description.ROBOT + realtime.REALTIME  # ROBOT: geometry, encoder cov.
 
 
 def make_broadcaster(node):
@@ -100,6 +105,9 @@ class OdometryNode(Node):
         self.create_subscription(PoseWithCovarianceStamped, "pose_correction",
                                  self.on_correction, 10)
         self.create_service(SetPose, "~/set_pose", self.on_set_pose)
+        # Motion capture (nodes/fusion.py): odometry/fused and map -> odom, odom unchanged.
+        self.fusion = (FusionLink(self, self.tf, self.odom_frame, self.base_frame)
+                       if p["fusion.enabled"] else None)
         self.create_timer(1.0, self.publish_diagnostics)
 
     def on_wheels(self, msg):
@@ -128,6 +136,8 @@ class OdometryNode(Node):
         # Its bytes packed here (wire): the message object would cost more than the law.
         self.pose_pub.publish(wire.pose_bytes(sample.stamp, self.odom_frame, sample.cycle, z,
                                               rates, pose[:2], sample.velocity, sample.faults))
+        if self.fusion is not None:  # the fused pose, for a controller on pose_source fused
+            self.fusion.on_pose(sample, pose, z, rates, self.odo.polar_origin, self.odom_frame)
         self.later(lambda: self._publish_odom(t, pose))
 
     def _publish_odom(self, t, pose):
@@ -141,6 +151,8 @@ class OdometryNode(Node):
                                                   self.base_frame))
         if self.tf is not None:
             self.tf.sendTransform(conv.transform_msg(t, pose, self.odom_frame, self.base_frame))
+        if self.fusion is not None:
+            self.fusion.on_odometry(t, self.odo.twist_body)
 
     def on_correction(self, msg):
         """Fuse an external pose (Kalman rule of `DeadReckoning.correct`)."""
@@ -181,6 +193,12 @@ class OdometryNode(Node):
         st.message = "ok" if self.dropped == 0 else f"{self.dropped} inputs dropped"
         st.values = [KeyValue(key="dropped_inputs", value=str(self.dropped)),
                      KeyValue(key="corrections", value=str(self.corrections))]
+        if self.fusion is not None:  # the motion capture's counts, outliers among them
+            st.values += [KeyValue(key=k, value=v)
+                          for k, v in self.fusion.diagnostic_values().items()]
+            if st.level == DiagnosticStatus.OK and self.fusion.level_warn():
+                st.level = DiagnosticStatus.WARN
+                st.message = "mocap: aligning (the robot must stand still)"
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)
