@@ -238,6 +238,7 @@ def test_the_moved_sections_are_where_the_readme_points():
     for page, heading in (("docs/realtime.md", "## Real-time scheduling"),
                           ("docs/operations.md", "## Monitoring from a laptop"),
                           ("docs/operations.md", "## Two robots"),
+                          ("docs/operations.md", "## Ground truth with motion capture"),
                           ("docs/contributing.md", "## Where to put a change")):
         assert page in readme, page
         assert heading in (REPO / page).read_text(encoding="utf-8"), (page, heading)
