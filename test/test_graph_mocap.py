@@ -27,6 +27,7 @@ from test_hw_node import Commander
 from omni_polar_control.core.fusion import se2
 from omni_polar_control.core.kinematics import Geometry
 from omni_polar_control.nodes.conversions_fields import quaternion_to_yaw
+from omni_polar_msgs.msg import PolarPose
 from rosproc import REPO, Listener, executable, start, stop, wait_for
 
 pytestmark = pytest.mark.graph
@@ -68,6 +69,7 @@ def test_fused_pose_follows_the_truth_and_the_outlier_is_refused(tmp_path):
     path = f"{fake.parent}:{REPO}:{os.environ.get('PYTHONPATH', '')}"
     lis = Listener(DOMAIN, {"odometry/fused": Odometry, "sim/true_pose": Odometry,
                             "odom": Odometry, "tf_test": TransformStamped,
+                            "polar_pose": PolarPose, "fused/polar_pose": PolarPose,
                             "/diagnostics": DiagnosticArray})
     odo = start([executable("odometry_node"), "--ros-args", "-p", "fusion.enabled:=true",
                  "-p", "fusion.alignment_samples:=40"],
@@ -123,5 +125,20 @@ def test_fused_pose_follows_the_truth_and_the_outlier_is_refused(tmp_path):
     # odom -> base_link is the odometry's own, continuous: the fusion never moves it.
     assert all(m.header.frame_id == "odom" for m in (m for _, m in lis.get("tf_test"))
                if m.child_frame_id == "base_link")
+    # fused/polar_pose (the controller's with pose_source fused): each raw pose's stamp,
+    # cycle and wheel state, with the fused pose in odom's coordinates, near the truth.
+    raw = {m.cycle: m for _, m in lis.get("polar_pose")}
+    fused_polar = [m for _, m in lis.get("fused/polar_pose") if m.cycle in raw]
+    assert len(fused_polar) > 200, len(fused_polar)
+    off = []
+    for m in fused_polar:
+        r = raw[m.cycle]
+        assert m.header.stamp == r.header.stamp and m.has_wheel_state
+        assert list(m.wheel_velocity) == list(r.wheel_velocity) and m.r_dot == r.r_dot
+        tr = truth.get(round(stamp(m), 6))
+        if tr is not None:  # the pole is odom's origin (polar_origin's default)
+            x, y = m.r * math.cos(m.phi), m.r * math.sin(m.phi)
+            off.append((math.hypot(x - tr[0], y - tr[1]), abs(se2.wrap(m.theta - tr[2]))))
+    assert len(off) > 200 and max(e for e, _ in off) < 0.003 and max(h for _, h in off) < 0.005
     d = diagnostics(lis)
     assert d["mocap_aligned"] == "True" and int(d["mocap_accepted"]) > 500, d
