@@ -239,3 +239,38 @@ def test_the_emulated_capture_through_the_source_finds_the_alignment_and_refuses
     tilted = (math.sin(0.2), 0.0, 0.0, math.cos(0.2))  # 0.4 rad of roll
     assert src.add(1.19, "world", (0.5, 0.0, 0.3), tilted) is SampleVerdict.TILTED
     assert src.add(1.19, "world", (0.5, 0.0, 0.9), (0, 0, 0, 1)) is SampleVerdict.OFF_FLOOR
+
+
+def test_a_given_alignment_starts_the_filter_at_the_first_odometry():
+    fusion = PoseFusion(FusionConfig(), WorldAlignment(given=WORLD_FROM_ODOM))
+    odom = (0.2, 0.1, 0.3)
+    fusion.add_odometry(0.01, odom)
+    assert fusion.aligned and close(fusion.fused(), se2.compose(WORLD_FROM_ODOM, odom), 1e-12)
+    # The world 4 mm off the given transform: the samples are taken, not gated, and the
+    # fused pose goes there (in steps of at most max_step_m).
+    seen = se2.compose((WORLD_FROM_ODOM[0] + 0.004, WORLD_FROM_ODOM[1], WORLD_FROM_ODOM[2]),
+                       odom)
+    verdicts = set()
+    for k in range(2, 200):
+        fusion.add_odometry(k * 0.01, odom)
+        verdicts.add(fusion.add_sample(k * 0.01 - 0.005, seen))
+    assert verdicts == {SampleVerdict.ACCEPTED}
+    assert math.hypot(fusion.fused()[0] - seen[0], fusion.fused()[1] - seen[1]) < 2e-4
+
+
+def test_a_jump_of_the_odometry_keeps_the_map_estimate_and_the_feed_accepted():
+    fusion = PoseFusion(FusionConfig(), WorldAlignment(count=5))
+    odom = (0.2, 0.1, 0.3)
+    seen = se2.compose(WORLD_FROM_ODOM, odom)
+    for k in range(1, 60):
+        fusion.add_odometry(k * 0.01, odom)
+        fusion.add_sample(k * 0.01 - 0.005, seen)
+    before = fusion.fused()
+    fusion.rebase((1.0, -2.0, 1.5))  # set_pose: odom says something else now
+    assert close(fusion.fused(), before, 1e-12)
+    assert fusion.add_sample(0.585, seen) is SampleVerdict.STALE  # of the old odometry
+    out = set()
+    for k in range(60, 120):
+        fusion.add_odometry(k * 0.01, (1.0, -2.0, 1.5))
+        out.add(fusion.add_sample(k * 0.01 - 0.005, seen))
+    assert out == {SampleVerdict.ACCEPTED} and close(fusion.fused(), seen, 1e-4)

@@ -15,7 +15,9 @@ sample once the alignment is known, and the fused pose of ``base_link`` in
 The alignment (``world -> odom``) is given (``fusion.alignment_given`` with
 ``fusion.world_from_odom``) or taken from the first ``fusion.alignment_samples``
 samples that agree within ``fusion.alignment_tolerance_m`` (the robot must
-stand still meanwhile; a move starts the count again).
+stand still meanwhile; a move starts the count again). ``~/set_pose`` and
+``pose_correction`` move ``odom``; the fusion keeps its estimate in ``map``
+(`PoseFusion.rebase`): ``map -> odom`` takes the jump, the fused pose does not.
 
 For the controller (``pose_source: fused``) the fused pose goes out, once
 aligned, as a second ``PolarPose`` on ``fused/polar_pose`` (and to

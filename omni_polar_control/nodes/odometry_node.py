@@ -165,6 +165,7 @@ class OdometryNode(Node):
         try:
             self.odo.correct(got[1], got[2], got[3], got[4])
             self.corrections += 1
+            self._rebase()
         except ValueError as exc:
             self.dropped += 1
             self.get_logger().warn(f"pose correction refused: {exc}")
@@ -179,10 +180,16 @@ class OdometryNode(Node):
         except ValueError as exc:
             response.success, response.message = False, str(exc)
             return response
+        self._rebase()
         response.success = True
         response.message = f"pose set to x={request.x} y={request.y} theta={request.theta}"
         self.get_logger().info(response.message)
         return response
+
+    def _rebase(self):
+        """Tell the fusion the odometry jumped (set or corrected): it keeps its pose in map."""
+        if self.fusion is not None:
+            self.fusion.fusion.rebase(tuple(self.odo.pose))
 
     def publish_diagnostics(self):
         """Publish counts of dropped inputs and corrections on /diagnostics."""

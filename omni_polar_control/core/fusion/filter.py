@@ -71,6 +71,8 @@ class FusionConfig:
         Apply each sample at its stamp (True), or as if it were captured at
         the newest odometry sample (False: what a filter without a history
         does; kept to measure what the compensation is worth).
+    given_sigma_m, given_sigma_rad : float
+        1-sigma uncertainty of a given alignment, the filter's start (> 0).
     """
 
     position_sigma_m: float = 0.0005
@@ -85,13 +87,16 @@ class FusionConfig:
     max_step_m: float = 0.0005
     max_step_rad: float = 0.001
     compensate_latency: bool = True
+    given_sigma_m: float = 0.01
+    given_sigma_rad: float = 0.01
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             if f.name == "compensate_latency":
                 continue
             positive = f.name in {"position_sigma_m", "heading_sigma_rad", "gate_chi2",
-                                  "history_s", "max_step_m", "max_step_rad"}
+                                  "history_s", "max_step_m", "max_step_rad", "given_sigma_m",
+                                  "given_sigma_rad"}
             require_range(f.name, getattr(self, f.name), 0.0, low_open=positive)
 
 
@@ -140,7 +145,37 @@ class PoseFusion:
         keep_from = float(t) - self.config.history_s
         while len(self._history) > 2 and self._history[1][0] <= keep_from:
             self._history.popleft()
+        if self._anchor is None and self.alignment.done:  # given: the start is the first pose
+            cfg = self.config
+            cov = np.diag([cfg.given_sigma_m ** 2, cfg.given_sigma_m ** 2,
+                           cfg.given_sigma_rad ** 2])
+            self._anchor = (float(t), pose, se2.compose(self.alignment.transform, pose), cov,
+                            m0, r0)
+            self._published = self.alignment.transform
         self._slew()
+
+    def rebase(self, pose):
+        """Take a jump of the odometry to ``pose`` at its newest instant (set from outside).
+
+        The estimate in ``map`` and the published fused pose stay where they
+        were; ``map -> odom`` takes the jump. The odometry kept before is
+        dropped, so a late sample of the old odometry is refused as stale.
+
+        Parameters
+        ----------
+        pose : sequence of 3 float
+            The odometry's new ``(x, y, theta)`` in ``odom`` [m, m, rad].
+        """
+        if not self._history:
+            return
+        pose = tuple(float(v) for v in pose)
+        t, old, m, r = self._history[-1]
+        self._history.clear()
+        self._history.append((t, pose, m, r))
+        if self._anchor is not None:
+            p_map, cov = self._carry(t, old, (old, m, r))
+            self._anchor = (t, pose, p_map, cov, m, r)
+            self._published = se2.compose(se2.compose(self._published, old), se2.inverse(pose))
 
     def _odometry_at(self, t):
         """Return ``(pose, metres, radians)`` of the odometry at ``t``, or None outside."""
