@@ -27,8 +27,9 @@ coordinates (`PoseFusion.fused_in_odom`: equal to the odometry at the
 alignment, departing from it only by the corrections), so the law's
 references stay in ``odom`` and sample-triggered stepping works as on the
 raw pose. That is on the sample path: `FusionLink.on_pose`, right after the
-raw pose is out (the filter's odometry step and the fused pose: some tens of
-us). ``odometry/fused`` and the TF are monitoring (`FusionLink.on_odometry`).
+raw pose is out (the filter's odometry step and the fused pose: about 7 us
+of Python, plus the second pose's publish), only with ``fusion.enabled``.
+``odometry/fused`` and the TF are monitoring (`FusionLink.on_odometry`).
 """
 
 import math
