@@ -142,3 +142,25 @@ def test_fused_pose_follows_the_truth_and_the_outlier_is_refused(tmp_path):
     assert len(off) > 200 and max(e for e, _ in off) < 0.003 and max(h for _, h in off) < 0.005
     d = diagnostics(lis)
     assert d["mocap_aligned"] == "True" and int(d["mocap_accepted"]) > 500, d
+
+
+def test_the_fusion_rows_build_the_source_and_a_given_alignment_needs_no_samples():
+    from omni_polar_control.core.errors import ParameterError
+    from omni_polar_control.core.fusion.mocap import SampleVerdict
+    from omni_polar_control.nodes.fusion import FUSION, make_fusion
+
+    values = {p.name: p.default for p in FUSION}
+    assert all(p.name.startswith("fusion.") and p.unit for p in FUSION)
+    source = make_fusion({**values, "fusion.alignment_given": True,
+                          "fusion.world_from_odom": list(OFFSET),
+                          "fusion.marker_offset": [0.1, 0.0, 0.0]})
+    source.fusion.add_odometry(1.0, (0.2, 0.0, 0.0))
+    assert source.fusion.aligned
+    source.fusion.add_odometry(1.01, (0.2, 0.0, 0.0))
+    marker = se2.compose(se2.compose(OFFSET, (0.2, 0.0, 0.0)), (0.1, 0.0, 0.0))
+    q = (0.0, 0.0, math.sin(marker[2] / 2), math.cos(marker[2] / 2))
+    assert source.add(1.005, "world", (marker[0], marker[1], 0.3), q) is SampleVerdict.ACCEPTED
+    assert source.add(1.006, "map", (marker[0], marker[1], 0.3), q) is \
+        SampleVerdict.WRONG_FRAME
+    with pytest.raises(ParameterError, match="alignment_samples"):
+        make_fusion({**values, "fusion.alignment_samples": 0})
