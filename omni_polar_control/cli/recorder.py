@@ -28,6 +28,8 @@ TOPICS = {
     "controller_state": "omni_polar_msgs/msg/ControllerState",
     "excitation": "omni_polar_msgs/msg/WheelVoltages",  # injected part (bringup --excite)
     "sim/true_pose": "nav_msgs/msg/Odometry",
+    "mocap/pose": "geometry_msgs/msg/PoseStamped",  # motion capture (or the sim's)
+    "odometry/fused": "nav_msgs/msg/Odometry",      # the odometry node's fusion.enabled
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 SENSOR_TOPICS = {"wheel_states"}
