@@ -131,6 +131,11 @@ class TrackingReference:
         """The `ThetaMode`."""
         return self._heading.mode
 
+    @property
+    def theta_d(self):
+        """The held heading [rad] (FIXED mode)."""
+        return self._heading.theta_d
+
     def sample(self, t):
         """Return the `ReferenceSample` at time ``t`` [s]."""
         phi = self.phi0 + self.omega * t
@@ -185,6 +190,11 @@ class PathFollowingReference:
     def theta_mode(self):
         """The `ThetaMode`."""
         return self._heading.mode
+
+    @property
+    def theta_d(self):
+        """The held heading [rad] (FIXED mode)."""
+        return self._heading.theta_d
 
     def reset(self, phi0=None):
         """Restart at ``phi0`` (default: the constructor's) with scale 1."""
