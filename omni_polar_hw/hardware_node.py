@@ -14,6 +14,7 @@ voltage, also through a missed sample (no answer within 1.5 periods,
 counted). ``free_running`` writes the latest command at each cycle, as before.
 Each ``wheel_states`` carries the read→write latency of the last answer
 written and the missed / stale counts; ``/diagnostics`` their summary.
+``joint_states`` and the latched ``estop_state`` are `omni_polar_hw.hw_services`'.
 The real-time options (`omni_polar_control.nodes.realtime`) are applied at
 the first configure; a refusal fails the configure with the reason.
 A latched fault (backend error,
@@ -164,6 +165,7 @@ class HardwareNode(SampleLoop, OutputWrites, EstopAndDiagnostics, LifecycleNode)
         if self._estopped:
             self.gate.estop()
         self.decoder = EncoderDecoder(self.cfg.encoder)
+        self.configure_joint_states()
         path = self.get_parameter("write_log_path").value
         self._log = open(path, "a", buffering=1) if path else None  # noqa: SIM115
         if self.cfg.backend is BackendKind.SIM and self.pub_pose is None:

@@ -9,6 +9,7 @@ and publish it, then the monitoring (kept back with ``defer_monitoring`` until
 the answer is written). `SampleLoop.on_command` / `on_answer` take a command and
 write it at once if it answers a recent reading. `SampleLoop._idle` is the
 backend's work between reads. Any error on these paths latches a fault: 0 V.
+Every k-th cycle hands ``joint_states`` to `later` too (`hw_services`).
 """
 
 import time
@@ -105,6 +106,8 @@ class SampleLoop:
             self.later(lambda: self._publish_state(message()), first=True)
         else:
             self._publish_state(message())
+        if self.joint_states_due(cycle):
+            self.later(lambda: self.publish_joint_states(stamp, reading, held))
         if self.pub_pose is not None:
             pose = self.backend.true_pose()
             if pose is not None:  # pose and twist of the read instant, published maybe later

@@ -68,6 +68,8 @@ PARAMETERS = (
     P("frozen_cycles", 50, "cycles of frozen counter at that |U| that make a fault; 0 = off",
       "-", 0, 100000),
     P("diagnostics_period_s", 1.0, "/diagnostics period", "s", 0.05, 60.0),
+    P("joint_states_rate_hz", 50.0, "joint_states rate (every k-th cycle, k = rate_hz / "
+      "this, rounded; at most every cycle); 0 = none", "Hz", 0.0, 2000.0),
     P("frame_id", "base_link", "frame of the wheel state header; child frame of sim/true_pose",
       "-"),
     P("odom_frame", "odom", "frame of sim/true_pose (REP-105 odom; sim backend)", "-",

@@ -23,15 +23,23 @@ node: geometry, drives), controller kind, preset and rate are read-only;
 ``controller: platform`` (`omni_polar_control.core.platform.law`) also has
 the ``platform.*`` parameters (`omni_polar_control.core.params.platform_params`)
 and takes its nominal body, wheels, drives and friction from ``robot.*``.
+
+``/diagnostics``: `omni_polar_control.core.control.health.ControllerHealth`
+(OK while the law drives, WARN naming the hold reason, ERROR on a law fault;
+rate, overruns, compute-time quantiles, the estimates and whether one is at
+its bound), every second and at once when the level or the hold changes.
 """
 
+import math
 import sys
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
+from omni_polar_control.core.control.health import MIN_GAP_S, PERIOD_S, ControllerHealth
 from omni_polar_control.core.control.supervisor import InputLimits, Supervisor
 from omni_polar_control.core.controllers import make_controller
 from omni_polar_control.core.errors import OmniPolarError
@@ -42,7 +50,7 @@ from omni_polar_control.core.reference.received import ReceivedReference
 from omni_polar_control.core.sampling import SyncMode
 from omni_polar_control.nodes import controller_params as cp
 from omni_polar_control.nodes import conversions as conv
-from omni_polar_control.nodes import realtime, wire
+from omni_polar_control.nodes import conversions_view, realtime, wire
 from omni_polar_control.nodes.ros_params import check_update, declare_all, given_values
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_msgs.msg import (
@@ -92,6 +100,10 @@ class ControllerNode(Node):
         self.command_sinks = []  # bringup --single-process: called with each conv.Answer
         self.cmd_pub = self.create_publisher(WheelVoltages, "wheel_voltage_cmd", 10)
         self.state_pub = self.create_publisher(ControllerState, "controller_state", 10)
+        self.health = ControllerHealth(fixed["rate_hz"])
+        self._diag_t = -math.inf  # when /diagnostics went out last [s]
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(PERIOD_S, self.publish_diagnostics)
         # Best-effort, as wheel_states: a retransmitted pose would be an old sample. One deep:
         # a node that fell behind (a stall, a starved core) steps on the newest pose next, not
         # on old ones whose commands the hardware would refuse as stale.
@@ -173,6 +185,17 @@ class ControllerNode(Node):
             rep.t, self.kind_name, self.preset.name.lower(), rep.status, rep.out, rep.compute_s,
             rep.overruns, rep.cycle, self.frame, hold_reason=rep.hold, pose=rep.pose,
             flags=rep.flags))
+        if self.health.record(rep) and self._clock_now.seconds() - self._diag_t >= MIN_GAP_S:
+            self.publish_diagnostics()  # a hold, a fault or the law back: say so now
+
+    def publish_diagnostics(self):
+        """Publish the controller's status on ``/diagnostics`` (`ControllerHealth`)."""
+        self._diag_t = now = self._clock_now.seconds()
+        fault = getattr(self.supervisor.controller, "last_fault", None) or ""
+        # /diagnostics is shared by every robot of the domain: the name says whose.
+        name = f"{self.get_fully_qualified_name().lstrip('/')}: controller"
+        self.diag_pub.publish(conversions_view.diagnostic_array(
+            now, [(name, self.kind_name, self.health.status(fault))]))
 
     def _injected(self, t, voltage, stamp, cycle):
         """Publish the excitation's injected part of the command answering ``cycle``."""

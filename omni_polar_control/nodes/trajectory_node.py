@@ -16,6 +16,9 @@ With ``start_ramp_s > 0`` the reference starts from rest at each start,
 restart and resume after a pause (`omni_polar_control.core.reference.start_ramp`): its own
 time accelerates over that many seconds, so the robot is never asked to
 outrun it. Each ramp costs ``start_ramp_s / 2`` of reference time.
+
+What it shows (``reference_path``, ``desired_pose``, ``travelled_path``,
+``/diagnostics``) is `omni_polar_control.nodes.trajectory_view`'s.
 """
 
 import math
@@ -39,7 +42,7 @@ from omni_polar_control.core.reference.start_ramp import StartRamp
 from omni_polar_control.core.reference.tick_phase import PhaseAction, TickPhase
 from omni_polar_control.core.reference.time_base import ReferenceTimeBase, RunState
 from omni_polar_control.nodes import conversions as conv
-from omni_polar_control.nodes import realtime
+from omni_polar_control.nodes import realtime, trajectory_view
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_control.sim.scenarios import SCENARIOS
@@ -85,7 +88,7 @@ PARAMS = (
           "after an e-stop: stay paused until ~/start, or resume by itself", "-",
           choices=("wait_for_start", "resume")),
     realtime.EXECUTOR,
-) + robot_description.ROBOT  # declared as in every node (config/platform.yaml is for all)
+) + trajectory_view.PARAMS + robot_description.ROBOT  # ROBOT: as in every node (platform.yaml)
 
 
 def build_reference(p):
@@ -121,7 +124,7 @@ def _build_unramped(p):
     return ref, f"r = {p['curve']}"
 
 
-class TrajectoryNode(Node):
+class TrajectoryNode(trajectory_view.ReferenceView, Node):
     """Reference publisher (see module doc)."""
 
     def __init__(self, **kwargs):
@@ -140,6 +143,7 @@ class TrajectoryNode(Node):
         self.create_service(Trigger, "~/restart", self.on_restart)
         self.add_on_set_parameters_callback(self.on_params)
         self.timer = self.create_timer(self.period, self._on_timer)
+        self.create_view()
 
     def _now(self):
         """Node time [s]: the clock the timer and the stamps count on."""
@@ -171,6 +175,7 @@ class TrajectoryNode(Node):
     def on_restart(self, _req, res):
         """Back to reference time 0 (the controller soft-starts from where it is)."""
         self.base.restart()
+        self.travelled.clear()
         res.success, res.message = True, f"restarted {self.base.name}"
         return res
 
@@ -194,6 +199,7 @@ class TrajectoryNode(Node):
         for key, value in _settings(new).items():
             setattr(self.base, key, value)
         self.base.switch(ref, name)
+        self.publish_reference_path()
         self.get_logger().info(f"reference switched to {name}")
         return result
 
@@ -211,6 +217,7 @@ class TrajectoryNode(Node):
         holds = msg.status == ControllerState.STATUS_HOLD_ZERO \
             and msg.hold_reason != ControllerState.HOLD_NONE
         self.base.on_state(pose, msg.speed_scale, holds, msg.hold_reason)
+        self.view_state(pose, msg.hold_reason if holds else 0)
 
     # ------------------------------------------------------------------- loop
     def _on_timer(self):
@@ -225,8 +232,10 @@ class TrajectoryNode(Node):
         self.phase.ticked(now)
         sample = self.base.tick(now)
         if sample is not None:
-            self.pub.publish(conv.reference_msg(now + self.params["stamp_offset_s"], sample,
-                                                self.base.name, self.params["frame_id"]))
+            t = now + self.params["stamp_offset_s"]
+            self.pub.publish(conv.reference_msg(t, sample, self.base.name,
+                                                self.params["frame_id"]))
+            self.publish_desired_pose(t, sample)
 
 
 def _settings(p):
