@@ -14,7 +14,7 @@ import sys
 
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 
@@ -29,8 +29,15 @@ TOPICS = {
     "excitation": "omni_polar_msgs/msg/WheelVoltages",  # injected part (bringup --excite)
     "sim/true_pose": "nav_msgs/msg/Odometry",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "reference_path": "nav_msgs/msg/Path",          # the reference's curve (transient-local)
+    "desired_pose": "geometry_msgs/msg/PoseStamped",
+    "travelled_path": "nav_msgs/msg/Path",
+    "joint_states": "sensor_msgs/msg/JointState",
+    "estop_state": "std_msgs/msg/Bool",             # latched e-stop (transient-local)
 }
 SENSOR_TOPICS = {"wheel_states"}
+#: Published transient-local: subscribed so, a recorder started later still gets them.
+LATCHED_TOPICS = {"reference_path", "estop_state"}
 
 
 def typestore_with_project_types():
@@ -69,6 +76,8 @@ class BagRecorder(Node):
             full = topic if topic.startswith("/") else f"{ns}/{topic}"
             conn = self.writer.add_connection(full, type_name, typestore=self.store)
             qos = qos_profile_sensor_data if topic in SENSOR_TOPICS else 10
+            if topic in LATCHED_TOPICS:
+                qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
             self.create_subscription(_ros_class(type_name), topic,
                                      lambda data, c=conn: self._write(c, data), qos, raw=True)
 

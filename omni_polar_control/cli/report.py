@@ -60,10 +60,11 @@ def read_bag(path, namespace=""):
     out = {t: [] for t in TOPICS}
     with Reader(pathlib.Path(path)) as reader:
         conns = [c for c in reader.connections if c.topic in wanted]
-        for conn, _t_ns, raw in reader.messages(connections=conns):
+        for conn, t_ns, raw in reader.messages(connections=conns):
             msg = store.deserialize_cdr(raw, conn.msgtype)
-            stamp = msg.header.stamp
-            out[wanted[conn.topic]].append((stamp.sec + stamp.nanosec * 1e-9, msg))
+            header = getattr(msg, "header", None)  # none: the bag's receive time (estop_state)
+            t = t_ns * 1e-9 if header is None else header.stamp.sec + header.stamp.nanosec * 1e-9
+            out[wanted[conn.topic]].append((t, msg))
     for series in out.values():
         series.sort(key=lambda item: item[0])
     return out
