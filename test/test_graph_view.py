@@ -6,7 +6,7 @@ computes it), ``desired_pose`` and ``travelled_path``; the controller's and the
 trajectory's statuses on ``/diagnostics``; ``joint_states`` equal to the wheel states
 of the same readings; after an e-stop the latched ``estop_state`` seen by a late
 subscriber and the controller's status naming the hold within 1.5 s of its first held
-cycle (both by the messages' own stamps).
+cycle (both by the messages' own stamps); a new scenario republishes ``reference_path``.
 """
 
 import math
@@ -17,11 +17,15 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
+from omni_polar_control.core.reference.path_points import reference_points
+from omni_polar_control.nodes.conversions_fields import quaternion_to_yaw
 from omni_polar_control.sim.scenarios import SCENARIOS
 from omni_polar_msgs.msg import ControllerState, WheelState
 from rosproc import Listener, executable, start, stop, wait_for
@@ -31,16 +35,27 @@ pytestmark = pytest.mark.graph
 DOMAIN = int(os.environ.get("OMNI_POLAR_VIEW_DOMAIN", "147"))  # no other test uses 147
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
-CURVE = SCENARIOS["ellipse-robot"].curve  # the trajectory node's default scenario
+SCENARIO = SCENARIOS["ellipse-robot"]  # the trajectory node's default scenario
 
 
 def stamp(msg):
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
-def off_curve(x, y):
+def off_curve(x, y, curve=SCENARIO.curve):
     """|r - f(phi)| [m] of a point about the pole (polar_origin 0, 0)."""
-    return abs(math.hypot(x, y) - CURVE.f(math.atan2(y, x)))
+    return abs(math.hypot(x, y) - curve.f(math.atan2(y, x)))
+
+
+def call(listener, srv_type, name, request):
+    client = listener.node.create_client(srv_type, name)
+    try:
+        assert client.wait_for_service(timeout_sec=10.0), name
+        future = client.call_async(request)
+        assert wait_for(future.done, 10.0), name
+        return future.result()
+    finally:
+        listener.node.destroy_client(client)
 
 
 def late(listener, msg_type, topic, timeout=10.0):
@@ -87,6 +102,12 @@ def test_a_late_subscriber_gets_the_reference_path_on_the_curve(graph):
     assert path.header.frame_id == "odom" and len(path.poses) > 100
     assert max(off_curve(p.pose.position.x, p.pose.position.y) for p in path.poses) < 1e-6
     assert all(p.header.frame_id == "odom" for p in path.poses)
+    # The core's points, as they are: positions and the held heading.
+    want = reference_points(SCENARIO.make_reference(), 0.005, 2000)
+    assert len(path.poses) == len(want)
+    for p, (x, y, theta) in zip(path.poses, want):
+        assert (p.pose.position.x, p.pose.position.y) == pytest.approx((x, y), abs=1e-12)
+        assert quaternion_to_yaw(p.pose.orientation) == pytest.approx(theta, abs=1e-9)
     # The desired pose is on the curve too, and the travelled path grows behind the robot.
     def travelled_grew():
         recs = lis.get("travelled_path")
@@ -133,11 +154,7 @@ def test_joint_states_are_the_wheel_states_of_the_same_readings(graph):
 def test_an_estop_is_latched_for_late_subscribers_and_named_by_the_controller(graph):
     lis, log = graph
     assert late(lis, Bool, "estop_state").data is False
-    client = lis.node.create_client(Trigger, "hardware_node/estop")
-    assert client.wait_for_service(timeout_sec=10.0)
-    future = client.call_async(Trigger.Request())
-    assert wait_for(future.done, 10.0) and future.result().success
-    lis.node.destroy_client(client)
+    assert call(lis, Trigger, "/hardware_node/estop", Trigger.Request()).success
     time.sleep(0.5)
     assert late(lis, Bool, "estop_state").data is True, log.read_text()
 
@@ -153,3 +170,16 @@ def test_an_estop_is_latched_for_late_subscribers_and_named_by_the_controller(gr
     warned = min(t for t, st in statuses(lis, "controller_node: controller")
                  if st.level == b"\x01" and "estop" in st.message)
     assert t_hold <= warned <= t_hold + 1.5, (t_hold, warned)
+
+
+def test_a_new_scenario_republishes_the_reference_path(graph):
+    lis, log = graph
+    req = SetParameters.Request(parameters=[
+        Parameter("scenario", value="limacon-robot").to_parameter_msg()])
+    res = call(lis, SetParameters, "/trajectory_node/set_parameters", req)
+    assert res.results[0].successful, res.results[0].reason
+    path = late(lis, Path, "reference_path")
+    curve = SCENARIOS["limacon-robot"].curve
+    assert len(path.poses) > 100, log.read_text()
+    assert max(off_curve(p.pose.position.x, p.pose.position.y, curve) for p in path.poses) \
+        < 1e-6

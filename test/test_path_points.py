@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from omni_polar_control.core.errors import ParameterError
@@ -11,6 +12,7 @@ from omni_polar_control.core.reference.path_points import (
     curve_points,
     polar_to_xy,
     reference_points,
+    turns_to_close,
 )
 from omni_polar_control.core.reference.references import (
     PathFollowingReference,
@@ -42,6 +44,18 @@ def test_a_scenarios_points_lie_on_its_curve_and_close_it(name):
     # Fewer than twice the points the length needs: the spacing is the bound, not far below.
     length = sum(gaps(pts))
     assert len(pts) - 1 < 2 * length / 0.005
+
+
+def test_a_curve_that_repeats_after_three_turns_is_drawn_whole():
+    sc = SCENARIOS["rose-1/3"]
+    assert turns_to_close(sc.curve) == 3
+    assert turns_to_close(ellipse(0.2, 0.3)) == 1
+    assert turns_to_close(curve_from_text("0.2 + 0.01*phi")) == 1  # a spiral: one turn
+    pts = reference_points(sc.make_reference(), spacing_m=0.05)
+    angles = np.unwrap([math.atan2(y, x) for x, y, _ in pts])  # phi over the three turns
+    assert max(abs(math.hypot(x, y) - sc.curve.f(a)) for (x, y, _), a in zip(pts, angles)) \
+        < 1e-9
+    assert angles[-1] - angles[0] == pytest.approx(6 * math.pi)
 
 
 def test_points_follow_the_pole_direction_and_ramp():

@@ -5,8 +5,10 @@ The trajectory node publishes these as ``nav_msgs/Path`` and
 ``(x [m], y [m], theta [rad])`` tuples, so what the viewer draws is computed
 and tested without ROS.
 
-- `reference_points`: one turn of φ of the reference's curve ``r = f(φ)``
-  from its φ₀, in the direction it runs (the whole of a closed curve), as
+- `reference_points`: the reference's curve ``r = f(φ)`` from its φ₀, in
+  the direction it runs, over as many turns of φ as f takes to repeat
+  (`turns_to_close`: three for the rose ``cos(φ/3)``; one if it does not
+  within `MAX_TURNS`), so a closed curve is drawn whole, as
   points in equal steps of length along the curve, at most ``spacing_m``
   apart, each exactly on it
   (``r = f(φ)`` at its own φ), with the heading the reference asks for
@@ -29,6 +31,30 @@ from omni_polar_control.core.reference.references import ThetaMode
 
 #: Angles evaluated to measure the curve's length before it is sampled.
 LENGTH_SAMPLES = 4096
+#: At most this many turns of φ are drawn (`turns_to_close`).
+MAX_TURNS = 8
+
+
+def _f(curve, phi):
+    return np.asarray(curve.evaluate(phi)[0], dtype=float) * np.ones_like(phi)
+
+
+def turns_to_close(curve, phi0=0.0):
+    """Return the fewest turns n (1..`MAX_TURNS`) with f(φ + 2πn) = f(φ), else 1.
+
+    Judged on 257 angles of one turn from ``phi0`` [rad], to 1e-9 of the
+    largest |f|; non-finite values: 1.
+    """
+    phi = phi0 + np.linspace(0.0, 2.0 * math.pi, 257)
+    f0 = _f(curve, phi)
+    if not np.all(np.isfinite(f0)):
+        return 1
+    tol = 1e-9 * max(1.0, float(np.max(np.abs(f0))))
+    for n in range(1, MAX_TURNS + 1):
+        fn = _f(curve, phi + 2.0 * math.pi * n)
+        if np.all(np.isfinite(fn)) and float(np.max(np.abs(fn - f0))) <= tol:
+            return n
+    return 1
 
 
 def polar_to_xy(z, origin=(0.0, 0.0)):
@@ -144,8 +170,9 @@ def reference_points(reference, spacing_m=0.005, max_points=2000, origin=(0.0, 0
     ref = _unwrapped(reference)
     if getattr(ref, "curve", None) is None:
         return [polar_to_xy(ref.z_goal, origin)]
-    return curve_points(ref.curve, ref.phi0, _direction(ref) * 2.0 * math.pi, spacing_m,
-                        max_points, origin, ref.theta_mode, ref.theta_d)
+    span = _direction(ref) * 2.0 * math.pi * turns_to_close(ref.curve, ref.phi0)
+    return curve_points(ref.curve, ref.phi0, span, spacing_m, max_points, origin,
+                        ref.theta_mode, ref.theta_d)
 
 
 class PathDecimator:
