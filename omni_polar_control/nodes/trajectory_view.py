@@ -47,9 +47,10 @@ PARAMS = (
           "(a long curve gets them spaced wider)", "-", 2, 100000, True),
     Param("travelled_path_spacing_m", 0.01, "travelled_path keeps a pose each time the robot "
           "moved this far from the last one kept", "m", 1e-4, 10.0, True),
-    Param("travelled_path_max_points", 2000, "travelled_path keeps the newest this many poses",
+    Param("travelled_path_max_points", 1000, "travelled_path keeps the newest this many poses "
+          "(each message carries them all: about 14 ms of this node's CPU per 1000)",
           "-", 2, 100000, True),
-    Param("travelled_path_period_s", 0.5, "travelled_path period (published when it grew)",
+    Param("travelled_path_period_s", 1.0, "travelled_path period (published when it grew)",
           "s", 0.05, 60.0, True),
 )
 
