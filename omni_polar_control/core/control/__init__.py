@@ -13,4 +13,6 @@ supervisor
     and why, sample-triggered and free-running (the controller node's policy).
 states
     What it reads and reports: `ControllerStatus`, `WheelFault`, `InputLimits`, `CycleReport`.
+health
+    The controller's ``/diagnostics`` status from its cycle reports (`ControllerHealth`).
 """

@@ -16,4 +16,8 @@ time_base, tick_phase
     The trajectory node's time base (start, pause, hold, rejoin) and its ticks' phase.
 received
     The reference as the controller receives it: restarts, the value at a pose's instant.
+path_points
+    What a viewer draws: the curve as points on it, a polar pose in x, y, the travelled path.
+status
+    The trajectory node's ``/diagnostics`` status from its time base.
 """
