@@ -21,7 +21,7 @@ from omni_polar_hw import hw_messages
 
 
 class EstopAndDiagnostics:
-    """E-stop topic and services, and the diagnostics timer, of the hardware node."""
+    """E-stop topic, state and services, the diagnostics timer and joint states."""
 
     def create_estop_and_diagnostics(self):
         """Create ``estop``, ``estop_state``, ``joint_states``, the services and the timer."""
@@ -65,11 +65,11 @@ class EstopAndDiagnostics:
 
     def _engage_estop(self):
         changed, self._estopped = not self._estopped, True
-        if changed:
-            self._publish_estop_state()
         if self.gate is not None:
             self.gate.estop()
             self._write_zero()  # now, not at the next cycle
+        if changed:
+            self._publish_estop_state()  # after the write: 0 V goes first
 
     def _on_estop_topic(self, msg):
         if msg.data:
