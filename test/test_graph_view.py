@@ -126,8 +126,11 @@ def test_a_late_subscriber_gets_the_reference_path_on_the_curve(graph):
 
 def test_diagnostics_have_the_controller_and_the_trajectory(graph):
     lis, log = graph
-    assert wait_for(lambda: statuses(lis, "controller_node: controller")
-                    and statuses(lis, "trajectory_node: reference"), 5.0), log.read_text()
+    # Two more of each since the robot drives: the last one's rate counts driving cycles only.
+    seen = {n: len(statuses(lis, n)) for n in ("controller_node: controller",
+                                               "trajectory_node: reference")}
+    assert wait_for(lambda: all(len(statuses(lis, n)) >= k + 2 for n, k in seen.items()),
+                    5.0), log.read_text()
     _, ctl = statuses(lis, "controller_node: controller")[-1]
     values = {kv.key: kv.value for kv in ctl.values}
     assert ctl.level == b"\x00" and ctl.message.startswith("running"), ctl

@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from omni_polar_control.core.control.health import ControllerHealth, Level, quantiles_ms
 from omni_polar_control.core.control.states import ControllerStatus, CycleReport
@@ -32,6 +33,7 @@ def test_running_is_ok_with_rate_quantiles_and_estimates():
                                    + 0.0002))
     first = h.status()
     assert first.level is Level.OK and first.message == "running"
+    assert float(first.values["rate_hz_achieved"]) == pytest.approx(100.0)  # since cycle 1
     for c in range(101, 201):
         h.record(report(c, law=out(alpha_hat=31.5)))
     st = h.status()

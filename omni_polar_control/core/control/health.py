@@ -5,8 +5,8 @@ assignments and one append, after the command is out) and condenses them on
 demand (`status`) into a `Health`: OK while the law drives, WARN naming the
 `HoldReason` while it holds 0 V, ERROR when the law faulted since the last
 status (latched until then, so a fault between two statuses is still seen).
-Its values are the achieved cycle rate (between the last two statuses, from
-the reports' stamps), the overruns, the compute time's p50 / p99 / max over
+Its values are the achieved cycle rate (since the previous status, or the
+first cycle, from the reports' stamps), the overruns, the compute time's p50 / p99 / max over
 the last `WINDOW` cycles, the law's estimates and whether any sat at its
 bound (the projection flags of the last step). The node turns a `Health`
 into a ``diagnostic_msgs/DiagnosticStatus`` (`Level` is its byte).
@@ -102,6 +102,8 @@ class ControllerHealth:
     def record(self, rep):
         """Take one cycle's report; return True if its level or hold reason changed."""
         self.last = rep
+        if self._rate_mark is None:  # the first status's rate counts from here
+            self._rate_mark = (rep.t, rep.cycle)
         self.compute.append(rep.compute_s)
         if rep.out is not None:
             self.out = rep.out
