@@ -27,6 +27,7 @@ from nav_msgs.msg import Path
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from omni_polar_control.core.control.health import PERIOD_S
+from omni_polar_control.core.errors import OmniPolarError
 from omni_polar_control.core.reference.path_points import (
     PathDecimator,
     polar_to_xy,
@@ -78,8 +79,12 @@ class ReferenceView:
     def publish_reference_path(self):
         """Publish the reference's curve on ``reference_path``; the travelled path restarts."""
         p = self.params
-        points = reference_points(self.base.reference, p["reference_path_spacing_m"],
-                                  p["reference_path_max_points"], self._origin)
+        try:
+            points = reference_points(self.base.reference, p["reference_path_spacing_m"],
+                                      p["reference_path_max_points"], self._origin)
+        except OmniPolarError as exc:  # a curve the reference runs on, not over a whole turn
+            self.get_logger().warning(f"reference_path is empty: {exc}")
+            points = []
         self.pub_ref_path.publish(view.path_msg(self._now(), points, p["frame_id"]))
         self.travelled.clear()
 
