@@ -150,11 +150,13 @@ ORPHAN_DEADLINE_S = 1.0
 # processes shut down at once): added to the deadline where the test's own polling of
 # the process table judges it. The 0 V is judged on the hardware node's write log.
 STALL_MARGIN_S = 0.5
+KILL_AFTER_S = 20.0  # [s] from bringup's start: the recording must survive the kill
 
 
 def test_sigkilled_bringup_children_stop_within_a_second_motors_at_zero(tmp_path):
     log = tmp_path / "writes.log"
     bag = tmp_path / "bag"
+    t_start = time.time()
     proc = start([executable("bringup"), "--sim", "--status-period", "0", "--record", str(bag),
                   "-p", f"hardware_node:write_log_path:={log}"], 158,
                  log_path=tmp_path / "bringup.log")
@@ -167,6 +169,7 @@ def test_sigkilled_bringup_children_stop_within_a_second_motors_at_zero(tmp_path
         assert wait_for(driving, 40.0, interval=0.1), (tmp_path / "bringup.log").read_text()
         kids = children_of(proc.pid)
         assert len(kids) == 4, kids  # three node processes and the recorder
+        time.sleep(max(0.0, t_start + KILL_AFTER_S - time.time()))  # a run worth keeping
         t_kill = time.time()
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
@@ -188,8 +191,15 @@ def test_sigkilled_bringup_children_stop_within_a_second_motors_at_zero(tmp_path
         t_last, last = writes[-1]
         assert last == [0.0, 0.0, 0.0], writes[-3:]
         assert t_last - t_kill < ORPHAN_DEADLINE_S, t_last - t_kill
-        # The recorder stopped on its SIGTERM too: the bag is closed (metadata written).
+        # The recorder stopped on its SIGTERM too: the bag is closed (metadata written)
+        # and holds the run up to the kill (the hardware's stamps, this machine's clock).
         assert (bag / "metadata.yaml").is_file()
+        from omni_polar_control.cli.report import read_bag
+
+        states = read_bag(bag)["wheel_states"]
+        assert states and t_kill - states[-1][0] < 1.0, (t_kill, states[-1][0] if states else None)
+        # Nothing lost on the way: best-effort readings, most of the last 5 s at 100 Hz.
+        assert sum(t > t_kill - 5.0 for t, _ in states) > 0.8 * 500, len(states)
     finally:
         stop(proc)
         for pid in kids:  # each in its own session: not reached by stop(proc)
