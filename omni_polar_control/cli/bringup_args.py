@@ -19,7 +19,7 @@ SEPARATE = {name: (name,) for name in NODES}
 FRAME_PARAMS = {
     "hardware_node": {"frame_id": "base_link", "odom_frame": "odom"},
     "odometry_node": {"odom_frame": "odom", "base_frame": "base_link"},
-    "trajectory_node": {"frame_id": "odom"},
+    "trajectory_node": {"frame_id": "odom", "base_frame": "base_link"},
     "controller_node": {"frame_id": "odom", "base_frame": "base_link"},
 }
 # A ROS namespace without its leading slash: tokens of letters, digits, '_', joined by '/'.
@@ -62,6 +62,11 @@ def parse_args(argv):
                         "position hold (controller:=excite; bounds: excite.* parameters, e.g. "
                         "-p controller_node:excite.radius_m:=0.3) instead of the law; record it "
                         "with --record and fit it with identify")
+    p.add_argument("--teleop", action="store_true",
+                   help="drive by cmd_vel (geometry_msgs/TwistStamped in base_link, e.g. "
+                        "teleop_twist_keyboard with stamped:=true) through the same law: "
+                        "trajectory_node mode:=velocity, whatever its scenario (limits: "
+                        "max_linear_speed, max_linear_accel, ... of trajectory_node)")
     p.add_argument("--record", type=pathlib.Path, metavar="DIR",
                    help="record the graph's topics into a rosbag2 (MCAP) bag DIR")
     p.add_argument("--duration", type=float, default=0.0,
@@ -155,6 +160,8 @@ def node_overrides(args, node):
             items.append("backend:=sim")
     if node == "trajectory_node":
         items.append("autostart:=false")
+        if getattr(args, "teleop", False):
+            items.append("mode:=velocity")
     if node == "controller_node" and getattr(args, "excite", False):
         items.append("controller:=excite")
     # Before the user's own -p items: a frame given there still wins.

@@ -1,7 +1,8 @@
 """trajectory_node: publishes the polar reference (z_d, ż_d, z̈_d) at a fixed rate.
 
 The reference is a named scenario (docs/theory.md), a user curve ``r = f(phi)``
-in tracking or path-following mode, or regulation to a fixed pose.
+in tracking or path-following mode, regulation to a fixed pose, or (``mode:
+velocity``, before any scenario) ``cmd_vel`` teleop (`trajectory_teleop`).
 
 ``~/start`` starts (or resumes after a pause), ``~/pause`` freezes and
 ``~/restart`` returns the reference to its time 0, as does a change of the
@@ -42,21 +43,23 @@ from omni_polar_control.core.reference.start_ramp import StartRamp
 from omni_polar_control.core.reference.tick_phase import PhaseAction, TickPhase
 from omni_polar_control.core.reference.time_base import ReferenceTimeBase, RunState
 from omni_polar_control.nodes import conversions as conv
-from omni_polar_control.nodes import realtime, trajectory_view
+from omni_polar_control.nodes import realtime, trajectory_teleop, trajectory_view
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_control.sim.scenarios import SCENARIOS
 from omni_polar_msgs.msg import ControllerState, PolarReference
 
-MODES = ("tracking", "path_following", "regulation")
+MODES = ("tracking", "path_following", "regulation", "velocity")
 
 PARAMS = (
     Param("rate_hz", 100.0, "publishing rate", "Hz", 1.0, 1000.0, True),
     Param("scenario", "ellipse-robot",
-          "named reference (docs/theory.md); empty: use curve/mode below", "-",
+          "named reference (docs/theory.md); empty: use curve/mode below; ignored in mode "
+          "velocity", "-",
           choices=("", *SCENARIOS)),
     Param("curve", "0.2 + 0.1*cos(phi)", "user curve r = f(phi), in metres", "m"),
-    Param("mode", "tracking", "kind of reference for a user curve", "-", choices=MODES),
+    Param("mode", "tracking", "kind of reference for a user curve; velocity: cmd_vel teleop "
+          "(takes precedence over scenario, no start ramp)", "-", choices=MODES),
     Param("phi0", 0.0, "initial phi_d", "rad", -1e3, 1e3),
     Param("phi_rate", 0.2, "phi_d' for tracking, or for path following when path_speed is 0",
           "rad/s", -10.0, 10.0),
@@ -88,17 +91,21 @@ PARAMS = (
           "after an e-stop: stay paused until ~/start, or resume by itself", "-",
           choices=("wait_for_start", "resume")),
     realtime.EXECUTOR,
-) + trajectory_view.PARAMS + robot_description.ROBOT  # ROBOT: as in every node (platform.yaml)
+) + trajectory_view.PARAMS + trajectory_teleop.PARAMS + robot_description.ROBOT  # ROBOT: as in every node (platform.yaml)
 
 
-def build_reference(p):
+def build_reference(p, clock=None, base_of=None):
     """Return ``(reference, name)`` from the parameter values ``p`` (a dict).
+
+    ``clock`` and ``base_of`` (the node's time [s], its time base) serve mode velocity.
 
     Raises
     ------
     OmniPolarError
         For a bad curve or parameter, naming it.
     """
+    if p["mode"] == "velocity":
+        return trajectory_teleop.velocity_reference(p, clock, base_of)
     ref, name = _build_unramped(p)
     if p.get("start_ramp_s", 0.0) > 0.0:
         ref = StartRamp(ref, p["start_ramp_s"])
@@ -124,13 +131,13 @@ def _build_unramped(p):
     return ref, f"r = {p['curve']}"
 
 
-class TrajectoryNode(trajectory_view.ReferenceView, Node):
+class TrajectoryNode(trajectory_view.ReferenceView, trajectory_teleop.Teleop, Node):
     """Reference publisher (see module doc)."""
 
     def __init__(self, **kwargs):
         super().__init__("trajectory_node", **kwargs)
         self.params = declare_all(self, PARAMS)
-        reference, name = build_reference(self.params)
+        reference, name = build_reference(self.params, self._now, lambda: self.base)
         self.period = 1.0 / self.params["rate_hz"]
         self.base = ReferenceTimeBase(reference, name, self.period, self._now, time.monotonic,
                                       running=self.params["autostart"],
@@ -144,6 +151,7 @@ class TrajectoryNode(trajectory_view.ReferenceView, Node):
         self.add_on_set_parameters_callback(self.on_params)
         self.timer = self.create_timer(self.period, self._on_timer)
         self.create_view()
+        self.create_teleop()
 
     def _now(self):
         """Node time [s]: the clock the timer and the stamps count on."""
@@ -191,7 +199,7 @@ class TrajectoryNode(trajectory_view.ReferenceView, Node):
                 new[prm.name] = list(v) if hasattr(v, "__len__") and not isinstance(v, str) \
                     else v
         try:
-            ref, name = build_reference(new)
+            ref, name = build_reference(new, self._now, lambda: self.base)
         except OmniPolarError as exc:
             result.successful, result.reason = False, str(exc)
             return result

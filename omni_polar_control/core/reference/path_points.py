@@ -165,11 +165,13 @@ def reference_points(reference, spacing_m=0.005, max_points=2000, origin=(0.0, 0
     Returns
     -------
     list of tuple of 3 float
-        ``(x [m], y [m], theta [rad])``; one point, the goal, for regulation.
+        ``(x [m], y [m], theta [rad])``; one point, the goal, for regulation; none for
+        a velocity reference (``cmd_vel`` teleop: no path known ahead).
     """
     ref = _unwrapped(reference)
     if getattr(ref, "curve", None) is None:
-        return [polar_to_xy(ref.z_goal, origin)]
+        goal = getattr(ref, "z_goal", None)  # a velocity reference has neither: no points
+        return [] if goal is None else [polar_to_xy(goal, origin)]
     span = _direction(ref) * 2.0 * math.pi * turns_to_close(ref.curve, ref.phi0)
     return curve_points(ref.curve, ref.phi0, span, spacing_m, max_points, origin,
                         ref.theta_mode, ref.theta_d)

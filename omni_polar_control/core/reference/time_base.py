@@ -122,6 +122,7 @@ class ReferenceTimeBase:
         self._resume_pending = False   # the controller drives; waiting for a fresh pose
         self._hold_since = None        # clock time the time base stopped (held or paused)
         self._stalled = None           # (last tick, wake-up) of the latest stall
+        self.last_sample = None        # the last sample a tick returned (kept over a switch)
 
     # ------------------------------------------------------------ commands
     def start(self):
@@ -303,11 +304,17 @@ class ReferenceTimeBase:
             scale = self.speed_scale if self.follow_speed_scale else 1.0
             self.reference.advance(dt, scale)
             self.ref_time += dt
-            return self.reference.sample(self.ref_time)
+            sample = self.reference.sample(self.ref_time)
+            if sample is not None:  # None: a velocity reference with no pose yet
+                self.last_sample = sample
+            return sample
         self._mark_hold(now)
         if self._held is None:
             s = self.reference.sample(self.ref_time)
+            if s is None:
+                return None
             z3 = np.zeros(3)
             self._held = ReferenceSample(self.ref_time, s.z_d, z3, z3.copy(),
                                          ReferenceKind.REGULATION, s.path_parameter)
+        self.last_sample = self._held
         return self._held
