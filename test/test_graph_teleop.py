@@ -13,14 +13,14 @@ import pytest
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 
-from omni_polar_msgs.msg import PolarReference
+from omni_polar_msgs.msg import ControllerState, PolarReference
 from rosproc import Listener, executable, start, stop, wait_for
 
 pytestmark = pytest.mark.graph
 DOMAIN = 63
 RATE_HZ = 20.0
 TIMEOUT_S = 0.5   # trajectory_node cmd_vel_timeout_s (default)
-ACCEL = 0.5       # max_linear_accel [m/s^2] (default)
+ACCEL = 0.2       # max_linear_accel [m/s^2] (default)
 
 
 def _stamp(stamp):
@@ -32,7 +32,8 @@ class Teleop:
         self.log = tmp_path / "bringup.log"
         self.proc = start([executable("bringup"), "--sim", "--teleop", "--status-period", "0"],
                           DOMAIN, log_path=self.log)
-        self.lis = Listener(DOMAIN, {"odom": Odometry, "reference": PolarReference})
+        self.lis = Listener(DOMAIN, {"odom": Odometry, "reference": PolarReference,
+                                     "controller_state": ControllerState})
         self.pub = self.lis.node.create_publisher(TwistStamped, "cmd_vel", 10)
 
     def twist(self, vx=0.0, vy=0.0, wz=0.0):
@@ -44,7 +45,7 @@ class Teleop:
         return _stamp(msg.header.stamp)
 
     def drive(self, seconds, vx=0.0, vy=0.0, wz=0.0):
-        """Publish the twist at 20 Hz for ``seconds`` (paced on a deadline); return the last stamp."""
+        """Publish at 20 Hz for ``seconds`` (paced on a deadline); return the last stamp."""
         t0 = time.monotonic()
         last = None
         for i in range(round(seconds * RATE_HZ)):
@@ -70,10 +71,12 @@ class Teleop:
 def teleop(tmp_path_factory):
     g = Teleop(tmp_path_factory.mktemp("teleop"))
     try:
-        # bringup starts the reference once the graph flows; then a second of odom at rest.
+        # bringup starts the reference once the graph flows; then the controller's soft
+        # start (2 s) ends, the robot at rest.
         assert wait_for(lambda: len(g.lis.get("reference")) > 20, 25.0), g.log.read_text()
-        n = len(g.odom())
-        assert wait_for(lambda: len(g.odom()) > n + 50, 5.0)
+        n = len(g.lis.get("controller_state"))
+        assert wait_for(lambda: any(not m.flags & ControllerState.FLAG_SOFT_START
+                                    for _, m in g.lis.get("controller_state")[n:]), 5.0)
         yield g
     finally:
         g.close()
@@ -83,8 +86,9 @@ def _moved(g, **twist):
     x0, y0 = g.xy()
     g.drive(2.0, **twist)
     g.twist()  # a zero twist
-    time.sleep(1.0)  # 0.2 s to stop, and the law's lag
+    time.sleep(1.0)  # 0.5 s to stop, and the law's lag
     x1, y1 = g.xy()
+    print(f"moved dx = {x1 - x0:.4f} m, dy = {y1 - y0:.4f} m for {twist}")
     return x1 - x0, y1 - y0
 
 
@@ -108,7 +112,8 @@ def test_without_commands_the_robot_stops_within_timeout_and_deceleration(teleop
     assert max(v for t, v in rows if t_last - 0.5 < t <= t_last) > 0.05  # it was moving
     moving = [t for t, v in after if v >= 0.01]
     rest = moving[-1] if moving else t_last
-    # The reference: at most the timeout, then 0.1 / 0.5 = 0.2 s of braking; the robot
+    print(f"at rest {rest - t_last:.3f} s after the last command")
+    # The reference: at most the timeout, then 0.1 / 0.2 = 0.5 s of braking; the robot
     # follows within 0.3 s more (the law's lag and the odometry's).
     assert rest - t_last <= TIMEOUT_S + 0.1 / ACCEL + 0.3, (rest - t_last)
 

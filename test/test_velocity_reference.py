@@ -1,8 +1,8 @@
 """The cmd_vel teleop reference without ROS (core/reference/velocity_reference.py).
 
 A hand-set clock; the reference stepped every P = 10 ms as the trajectory node's
-time base steps it. Limits: the defaults (0.3 m/s, 1 rad/s, 0.5 m/s^2, 2 rad/s^2,
-0.5 s timeout, bound 10).
+time base steps it. Limits: the defaults (0.3 m/s, 1 rad/s,
+0.5 s timeout, bound 10): max_linear_accel 0.2 m/s^2, max_yaw_accel 1 rad/s^2.
 """
 
 import math
@@ -117,7 +117,7 @@ def test_forward_for_two_seconds_then_zero_moves_x_by_the_commanded_distance():
     ref, clock = _ref()
     s = _run(ref, clock, 2.0, (0.1, 0.0, 0.0)) + _run(ref, clock, 1.0, (0.0, 0.0, 0.0))
     x, y = _xy(s[-1])
-    # Ramp-up loses v^2 / (2a) = 10 mm, the stop gains as much: 0.2 m exactly.
+    # Ramp-up loses v^2 / (2a) = 25 mm, the stop gains as much: 0.2 m exactly.
     assert x - 0.01 == pytest.approx(0.2, abs=1e-6) and y == pytest.approx(0.0, abs=1e-12)
     v = _speeds(s)
     assert max(v) <= 0.1 + 1e-9
@@ -126,7 +126,7 @@ def test_forward_for_two_seconds_then_zero_moves_x_by_the_commanded_distance():
 
 
 def test_sideways_from_the_pole_moves_y():
-    # linear.y at theta = 0 from r = 0.01 m: tangential at first, phi' up to ~5 rad/s.
+    # linear.y at theta = 0 from r = 0.01 m: tangential at first, phi' up to ~3 rad/s.
     ref, clock = _ref()
     s = _run(ref, clock, 2.0, (0.0, 0.1, 0.0)) + _run(ref, clock, 1.0, (0.0, 0.0, 0.0))
     x, y = _xy(s[-1])
@@ -161,10 +161,10 @@ def test_a_fast_command_is_clipped_to_the_speed_limit():
 
 def test_without_commands_it_decelerates_after_the_timeout_and_holds():
     ref, clock = _ref()
-    _run(ref, clock, 1.0, (0.3, 0.0, 0.0))
+    _run(ref, clock, 2.0, (0.3, 0.0, 0.0))
     t_last = clock.t - 0.05 + P  # the last command's arrival (every 0.05 s)
-    s = _run(ref, clock, 2.0)
-    t = t_last + np.arange(1, len(s) + 1) * P + (clock.t - 2.0 - t_last)
+    s = _run(ref, clock, 3.0)
+    t = t_last + np.arange(1, len(s) + 1) * P + (clock.t - 3.0 - t_last)
     v = np.array([math.hypot(m.z_d_dot[0], m.z_d[0] * m.z_d_dot[1]) for m in s])
     rest = t[np.argmax(v < 1e-12)]
     assert rest - t_last <= LIM.timeout_s + 0.3 / LIM.max_linear_accel + 2 * P
@@ -194,9 +194,9 @@ def test_bad_commands_are_refused_by_name_and_do_not_move_it(bad, name):
 
 def test_a_refused_command_stops_a_moving_reference_within_the_limit():
     ref, clock = _ref()
-    _run(ref, clock, 1.0, (0.3, 0.0, 0.0))
+    _run(ref, clock, 2.0, (0.3, 0.0, 0.0))
     assert ref.command((math.nan, 0.0, 0.0)) is not None
-    s = _run(ref, clock, 1.0)
+    s = _run(ref, clock, 2.0)
     v = _speeds(s)
     assert v[-1] == 0.0 and np.all(np.diff(v) <= 1e-9)
     assert v[0] > 0.29  # not a jump to rest: decelerating
@@ -208,7 +208,7 @@ def test_limits_are_checked_by_name():
         VelocityLimits(max_linear_accel=0.0)
     with pytest.raises(ParameterError, match="timeout_s"):
         VelocityLimits(timeout_s=math.nan)
-    assert LIM.stop_time() == pytest.approx(0.6)
+    assert LIM.stop_time() == pytest.approx(1.5)
 
 
 # --- anchoring, with the time base -----------------------------------------------------
@@ -243,9 +243,13 @@ def test_a_switch_from_a_trajectory_is_continuous_in_pose_and_rate():
     base.switch(VelocityReference(LIM, clock, lambda: anchor_of(base)), "velocity")
     clock.t += P
     first = base.tick(clock.t)
-    # One period on from the last trajectory sample, at its rate: no jump in pose or rate.
-    assert np.allclose(first.z_d, last.z_d + last.z_d_dot * P, atol=1e-6)
-    assert np.allclose(first.z_d_dot, last.z_d_dot, atol=0.5 * P)
+    # One period on from the last trajectory sample, braking from its velocity (no
+    # command): no jump in pose or velocity, within the acceleration limit.
+    p0, v0 = cartesian_state(last.z_d, last.z_d_dot)
+    p1, v1 = cartesian_state(first.z_d, first.z_d_dot)
+    a = LIM.max_linear_accel
+    assert math.dist(p1[:2], np.add(p0[:2], np.multiply(v0[:2], P))) <= 0.5 * a * P * P + 1e-12
+    assert 0.0 < math.hypot(v0[0], v0[1]) - math.hypot(v1[0], v1[1]) <= a * P + 1e-12
     # With no command it comes to rest within the acceleration limit, and holds.
     xy = []
     for _ in range(200):
@@ -260,22 +264,23 @@ def test_after_a_pause_it_leaves_the_held_pose_from_rest_and_wants_a_fresh_comma
     base = None
     ref = VelocityReference(LIM, clock, lambda: anchor_of(base))
     base = _base_with(ref, clock)
-    base.on_state((clock.t, (0.2, 0.0, 0.0)), 1.0, False, 0)
-    base.tick(clock.t)
+
+    def step():  # the controller drives: a state each period, then a tick
+        clock.t += P
+        base.on_state((clock.t, (0.2, 0.0, 0.0)), 1.0, False, 0)
+        return base.tick(clock.t)
+
+    step()
     for _ in range(50):
         ref.command((0.2, 0.0, 0.0))
-        clock.t += P
-        base.tick(clock.t)
+        step()
     assert base.pause()
-    clock.t += P
-    held = base.tick(clock.t)
+    held = step()
     base.start()
     assert base.state is RunState.RUNNING
     for _ in range(20):
-        clock.t += P
-        s = base.tick(clock.t)
+        s = step()
     assert np.array_equal(s.z_d, held.z_d) and not np.any(s.z_d_dot)  # no stale command
     ref.command((0.2, 0.0, 0.0))
-    clock.t += P
-    s = base.tick(clock.t)
+    s = step()
     assert 0.0 < s.z_d_dot[0] <= LIM.max_linear_accel * P + 1e-12  # from rest

@@ -91,7 +91,8 @@ PARAMS = (
           "after an e-stop: stay paused until ~/start, or resume by itself", "-",
           choices=("wait_for_start", "resume")),
     realtime.EXECUTOR,
-) + trajectory_view.PARAMS + trajectory_teleop.PARAMS + robot_description.ROBOT  # ROBOT: as in every node (platform.yaml)
+) + trajectory_view.PARAMS + trajectory_teleop.PARAMS \
+    + robot_description.ROBOT  # ROBOT: as in every node (platform.yaml)
 
 
 def build_reference(p, clock=None, base_of=None):

@@ -30,9 +30,10 @@ PARAMS = (
           "m/s", 1e-3, 5.0),
     Param("max_yaw_rate", 1.0, "velocity mode: yaw rate limit of the reference", "rad/s",
           1e-3, 20.0),
-    Param("max_linear_accel", 0.5, "velocity mode: planar acceleration limit", "m/s^2",
+    Param("max_linear_accel", 0.2, "velocity mode: planar acceleration limit (0.5 "
+          "saturated the demo robot's 24 V drives)", "m/s^2",
           1e-3, 20.0),
-    Param("max_yaw_accel", 2.0, "velocity mode: yaw acceleration limit", "rad/s^2",
+    Param("max_yaw_accel", 1.0, "velocity mode: yaw acceleration limit", "rad/s^2",
           1e-3, 100.0),
     Param("cmd_vel_timeout_s", 0.5, "velocity mode: no cmd_vel this long, the reference "
           "decelerates to rest and holds", "s", 0.01, 10.0),
