@@ -10,6 +10,8 @@ References
     Tracking, path following and regulation references.
 feasibility
     Whether the wheels can follow a reference (rim speeds, Eq. 8).
+velocity_reference
+    cmd_vel teleop: a twist integrated within speed and acceleration limits.
 start_ramp, rejoin
     A start from rest, and rejoining a held reference where the robot stands.
 time_base, tick_phase
