@@ -265,9 +265,10 @@ def test_after_a_pause_it_leaves_the_held_pose_from_rest_and_wants_a_fresh_comma
     ref = VelocityReference(LIM, clock, lambda: anchor_of(base))
     base = _base_with(ref, clock)
 
-    def step():  # the controller drives: a state each period, then a tick
+    def step():  # the controller drives, the robot on its reference: a state, a tick
         clock.t += P
-        base.on_state((clock.t, (0.2, 0.0, 0.0)), 1.0, False, 0)
+        z = (0.2, 0.0, 0.0) if base.last_sample is None else tuple(base.last_sample.z_d)
+        base.on_state((clock.t, z), 1.0, False, 0)
         return base.tick(clock.t)
 
     step()
@@ -284,3 +285,48 @@ def test_after_a_pause_it_leaves_the_held_pose_from_rest_and_wants_a_fresh_comma
     ref.command((0.2, 0.0, 0.0))
     s = step()
     assert 0.0 < s.z_d_dot[0] <= LIM.max_linear_accel * P + 1e-12  # from rest
+
+
+def test_after_a_hold_it_goes_on_from_where_the_robot_coasted_to():
+    # The controller holds 0 V (a command timeout); the robot coasts 40 mm on. When it
+    # drives again the reference goes on from the robot's pose, at rest: not pulled back.
+    from omni_polar_control.core.types import HoldReason
+
+    clock = Clock()
+    base = None
+    ref = VelocityReference(LIM, clock, lambda: anchor_of(base))
+    base = _base_with(ref, clock)
+    pose = [0.2, 0.0, 0.0]
+
+    def step(holds=False):
+        clock.t += P
+        base.on_state((clock.t, tuple(pose)), 1.0, holds, HoldReason.COMMAND_TIMEOUT
+                      if holds else HoldReason.NONE)
+        return base.tick(clock.t)
+
+    step()
+    for _ in range(100):
+        ref.command((0.1, 0.0, 0.0))
+        s = step()
+        pose[0] = s.z_d[0]
+    held = step(holds=True)
+    assert base.state is RunState.HELD
+    for _ in range(30):
+        pose[0] += 0.04 / 30
+        assert step(holds=True).z_d[0] == held.z_d[0]
+    s = step()
+    assert base.state is RunState.RUNNING
+    assert s.z_d[0] == pytest.approx(pose[0]) and not np.any(s.z_d_dot)
+    assert ref._cmd is None  # a fresh command is needed
+
+
+def test_phi_d_is_the_branch_nearest_the_robot():
+    # Reference and robot passed the pole on either side: their phi a turn apart. The
+    # published phi_d is the one within pi of the robot's, so the law's phi - phi_d is small.
+    robot = [(0.01, 2 * math.pi + 0.1, 0.0)]
+    clock = Clock()
+    ref = VelocityReference(LIM, clock, robot=lambda: robot[0])
+    ref.anchor((0.01, 0.0, 0.0))
+    assert ref.sample(clock.t).z_d[1] == pytest.approx(2 * math.pi)
+    robot[0] = None
+    assert ref.sample(clock.t).z_d[1] == pytest.approx(2 * math.pi)  # then its own, continuous

@@ -51,7 +51,8 @@ def limits_of(p):
 
 def velocity_reference(p, clock, base_of):
     """Return ``(VelocityReference, name)`` for ``p``; it anchors on ``base_of()``'s time base."""
-    return VelocityReference(limits_of(p), clock, lambda: anchor_of(base_of())), VELOCITY_NAME
+    return VelocityReference(limits_of(p), clock, lambda: anchor_of(base_of()),
+                             lambda: base_of().pose_z), VELOCITY_NAME
 
 
 class Teleop:

@@ -94,7 +94,8 @@ def rejoin(reference, t, z, horizon_s, step_s=0.01):
     t_new : float
         The reference time to go on from [s]: ``t`` plus the shift for a
         tracking reference, ``t`` for the others (a path's parameter is moved
-        in place; a regulation goal stays).
+        in place; a regulation goal stays; a velocity reference, with
+        ``rejoin_at``, goes on from ``z`` itself).
 
     Raises
     ------
@@ -104,6 +105,9 @@ def rejoin(reference, t, z, horizon_s, step_s=0.01):
     horizon = require_range("horizon_s", horizon_s, 0.0)
     step = require_range("step_s", step_s, 0.0, low_open=True)
     z = [require_finite("z", float(v)) for v in z]
+    if hasattr(reference, "rejoin_at"):  # a velocity reference: on from where the robot is
+        reference.rejoin_at(z)
+        return t
     xy = _xy(z)
     kind = reference.kind
     if kind is ReferenceKind.TRACKING:

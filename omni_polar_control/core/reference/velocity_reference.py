@@ -23,8 +23,11 @@ most `VelocityLimits.stop_time`) and then holds its pose. It never jumps.
 Where it starts: a new (or reset) reference anchors at its first `advance`
 or `sample` on what ``origin()`` gives (`anchor_of`: the time base's last
 published sample, pose and rates, so a switch from a trajectory is
-continuous; before any, the robot's pose at rest). After a pause or a hold
-(`resume`) it leaves the held pose from rest and waits for a fresh command.
+continuous; before any, the robot's pose at rest). After a pause or a hold it
+goes on from where the robot stands (`rejoin_at`, the time base's rejoin: with
+the drives off the robot coasted on, and pulling it back to the held pose
+would be a lurch the operator did not ask for), from rest (`resume`), on a
+fresh command.
 
 The sample has the form of every other reference: polar ``z_d``, ``ż_d``,
 ``z̈_d`` about the pole, from the Cartesian state through the one polar
@@ -35,6 +38,9 @@ last value and ``ż_d = (|p'|, 0, θ')`` (as `odometry.DeadReckoning.polar_rates
 Driving close by the pole, φ_d turns fast (``φ̇ = v_t / r``) and goes round
 by π on a pass through it, as the robot's own φ does: the polar laws'
 small-r guard (``r_min``) is what handles that, here as for any reference.
+The laws take ``φ − φ_d`` as it is (unwrapped): so that reference and robot
+never end up a turn apart (passing the pole on either side of it), φ_d is the
+branch nearest the robot's φ (``robot()``) when that is known.
 """
 
 import math
@@ -188,15 +194,18 @@ class VelocityReference:
         ``clock() -> float`` [s]: the commands' arrival times and the timeout count on it.
     origin : callable, optional
         ``origin() -> (z, z') or None``: where it anchors (`anchor_of`).
+    robot : callable, optional
+        ``robot() -> z or None``: the robot's latest pose, whose φ picks φ_d's branch.
     """
 
     kind = ReferenceKind.TRACKING
     curve = None
 
-    def __init__(self, limits, clock, origin=None):
+    def __init__(self, limits, clock, origin=None, robot=None):
         self.limits = limits
         self._clock = clock
         self.origin = origin
+        self.robot = robot
         self.refused = 0  # commands refused so far
         self.reset()
 
@@ -282,6 +291,11 @@ class VelocityReference:
             v[i] += d
             self._a[i] = d / dt
 
+    def rejoin_at(self, z):
+        """Go on from the robot's pose ``z`` [m, rad, rad] at rest (after a pause or hold)."""
+        self.anchor(z)
+        self._cmd = None
+
     def resume(self, _t):
         """Leave the held pose from rest (after a pause or hold): a fresh command is needed."""
         self._v = [0.0, 0.0, 0.0]
@@ -296,7 +310,9 @@ class VelocityReference:
         """Return the `ReferenceSample` stamped ``t`` [s], or None before it has a pose."""
         if not self._ensure_anchored():
             return None
-        z, z_dot, z_ddot = polar_state(self._p, self._v, self._a, self._phi)
+        robot = None if self.robot is None else self.robot()
+        near = self._phi if robot is None or not math.isfinite(robot[1]) else float(robot[1])
+        z, z_dot, z_ddot = polar_state(self._p, self._v, self._a, near)
         self._phi = z[1]
         return ReferenceSample(float(t), np.array(z), np.array(z_dot), np.array(z_ddot),
                                ReferenceKind.TRACKING, math.nan, True)
