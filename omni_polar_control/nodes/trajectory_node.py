@@ -1,8 +1,9 @@
 """trajectory_node: publishes the polar reference (z_d, ż_d, z̈_d) at a fixed rate.
 
 The reference is a named scenario (docs/theory.md), a user curve ``r = f(phi)``
-in tracking or path-following mode, regulation to a fixed pose, or (``mode:
-velocity``, before any scenario) ``cmd_vel`` teleop (`trajectory_teleop`).
+in tracking or path-following mode, regulation to a fixed pose, or ``cmd_vel``
+teleop (``mode: velocity``, which takes precedence over ``scenario``:
+`trajectory_teleop`).
 
 ``~/start`` starts (or resumes after a pause), ``~/pause`` freezes and
 ``~/restart`` returns the reference to its time 0, as does a change of the
