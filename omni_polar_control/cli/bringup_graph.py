@@ -14,7 +14,7 @@ from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from omni_polar_control.cli.bringup_args import child_param_args, executable, processes
-from omni_polar_control.cli.processes import record_command, spawn, stop_process
+from omni_polar_control.cli.processes import exit_reason, record_command, spawn, stop_process
 from omni_polar_control.cli.service_calls import CallBudget, ServiceCaller
 from omni_polar_control.nodes.ros_shutdown import try_shutdown
 from omni_polar_msgs.msg import ControllerState, PolarPose, WheelState
@@ -112,7 +112,8 @@ class Graph:
                 if nodes != (name,) and nodes:  # say which nodes went with it
                     name = f"{name} ({', '.join(nodes)})"
                 self.died = (name, code)
-                print(f"bringup: {name} died (exit code {code}); stopping the graph",
+                why = exit_reason(name, code)
+                print(f"bringup: {name} died (exit code {code}{why}); stopping the graph",
                       file=sys.stderr, flush=True)
                 return False
         return True

@@ -32,7 +32,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import TransitionCallbackReturn
 
-from omni_polar_control.cli.processes import record_command, spawn, stop_process
+from omni_polar_control.cli.processes import exit_reason, record_command, spawn, stop_process
 from omni_polar_control.nodes.ros_shutdown import (
     freeze_startup_objects,
     init,
@@ -96,7 +96,8 @@ def run_single(args, ros_args):
             if args.duration and time.monotonic() - t0 >= args.duration:
                 break
             if recorder is not None and recorder.poll() is not None:
-                raise RuntimeError(f"the recorder died (exit code {recorder.returncode})")
+                raise RuntimeError(f"the recorder died (exit code {recorder.returncode}"
+                               f"{exit_reason('recorder', recorder.returncode)})")
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # noqa: BLE001 - any failure: motors to 0 V, then report

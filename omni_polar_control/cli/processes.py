@@ -73,6 +73,15 @@ def stop_process(proc, sig=signal.SIGINT, grace=5.0):
     return proc.returncode
 
 
+def exit_reason(name, code):
+    """Return what a child's exit ``code`` means, as ``": ..."`` ("" when nothing known)."""
+    from omni_polar_control.cli.recorder import EXIT_DISK_FULL
+
+    if name == "recorder" and code == EXIT_DISK_FULL:
+        return ": the bag's disk is full; the bag is closed and readable up to there"
+    return ""
+
+
 def record_command(out_dir, namespace, ros_args):
     """Return the command that records bringup's topics into the bag ``out_dir``.
 

@@ -91,18 +91,18 @@ def freeze_startup_objects():
     gc.freeze()
 
 
-def spin(node, stop, timeout_sec=0.1, executor="single_threaded"):
-    """Spin ``node`` until ``stop`` is set or the context ends.
+def spin(node, stop, timeout_sec=0.1, executor="single_threaded", done=None):
+    """Spin ``node`` until ``stop`` is set, ``done()`` is true or the context ends.
 
     A signal is seen when the current wait returns: within ``timeout_sec``
     [s] at most, at once when a timer or message wakes the executor.
-    ``executor`` is a `make_executor` kind.
+    ``executor`` is a `make_executor` kind; ``done`` a callable or None.
     """
     executor = make_executor(executor)
     executor.add_node(node)
     freeze_startup_objects()
     try:
-        while not stop and rclpy.ok():
+        while not stop and rclpy.ok() and not (done is not None and done()):
             executor.spin_once(timeout_sec=timeout_sec)
     finally:
         executor.remove_node(node)
