@@ -23,10 +23,12 @@ from omni_polar_control.plants.platform import PlatformParams
 from omni_polar_control.sim.simulate import dead_reckon_step
 
 COUNTS_PER_REV = 24000  # 300 lines x 4 x gear 20: the robot's encoders
+PRELUDE_MAX_S = 120.0   # [s] the staircase and the probes end before this (else: cut)
 
 
 def run_excitation(plant, config, geometry, duration_s=None, rate_hz=100.0,
-                   counts_per_rev=COUNTS_PER_REV, encoder_phase=0.5, trace=None):
+                   counts_per_rev=COUNTS_PER_REV, encoder_phase=0.5, trace=None,
+                   controller=None):
     """Drive ``plant`` with the excitation and return the `Recording`.
 
     Parameters
@@ -37,7 +39,8 @@ def run_excitation(plant, config, geometry, duration_s=None, rate_hz=100.0,
     geometry : Geometry
         The robot description's L, R (odometry and the hold use them).
     duration_s : float or None
-        Length of the run [s]; None = the signal's duration.
+        Length of the run [s]; None = the staircase and probes (if adaptive)
+        and then the signal's duration.
     rate_hz : float
         Reading rate [Hz].
     counts_per_rev : float
@@ -48,15 +51,20 @@ def run_excitation(plant, config, geometry, duration_s=None, rate_hz=100.0,
         If a list, the plant's true pose and wheel speeds at each reading are
         appended to it (``numpy`` arrays of shape (6,)): what a test checks the
         bounds on.
+    controller : ExcitationController or None
+        The controller to run (None: a new one of ``config``); a test reads its
+        search (`ExcitationController.plan`) afterwards.
 
     Returns
     -------
     Recording
         With ``injected``; no latency.
     """
-    ctl = ExcitationController(config, geometry)
+    ctl = ExcitationController(config, geometry) if controller is None else controller
     dt = 1.0 / rate_hz
-    n = int(round((config.duration_s if duration_s is None else duration_s) * rate_hz)) + 1
+    signal_n = int(round(config.duration_s * rate_hz))
+    n = int(round((PRELUDE_MAX_S + config.duration_s if duration_s is None else duration_s)
+                  * rate_hz)) + 1
     rad = 2.0 * math.pi / counts_per_rev
     t = np.arange(n) * dt
     angle = np.empty((n, 3))
@@ -66,6 +74,11 @@ def run_excitation(plant, config, geometry, duration_s=None, rate_hz=100.0,
     prev = None
     phi = None
     for k in range(n):
+        search = ctl.search
+        if duration_s is None and search is not None and search.done and \
+                k > int(round(search.finished_at * rate_hz)) + signal_n:
+            n = k
+            break
         q = np.floor(plant.wheel_angles() / rad + encoder_phase) * rad
         angle[k] = q
         if trace is not None:
@@ -80,7 +93,7 @@ def run_excitation(plant, config, geometry, duration_s=None, rate_hz=100.0,
             volts[k + 1] = out.voltage
             injected[k + 1] = ctl.injected
             plant.step(out.voltage, dt)
-    return Recording(t, angle, volts, injected=injected)
+    return Recording(t[:n], angle[:n], volts[:n], injected=injected[:n])
 
 
 def away(rng, nominal, low=0.25, high=0.5):

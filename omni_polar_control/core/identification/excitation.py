@@ -28,6 +28,12 @@ levels +-1 or +-0.5 held 1.5-3.5 s, translations +-1 held 0.15-0.6 s.
 Every channel reverses direction, so Coulomb friction (which follows the
 sign of the speed) and a constant disturbance can be told apart.
 
+Before the signal, with ``amplitude.adaptive`` (the default), a break-away
+staircase per wheel and direction and a few probes size the amplitude of
+each wheel and direction (`adaptive`: the signal's clock starts after them,
+each wheel's injected voltage is scaled for its sign; the hold is off on
+the staircase).
+
 The hold: with ``d`` the displacement from the start position (from the
 polar pose ``x = r cos phi``, ``y = r sin phi``), the wanted body velocity is
 ``v_d = -k_p d / max(1 - (|d| / radius)^2, 0.2)`` (stiffer towards the edge,
@@ -40,13 +46,14 @@ mean). Then the bounds, in this order: a wheel faster than 70 % of
 ``voltage_limit_v`` (``VOLTAGE_SATURATED``).
 """
 
-import bisect
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from omni_polar_control.core.errors import ParameterError, require_range
+from omni_polar_control.core.identification import adaptive
+from omni_polar_control.core.identification.excite_signal import ExcitationSignal
 from omni_polar_control.core.kinematics import Geometry, sc_vectors
 from omni_polar_control.core.params.param_table import Param
 from omni_polar_control.core.types import ControlOutput, LimitFlags, zero_output
@@ -55,7 +62,6 @@ SIGNALS = ("multisine", "prbs")
 EDGE_SHARE = 0.3          # the translations fade out over the outer 30 % of the radius
 HOLD_SPEED_MAX = 0.1      # [m/s] the hold never asks for more
 GOVERNOR = (0.7, 0.95)    # share of the speed limit where the governor starts, and stops U
-_HARMONICS = {"rotation": range(1, 7), "x": range(7, 40, 2), "y": range(8, 41, 2)}
 
 
 @dataclass(frozen=True)
@@ -86,6 +92,9 @@ class ExcitationConfig:
         ``k_v`` [V s/rad] of the hold.
     seed : int
         Seed of the phases (multisine) or the dwell times (prbs).
+    amplitude : adaptive.AmplitudeConfig
+        The break-away staircase and the amplitude probes before the signal
+        (`adaptive`; its ``adaptive`` False: the fixed amplitudes above).
     """
 
     voltage_limit_v: float = 12.0
@@ -100,6 +109,7 @@ class ExcitationConfig:
     hold_position_gain: float = 1.0
     hold_speed_gain: float = 0.3
     seed: int = 0
+    amplitude: adaptive.AmplitudeConfig = adaptive.AmplitudeConfig()
 
     def __post_init__(self):
         for name in ("voltage_limit_v", "wheel_speed_limit", "radius_m", "duration_s",
@@ -140,90 +150,14 @@ PARAMS = (
     Param("excite.hold_speed_gain", 0.3, "speed gain k_v of the hold", "V s/rad", 0.0, 100.0,
           True),
     Param("excite.seed", 0, "seed of the signal", "-", 0, 2**31 - 1, True),
-)
+) + adaptive.PARAMS
 
 
 def config_from_values(values):
     """Return the `ExcitationConfig` of node parameter ``values`` ({``excite.*``: value})."""
-    return ExcitationConfig(**{p.name.partition(".")[2]: values[p.name] for p in PARAMS})
-
-
-def _unit_patterns():
-    """Return the wheel patterns of the channels: rotation, x, y (largest entry 1), (3, 3)."""
-    s, c = sc_vectors(0.0)
-    s = np.array(s) / max(abs(v) for v in s)
-    c = np.array(c) / max(abs(v) for v in c)
-    return np.stack([np.ones(3), s, c])
-
-
-class ExcitationSignal:
-    """The injected wheel voltages over time (see the module docstring).
-
-    Parameters
-    ----------
-    config : ExcitationConfig
-    """
-
-    def __init__(self, config):
-        self.config = c = config
-        self.patterns = _unit_patterns()
-        rng = np.random.default_rng(c.seed)
-        if c.signal == "multisine":
-            self._sines = []
-            grid = np.linspace(0.0, c.period_s, 4000, endpoint=False)
-            for name in ("rotation", "x", "y"):
-                k = np.array(list(_HARMONICS[name]), dtype=float)
-                w = 2.0 * math.pi * k / c.period_s
-                ph = rng.uniform(0.0, 2.0 * math.pi, k.size)
-                peak = np.max(np.abs(np.cos(np.outer(grid, w) + ph).sum(axis=1)))
-                self._sines.append((w, ph, 1.0 / peak))
-        else:
-            self._steps = [_reversing_steps(rng, c.duration_s, (1.5, 3.5), (1.0, 0.5)),
-                           _reversing_steps(rng, c.duration_s, (0.15, 0.6), (1.0,)),
-                           _reversing_steps(rng, c.duration_s, (0.15, 0.6), (1.0,))]
-
-    def envelope(self, t):
-        """Return the fade factor in [0, 1] at ``t`` [s] since the start."""
-        c = self.config
-        if t <= 0.0 or t >= c.duration_s:
-            return 0.0
-        if c.ramp_s <= 0.0:
-            return 1.0
-        x = min(t, c.duration_s - t) / c.ramp_s
-        return 1.0 if x >= 1.0 else 0.5 - 0.5 * math.cos(math.pi * x)
-
-    def channels(self, t):
-        """Return ``(x_rot, x_x, x_y)`` in [-1, 1] at ``t`` [s] (before the envelope)."""
-        if self.config.signal == "multisine":
-            return tuple(float(np.cos(w * t + ph).sum()) * scale for w, ph, scale in self._sines)
-        out = []
-        for times, levels in self._steps:
-            i = bisect.bisect_right(times, t) - 1
-            out.append(levels[max(i, 0)])
-        return tuple(out)
-
-    def volts(self, t, gate=1.0):
-        """Return the injected wheel voltages [V], shape (3,), at ``t`` with edge ``gate``."""
-        c = self.config
-        e = self.envelope(t)
-        if e == 0.0:
-            return np.zeros(3)
-        rot, x, y = self.channels(t)
-        amp = np.array([c.rotation_amplitude_v * rot, gate * c.translation_amplitude_v * x,
-                        gate * c.translation_amplitude_v * y])
-        return e * (amp @ self.patterns)
-
-
-def _reversing_steps(rng, duration, dwell, magnitudes):
-    """Return ``(times, levels)`` of random-dwell steps, each one reversing the sign."""
-    times, levels = [], []
-    t, sign = 0.0, 1.0 if rng.random() < 0.5 else -1.0
-    while t < duration:
-        times.append(t)
-        levels.append(sign * float(rng.choice(magnitudes)))
-        t += float(rng.uniform(*dwell))
-        sign = -sign
-    return times, levels
+    own = PARAMS[:len(PARAMS) - len(adaptive.PARAMS)]
+    return ExcitationConfig(**{p.name.partition(".")[2]: values[p.name] for p in own},
+                            amplitude=adaptive.config_from_values(values))
 
 
 class ExcitationController:
@@ -246,11 +180,21 @@ class ExcitationController:
         self.signal = ExcitationSignal(config)
         s, c = sc_vectors(0.0)
         self._p0 = np.array([s, c, [self.geometry.L] * 3]).T  # P(0), rows per wheel
+        c = config
         self._origin = None  # (x0, y0, theta0, t0) of the start
         self.injected = np.zeros(3)
         self.last_fault = None
         self.fault_count = 0
         self._status = (0.0, 0.0, 0.0)
+        ref = c.rotation_amplitude_v if config.rotation_amplitude_v > 0.0 \
+            else config.translation_amplitude_v
+        self.search = adaptive.AmplitudeSearch(
+            config.amplitude, config.voltage_limit_v, config.wheel_speed_limit, ref) \
+            if config.amplitude.adaptive else None
+
+    def plan(self):
+        """Return the search's `adaptive.AmplitudeSearch.plan` (None: fixed amplitudes)."""
+        return None if self.search is None else self.search.plan()
 
     def estimates(self):
         """Return the excitation's state for ``controller_state`` (time, distance, gate)."""
@@ -292,7 +236,13 @@ class ExcitationController:
         d = np.array([z[0] * math.cos(z[1]) - x0, z[0] * math.sin(z[1]) - y0])
         dist = float(np.hypot(*d))
         gate = min(max((c.radius_m - dist) / (EDGE_SHARE * c.radius_m), 0.0), 1.0)
-        self.injected = self.signal.volts(t, gate)
+        search, hold = self.search, c.hold_speed_gain
+        if search is not None and not search.done:   # the staircase and the probes first
+            self.injected = search.step(t, omega)
+            hold *= search.hold_on()
+        else:
+            inj = self.signal.volts(t - (search.finished_at if search else 0.0), gate)
+            self.injected = inj if search is None else search.scaled(inj)
         k = c.hold_position_gain / max(1.0 - (dist / c.radius_m) ** 2, 0.2)
         v_d = -k * d
         speed = float(np.hypot(*v_d))
@@ -301,7 +251,7 @@ class ExcitationController:
         ct, st = math.cos(z[2]), math.sin(z[2])
         v_body = np.array([ct * v_d[0] + st * v_d[1], -st * v_d[0] + ct * v_d[1], 0.0])
         omega_d = self._p0 @ v_body / self.geometry.R
-        u = self.injected + c.hold_speed_gain * (omega_d - (omega - omega.mean()))
+        u = self.injected + hold * (omega_d - (omega - omega.mean()))
         u, flags = _bounded(u, omega, c)
         self._status = (t, dist, gate)
         return ControlOutput(u, omega_d, np.zeros(3), np.array([d[0], d[1], z[2] - th0]),
