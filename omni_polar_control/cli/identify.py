@@ -2,7 +2,10 @@
 
 ``identify BAG --out params.yaml`` reads ``wheel_states`` (stamps, wheel
 angles from the counts, applied volts, the switching latency, faults) and,
-if recorded, ``excitation`` (the injected part of each command), fits the
+if recorded, ``excitation`` (the injected part of each command) and
+``excitation/plan`` (the staircase's break-away voltages, the amplitudes, a
+bound that stopped a wheel short: in the summary and the JSON's
+``excitation``), fits the
 models of `omni_polar_control.core.identification.result.identify`, and
 writes next to ``params.yaml``: ``params.sim.yaml`` (the simulator's Eq. 11
 plant with the fitted drives), ``params.json`` (every estimate with its 95 %
@@ -27,6 +30,7 @@ graph starting and stopping).
 """
 
 import argparse
+import dataclasses
 import json
 import math
 import pathlib
@@ -34,6 +38,7 @@ import sys
 
 import numpy as np
 
+from omni_polar_control.core.identification import plan_report
 from omni_polar_control.core.identification.body import MotorConstants
 from omni_polar_control.core.identification.fit import Recording, RecordingError
 from omni_polar_control.core.identification.output import summary_lines, to_dict, yaml_text
@@ -42,6 +47,7 @@ from omni_polar_control.core.identification.overlay import (
     description_overlay,
     sim_rows,
 )
+from omni_polar_control.core.identification.plan_report import PLAN_TOPIC, parse_plan
 from omni_polar_control.core.identification.result import identify
 from omni_polar_control.core.identification.verdict import (
     MAX_FREE_RUN_PCT,
@@ -73,8 +79,9 @@ def read_recording(path, namespace=""):
     from rosbags.highlevel import AnyReader
 
     ns = namespace.strip("/")
-    want = {f"/{ns}/{t}" if ns else f"/{t}": t for t in ("wheel_states", "excitation")}
-    states, excite = [], {}
+    want = {f"/{ns}/{t}" if ns else f"/{t}": t for t in ("wheel_states", "excitation",
+                                                         PLAN_TOPIC)}
+    states, excite, plan = [], {}, None
     try:
         reader = AnyReader([pathlib.Path(path)], default_typestore=_fallback_store())
         reader.open()
@@ -92,7 +99,9 @@ def read_recording(path, namespace=""):
                                      f"{conns[name].msgtype}, not {want_type}")
         for conn, _t, raw in reader.messages(connections=list(conns.values())):
             msg = reader.deserialize(raw, conn.msgtype)
-            if conn is conns["wheel_states"]:
+            if conn.topic.endswith(PLAN_TOPIC):
+                plan = parse_plan(_field(msg, "data")) or plan   # the last one counts
+            elif conn is conns["wheel_states"]:
                 missing = [f for f in NEEDED if _field(msg, f) is None]
                 if missing:
                     raise RecordingError("message definition", f"wheel_states in {path} has "
@@ -105,7 +114,7 @@ def read_recording(path, namespace=""):
         reader.close()
     if not states:
         raise RecordingError("no wheel_states", f"the wheel_states topic of {path} is empty")
-    return _arrays(states, excite)
+    return dataclasses.replace(_arrays(states, excite), plan=plan)
 
 
 def _fallback_store():
@@ -301,11 +310,16 @@ def main(argv=None):
     files = overlays(result)
     judgement = judge(result, [files["description"], files["sim"]],
                       args.max_free_run_pct, args.max_interval_pct)
-    lines = summary_lines(result, judgement, files["description"])
+    fitted_fc = [w.fc for w in result.wheels]
+    lines = summary_lines(result, judgement, files["description"]) \
+        + plan_report.summary_lines(rec.plan, result.alpha, fitted_fc)
     out.parent.mkdir(parents=True, exist_ok=True)
     wrote = [] if judgement.verdict is Verdict.REFUSED \
         else write_overlays(files, lines, out, str(args.bag))
-    record.write_text(json.dumps(to_dict(result, judgement, files), indent=1) + "\n")
+    data = to_dict(result, judgement, files)
+    if rec.plan is not None:
+        data["excitation"] = plan_report.plan_record(rec.plan, result.alpha)
+    record.write_text(json.dumps(data, indent=1) + "\n")
     figure = out.with_name(f"{out.stem}_validation.png")
     write_figure(result, figure)
     wrote += [record, figure]

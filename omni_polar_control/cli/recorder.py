@@ -27,6 +27,7 @@ TOPICS = {
     "reference": "omni_polar_msgs/msg/PolarReference",
     "controller_state": "omni_polar_msgs/msg/ControllerState",
     "excitation": "omni_polar_msgs/msg/WheelVoltages",  # injected part (bringup --excite)
+    "excitation/plan": "std_msgs/msg/String",       # its break-away, amplitudes (latched)
     "sim/true_pose": "nav_msgs/msg/Odometry",
     "mocap/pose": "geometry_msgs/msg/PoseStamped",  # motion capture (or the sim's)
     "odometry/fused": "nav_msgs/msg/Odometry",      # the odometry node's fusion.enabled
@@ -39,7 +40,7 @@ TOPICS = {
 }
 SENSOR_TOPICS = {"wheel_states"}
 #: Published transient-local: subscribed so, a recorder started later still gets them.
-LATCHED_TOPICS = {"reference_path", "estop_state"}
+LATCHED_TOPICS = {"reference_path", "estop_state", "excitation/plan"}
 
 
 def typestore_with_project_types():

@@ -5,7 +5,11 @@ came from; best effort, the newest only; ``pose_source: fused``: the
 odometry node's ``fused/polar_pose``, the same with the motion-capture fused
 z), ``wheel_states`` (ω and the fault bits again, for a pose that does not
 carry them; sensor-data QoS) and ``reference``. Outputs: ``wheel_voltage_cmd``
-and ``controller_state``.
+and ``controller_state``; ``controller: excite`` also ``excitation`` (the
+injected part) and the latched ``excitation/plan`` (std_msgs/String, JSON: the
+break-away voltages and amplitudes of the staircase and probes, sent as each
+phase ends, logged when they end and at shutdown, a bound that stopped a wheel
+short of its target as a warning).
 
 Policy is the core's: `omni_polar_control.core.control.supervisor` (when to
 step, when to hold 0 V and why; ``sync``: ``sample_triggered`` steps once per
@@ -39,13 +43,20 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+from std_msgs.msg import String
 
 from omni_polar_control.core.control.health import MIN_GAP_S, PERIOD_S, ControllerHealth
 from omni_polar_control.core.control.supervisor import InputLimits, Supervisor
 from omni_polar_control.core.controllers import make_controller
 from omni_polar_control.core.errors import OmniPolarError
-from omni_polar_control.core.identification import excitation
+from omni_polar_control.core.identification import excitation, plan_report
 from omni_polar_control.core.identification.excite_mode import ExciteSupervisor
 from omni_polar_control.core.params import robot_description
 from omni_polar_control.core.reference.received import ReceivedReference
@@ -96,6 +107,10 @@ class ControllerNode(Node):
                 injected=self._injected, **ports)
             # The injected part alone, answering the same reading: the fit's instrument.
             self.excite_pub = self.create_publisher(WheelVoltages, "excitation", 10)
+            # What the staircase and the probes found; latched, so a late recorder gets it.
+            self.plan_pub = self.create_publisher(String, plan_report.PLAN_TOPIC, QoSProfile(
+                depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            self._plan_phase = None
         else:
             self.supervisor = Supervisor(make_controller(self.kind, self.config),
                                          reference=ReceivedReference(), **ports)
@@ -204,6 +219,20 @@ class ControllerNode(Node):
         """Publish the excitation's injected part of the command answering ``cycle``."""
         self.excite_pub.publish(conv.wheel_voltages_msg(
             t, voltage, self.base_frame, reading_stamp=stamp, reading_cycle=cycle))
+        search = self.supervisor.controller.search
+        if search is not None and search.phase is not self._plan_phase:
+            self._plan_phase = search.phase   # a phase ended: what it found goes out
+            self.report_plan(log=search.done)
+
+    def report_plan(self, log=True):
+        """Publish the excitation's plan on ``excitation/plan``; log it (shortfalls: warn)."""
+        plan = self.supervisor.controller.plan() if self.excite else None
+        if plan is None:
+            return
+        self.plan_pub.publish(String(data=plan_report.plan_text(plan)))
+        for line in plan_report.plan_lines(plan) if log else ():
+            warn = line.startswith("WARNING")
+            (self.get_logger().warn if warn else self.get_logger().info)(line)
 
 
 def main(args=None):
@@ -224,6 +253,7 @@ def main(args=None):
             # Last word is 0 V (the hardware node would time out anyway).
             if rclpy.ok():
                 node._command((0.0, 0.0, 0.0), 0, None, node._clock_now.seconds())
+                node.report_plan()   # the end of the run: what the excitation did, once more
             node.destroy_node()
         try_shutdown()
     return code

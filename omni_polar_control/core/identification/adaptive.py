@@ -15,23 +15,26 @@ Before the identification signal (`AmplitudeSearch`, phases `Phase`):
    ``breakaway_speed`` again (at least one step, at most ten).
 2. **Probes** (``PROBE``): all wheels one way (the rotation pattern: the robot
    spins on the spot), wheel i at ``a_i`` [V], for ``probe_s``; forward and
-   backward probes alternate (each one a reversal, as in the signal; the first,
-   from rest, only sets the wheels turning and is not judged). The first ``a_i`` is the break-away plus
-   ``rotation_amplitude_v`` (or the translation amplitude if the rotation one is 0),
-   within ``voltage_limit_v``. After each probe, a wheel whose fastest speed that
-   way is under ``target_share_low`` of ``wheel_speed_limit`` gets more
-   (``a_b + (a - a_b) target / peak``, ``a_b`` the break-away, target the middle of
-   the band: a drive's steady speed grows with the voltage above the break-away;
-   at least one staircase step more), one above ``target_share_high`` less; one
-   inside the band is settled (``REACHED``). The bounds stop it: at
-   ``voltage_limit_v`` (``VOLTAGE_LIMIT``) or after ``amplitude_probes`` probes in
-   that direction (``PROBE_LIMIT``, or ``ABOVE`` for one still too fast).
+   backward probes alternate (each one a reversal, as in the signal; the
+   first, from rest, only sets the wheels turning and is not judged). The
+   first ``a_i`` is the break-away plus ``rotation_amplitude_v`` (or the
+   translation amplitude if the rotation one is 0), within ``voltage_limit_v``.
+   After each probe, a wheel whose fastest speed that way is under
+   ``target_share_low`` of ``wheel_speed_limit`` gets more
+   (``a_b + (a - a_b) target / peak``, ``a_b`` the break-away, target the middle
+   of the band: a drive's steady speed grows with the voltage above the
+   break-away; at least one staircase step more), one above
+   ``target_share_high`` less; one inside the band is settled (``REACHED``).
+   The bounds stop it: at ``voltage_limit_v`` (``VOLTAGE_LIMIT``) or after
+   ``amplitude_probes`` probes in that direction (``PROBE_LIMIT``, or ``ABOVE``
+   for one still too fast).
 3. ``DONE``: the signal runs with each wheel's injected voltage scaled, in each
    direction, by ``a_i / rotation_amplitude_v`` (`AmplitudeSearch.scaled`).
 
 The governor and the voltage clip of the excitation act on every phase.
 `AmplitudeSearch.plan` is what was done (break-away, amplitudes, shares,
-outcomes), `shortfalls` says which wheel a bound stopped short of the band.
+outcomes); `omni_polar_control.core.identification.plan_report` turns it into
+lines (which wheel a bound stopped short of the band) and reads it back.
 """
 
 import enum
@@ -296,26 +299,3 @@ class AmplitudeSearch:
                 "voltage_limit_v": self.limit_v, "wheel_speed_limit": self.speed_limit,
                 "reference_v": self.reference_v, "finished_at_s": self.finished_at}
 
-
-def shortfalls(plan):
-    """Return one sentence per wheel and direction a bound stopped short of the band.
-
-    ``plan``: `AmplitudeSearch.plan` (or the same read back from a bag).
-    """
-    out = []
-    low, high = plan["target_share"]
-    for i in range(3):
-        for col, way in enumerate(plan["directions"]):
-            outcome = Outcome(plan["outcome"][i][col])
-            share = plan["peak_share"][i][col]
-            reached = "no probe" if share is None else f"{100 * share:.0f} %"
-            band = f"{100 * low:.0f}-{100 * high:.0f} %"
-            if plan["breakaway_v"][i][col] is None and plan["phase"] != "staircase":
-                out.append(f"wheel {i + 1} {way}: no break-away up to excite.voltage_limit_v "
-                           f"({plan['voltage_limit_v']:g} V)")
-            if outcome in BOUND_OF:
-                amp = plan["amplitude_v"][i][col]
-                out.append(f"wheel {i + 1} {way}: stopped by {BOUND_OF[outcome]} at {amp:.3g} V, "
-                           f"reaching {reached} of excite.wheel_speed_limit "
-                           f"({plan['wheel_speed_limit']:g} rad/s; target {band})")
-    return out

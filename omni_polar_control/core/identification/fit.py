@@ -71,6 +71,9 @@ class Recording:
         still held [s] (``wheel_states.answer_latency``; NaN = 0).
     valid : numpy.ndarray of bool, shape (N,), or None
         False for readings with a counter fault (their windows are left out).
+    plan : dict or None
+        What the excitation's staircase and probes did
+        (`omni_polar_control.core.identification.plan_report`), if recorded.
     """
 
     t: np.ndarray
@@ -79,6 +82,7 @@ class Recording:
     injected: np.ndarray | None = None
     latency: np.ndarray | None = None
     valid: np.ndarray | None = None
+    plan: dict | None = None
 
     def __post_init__(self):
         n = np.shape(self.t)[0] if np.ndim(self.t) == 1 else -1
@@ -103,7 +107,7 @@ class Recording:
             return None if v is None else v[start:stop]
 
         return Recording(self.t[start:stop], self.angle[start:stop], self.volts[start:stop],
-                         cut(self.injected), cut(self.latency), cut(self.valid))
+                         cut(self.injected), cut(self.latency), cut(self.valid), self.plan)
 
 
 def check_recording(rec, min_duration_s=MIN_DURATION_S):
