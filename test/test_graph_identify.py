@@ -76,6 +76,7 @@ def test_excite_estop_and_identify_recovers_the_hidden_drives(tmp_path):
     bag = tmp_path / "bag"
     cmd = [executable("bringup"), "--sim", "--excite", "--record", bag, "--duration", "16",
            "--status-period", "0", "-p", "hardware_node:sim.plant:=eq11",
+           "-p", "controller_node:excite.adaptive:=false",   # the fixed amplitudes, measured
            "-p", f"hardware_node:sim.alpha:={ALPHA}", "-p", f"hardware_node:sim.beta:={BETA}",
            "-p", f"hardware_node:sim.f:=[{F[0]},{F[1]},{F[2]}]"]
     log = tmp_path / "bringup.log"

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 import yaml
 
+from omni_polar_control.core.identification.adaptive import AmplitudeConfig
 from omni_polar_control.core.identification.excitation import (
     ExcitationConfig,
     ExcitationController,
@@ -44,6 +45,7 @@ from omni_polar_control.sim.excite_run import (
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 GEOMETRY = Geometry()
+FIXED = AmplitudeConfig(adaptive=False)
 
 
 def _hidden_eq11(seed, friction):
@@ -56,8 +58,9 @@ def _hidden_eq11(seed, friction):
 
 def _eq11_run(seed, friction, duration=40.0, trace=None):
     cfg = _hidden_eq11(seed, friction)
-    rec = run_excitation(Eq11Plant(cfg), ExcitationConfig(duration_s=duration, seed=seed),
-                         GEOMETRY, trace=trace)
+    # The fixed amplitudes (no staircase, no probes: test_excite_amplitude has those).
+    ex = ExcitationConfig(duration_s=duration, seed=seed, amplitude=FIXED)
+    rec = run_excitation(Eq11Plant(cfg), ex, GEOMETRY, trace=trace)
     return cfg, rec
 
 
@@ -332,12 +335,19 @@ def _store(wheel_state=None):
 
 
 def _write_bag(path, rec, wheel_type="omni_polar_msgs/msg/WheelState", store=None,
-               with_wheels=True):
-    """Write ``rec`` as wheel_states (and excitation) messages of an MCAP bag."""
+               with_wheels=True, plan_text=None):
+    """Write ``rec`` as wheel_states (and excitation) messages of an MCAP bag.
+
+    ``plan_text``: also an ``excitation/plan`` message (std_msgs/String) with it.
+    """
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     store = store or _store()
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        if plan_text is not None:
+            plan = w.add_connection("/excitation/plan", "std_msgs/msg/String", typestore=store)
+            w.write(plan, 2, store.serialize_cdr(store.types["std_msgs/msg/String"](
+                data=plan_text), "std_msgs/msg/String"))
         other = w.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=store)
         w.write(other, 1, store.serialize_cdr(store.types["nav_msgs/msg/Odometry"](
             **_defaults(store, "nav_msgs/msg/Odometry")), "nav_msgs/msg/Odometry"))

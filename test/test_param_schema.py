@@ -41,7 +41,9 @@ OTHER = {"pio.dio.wheels": [1, 0, 0, 1, 1, 0], "pio.da.channels": [2, 1, 0],
          "pio.da.direction_bits": [2, 1, 0], "output.card_full_scale_v": 5.0,
          "output.card_min_v": -11.0, "output.card_max_v": 11.0,
          # plant truth other than the description's (its default, -1)
-         "sim.alpha": 0.5, "sim.beta": 0.5, "sim.wheel_radius": 0.05, "sim.wheel_base": 0.25}
+         "sim.alpha": 0.5, "sim.beta": 0.5, "sim.wheel_radius": 0.05, "sim.wheel_base": 0.25,
+         # the target band stays a band (low < high)
+         "excite.target_share_low": 0.3, "excite.target_share_high": 0.8}
 
 
 def exempt(row):

@@ -63,7 +63,8 @@ def run_excitation(plant, config, geometry, duration_s=None, rate_hz=100.0,
     ctl = ExcitationController(config, geometry) if controller is None else controller
     dt = 1.0 / rate_hz
     signal_n = int(round(config.duration_s * rate_hz))
-    n = int(round((PRELUDE_MAX_S + config.duration_s if duration_s is None else duration_s)
+    prelude = PRELUDE_MAX_S if ctl.search is not None else 0.0
+    n = int(round((prelude + config.duration_s if duration_s is None else duration_s)
                   * rate_hz)) + 1
     rad = 2.0 * math.pi / counts_per_rev
     t = np.arange(n) * dt
