@@ -72,7 +72,7 @@ def test_the_staircase_finds_each_wheels_break_away(high_friction):
         for col in range(2):
             # The first level that moved the wheel: never below the truth, and not much above
             # (one step, plus the time the wheel takes to reach breakaway_speed).
-            assert truth[i] <= got[i, col] <= truth[i] + 3 * step, (i, col, got, truth)
+            assert truth[i] <= got[i, col] <= truth[i] + 2 * step, (i, col, got, truth)
     # The wheels that break away later get more (the order is seen).
     assert got[2, 0] > got[0, 0] > got[1, 0]
 
@@ -99,8 +99,7 @@ def test_the_probes_bring_every_wheel_into_the_band_in_each_direction(high_frict
 def test_the_fixed_amplitudes_hardly_move_that_robot():
     cfg, ctl, rec, trace = _run(adaptive=False, duration_s=12.0)
     assert ctl.plan() is None
-    low = cfg.amplitude.target_share_low * cfg.wheel_speed_limit
-    assert np.max(np.abs(trace[:, 3:])) < low   # why the staircase and the probes exist
+    assert np.max(np.abs(trace[:, 3:])) < 0.3 * cfg.wheel_speed_limit  # why the search exists
     _assert_bounds(cfg, rec, trace)
 
 

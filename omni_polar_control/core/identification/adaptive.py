@@ -6,7 +6,8 @@ Before the identification signal (`AmplitudeSearch`, phases `Phase`):
    gets ``n * staircase_step_v`` (n = 1, 2, ...), each level held
    ``staircase_step_s``, no hold. The level at which a wheel turns faster than
    ``breakaway_speed`` the right way is its **break-away voltage** (one step
-   resolution: the true one lies within ``staircase_step_v`` below it) -- the
+   resolution, and an upper bound: the true one lies up to a step below it, plus
+   what the inertia costs to reach ``breakaway_speed``) -- the
    Coulomb friction as the voltage it takes at the wheel's own input; from then
    on that wheel gets 0 V while the others' staircases go on (a wheel can turn
    alone: the other two contacts then move along their free rollers). A wheel
@@ -87,7 +88,8 @@ class AmplitudeConfig:
     staircase_step_s : float
         How long each level is held [s], > 0. Default 0.25.
     breakaway_speed : float
-        Wheel speed that counts as moving [rad/s], > 0. Default 0.1.
+        Wheel speed that counts as moving [rad/s], > 0. Default 0.05 (two counts
+        of a 24000-count encoder a reading at 100 Hz: a single count is no motion).
     probe_s : float
         Length of one probe [s], > 0. Default 2.5 (the signal's rotation dwells: 1.5-3.5).
     amplitude_probes : int
@@ -100,7 +102,7 @@ class AmplitudeConfig:
     adaptive: bool = True
     staircase_step_v: float = 0.5
     staircase_step_s: float = 0.25
-    breakaway_speed: float = 0.1
+    breakaway_speed: float = 0.05
     probe_s: float = 2.5
     amplitude_probes: int = 4
     target_share_low: float = 0.4
@@ -124,7 +126,8 @@ PARAMS = (
           0.01, 12.0, True),
     Param("excite.staircase_step_s", 0.25, "time each staircase level is held", "s",
           0.01, 10.0, True),
-    Param("excite.breakaway_speed", 0.1, "wheel speed that counts as broken away", "rad/s",
+    Param("excite.breakaway_speed", 0.05, "wheel speed that counts as broken away (at least "
+          "two encoder counts a reading)", "rad/s",
           0.01, 100.0, True),
     Param("excite.probe_s", 2.5, "length of one amplitude probe", "s", 0.1, 60.0, True),
     Param("excite.amplitude_probes", 4, "most amplitude probes per direction", "-", 1, 100,
