@@ -47,8 +47,8 @@ def test_the_staircase_and_probes_run_on_the_graph_and_are_recorded(tmp_path):
     truth = coulomb * p.armature_resistance / (p.gear_ratio * p.torque_constant)
     bag = tmp_path / "bag"
     excite = {"voltage_limit_v": VOLTAGE_LIMIT, "staircase_step_v": STEP,
-              "probe_s": 1.5, "amplitude_probes": 3, "duration_s": 5.0, "ramp_s": 1.0}
-    cmd = [executable("bringup"), "--sim", "--excite", "--record", bag, "--duration", "24",
+              "probe_s": 1.5, "amplitude_probes": 3, "duration_s": 4.0, "ramp_s": 1.0}
+    cmd = [executable("bringup"), "--sim", "--excite", "--record", bag, "--duration", "21",
            "--status-period", "0", "-p", f"hardware_node:robot.friction.coulomb_nm:={coulomb}"]
     for name, value in excite.items():
         cmd += ["-p", f"controller_node:excite.{name}:={value}"]
