@@ -4,7 +4,8 @@ Run: ``python benchmarks/bench_identify.py [--seeds 1 2 3] [--out docs/results.m
 
 Per seed, a rigid-body platform with hidden parameters 25-50 % away from the
 defaults (`omni_polar_control.sim.excite_run.hidden_platform`) is excited
-offline for 60 s (the excitation controller, 24000-count encoders, 100 Hz),
+offline for 60 s (the excitation controller with its fixed amplitudes,
+24000-count encoders, 100 Hz),
 `identify` fits it given the true motor constants, and its YAML overlay is
 read back. Then the robust law (Eq. 20, practical preset, fixed gains, no
 adaptation) tracks the robot ellipse on that platform (quantised encoders,
@@ -27,6 +28,7 @@ import time
 import numpy as np
 
 from omni_polar_control.core.controllers import ControllerConfig, ControllerKind, Preset
+from omni_polar_control.core.identification.adaptive import AmplitudeConfig
 from omni_polar_control.core.identification.excitation import ExcitationConfig
 from omni_polar_control.core.identification.overlay import description_overlay
 from omni_polar_control.core.identification.result import identify
@@ -61,8 +63,9 @@ def run_seed(seed, duration_s=60.0):
     """Identify one hidden platform and track with the three parameter sets; return a dict."""
     params = hidden_platform(seed)
     t0 = time.perf_counter()
-    rec = run_excitation(RigidBodyPlant(params), ExcitationConfig(duration_s=duration_s),
-                         params.geometry)
+    # The fixed amplitudes (no break-away staircase, no probes), as docs/results.md measured.
+    ex = ExcitationConfig(duration_s=duration_s, amplitude=AmplitudeConfig(adaptive=False))
+    rec = run_excitation(RigidBodyPlant(params), ex, params.geometry)
     res = identify(rec, params.geometry, stated_constants(params))
     overlay = description_overlay(res).values()   # the rows the YAML holds, as written
     fit_s = time.perf_counter() - t0
