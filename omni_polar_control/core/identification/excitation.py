@@ -134,7 +134,8 @@ PARAMS = (
           0.1, 200.0, True),
     Param("excite.radius_m", 0.5, "distance from the start the robot is kept within", "m",
           0.01, 100.0, True),
-    Param("excite.duration_s", 60.0, "length of the signal; then the hold alone", "s",
+    Param("excite.duration_s", 60.0, "length of the signal (after the staircase and probes); "
+          "then the hold alone", "s",
           1.0, 3600.0, True),
     Param("excite.signal", "prbs", "identification signal", "-", read_only=True,
           choices=SIGNALS),
