@@ -4,11 +4,11 @@ A rigid-body plant of the family with Coulomb friction x4 (break-away about
 4.8 V, 3.6 V and 5.8 V on the three wheels) is driven by the excitation
 controller as ``bringup --sim --excite`` would (`excite_run.run_excitation`:
 24000-count encoders at 100 Hz, the pose dead-reckoned). The staircase must
-find each wheel's break-away to within its resolution, the probes must bring
-every wheel into the target band in both directions without crossing a
-bound, and a bound that stops a wheel short must be named. The graph is not
-run here: the sim backend can be given such a plant (``robot.friction.*``),
-but the staircase, the probes and a signal long enough to see take over 30 s.
+find each wheel's break-away to within its resolution (above the Coulomb
+friction the fit of the same run finds, by at most two steps), the probes
+must bring every wheel into the target band in both directions without
+crossing a bound, and a bound that stops a wheel short must be named. The graph is not
+run here: test_graph_excite_amplitude is that run on the graph.
 """
 
 import json
@@ -23,10 +23,12 @@ from omni_polar_control.core.identification.excitation import (
     ExcitationConfig,
     ExcitationController,
 )
+from omni_polar_control.core.identification.result import identify
+from omni_polar_control.core.identification.verdict import Verdict, judge
 from omni_polar_control.core.kinematics import Geometry
 from omni_polar_control.plants.family import PlantFamily
 from omni_polar_control.plants.platform import PlatformParams
-from omni_polar_control.sim.excite_run import run_excitation
+from omni_polar_control.sim.excite_run import run_excitation, stated_constants
 
 GEOMETRY = Geometry()
 COULOMB = (4.0, 3.0, 4.8)   # x the nominal Coulomb torque, per wheel
@@ -94,6 +96,20 @@ def test_the_probes_bring_every_wheel_into_the_band_in_each_direction(high_frict
     assert np.all(speeds.max(axis=0) >= low * cfg.wheel_speed_limit), speeds.max(axis=0)
     assert np.all(-speeds.min(axis=0) >= low * cfg.wheel_speed_limit), speeds.min(axis=0)
     _assert_bounds(cfg, rec, trace)
+
+
+def test_the_run_identifies_and_the_break_away_bounds_the_fitted_coulomb_friction(
+        high_friction):
+    cfg, ctl, rec, _ = high_friction
+    platform = PlantFamily().member(coulomb=COULOMB).platform
+    res = identify(rec, GEOMETRY, stated_constants(platform))
+    assert judge(res, []).verdict is Verdict.TRUSTED
+    assert max(res.quality["lumped"]["free_run_pct"]) < 2.0
+    nu = np.asarray(res.lumped.nu)   # the fit's Coulomb friction at each wheel's input [V]
+    np.testing.assert_allclose(nu, _true_breakaway(), rtol=0.02)
+    got = np.array(ctl.plan()["breakaway_v"], dtype=float)
+    step = cfg.amplitude.staircase_step_v
+    assert np.all(got >= nu[:, None]) and np.all(got <= nu[:, None] + 2 * step), (got, nu)
 
 
 def test_the_fixed_amplitudes_hardly_move_that_robot():
