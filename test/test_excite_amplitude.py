@@ -188,3 +188,10 @@ def test_identify_prints_the_break_away_and_the_bound(tmp_path, capsys):
     assert record["breakaway_v"] == plan["breakaway_v"]
     assert all(e["fc"] > 0.0 for e in record["coulomb_from_breakaway"])
     assert record["shortfalls"] == plan_report.shortfalls(plan)
+    # A run too short to identify from is refused, and still says what the excitation did.
+    _write_bag(tmp_path / "short", rec.part(0, 400), plan_text=plan_report.plan_text(plan))
+    assert main([str(tmp_path / "short"), "--out", str(tmp_path / "short.yaml")]) == 1
+    assert "stopped by excite.voltage_limit_v" in capsys.readouterr().err
+    refused = json.loads((tmp_path / "short.json").read_text())
+    assert refused["verdict"]["verdict"] == "refused"
+    assert refused["excitation"]["shortfalls"] == plan_report.shortfalls(plan)

@@ -292,6 +292,7 @@ def main(argv=None):
             p.error(f"--{name.replace('_', '-')} must be > 0, got {getattr(args, name)}")
     out = args.out
     record = out.with_suffix(".json")
+    rec = None
     try:
         constants = MotorConstants(*(getattr(args, n) for n in names),
                                    emf_constant=args.emf_constant) if all(given) else None
@@ -303,8 +304,14 @@ def main(argv=None):
     except (RecordingError, ValueError) as exc:
         judgement = refused(str(exc))
         out.parent.mkdir(parents=True, exist_ok=True)
-        record.write_text(json.dumps({"verdict": judgement.to_dict()}, indent=1) + "\n")
+        data = {"verdict": judgement.to_dict()}
+        plan = None if rec is None else rec.plan   # why the wheels hardly moved, if recorded
+        if plan is not None:
+            data["excitation"] = plan_report.plan_record(plan, [math.nan] * 3)
+        record.write_text(json.dumps(data, indent=1) + "\n")
         print(f"identify: {exc}", file=sys.stderr)
+        for line in plan_report.plan_lines(plan) if plan is not None else ():
+            print(f"identify: {line}", file=sys.stderr)
         print(f"identify: VERDICT: refused; wrote {record} only", file=sys.stderr)
         return judgement.verdict.exit_code
     files = overlays(result)
