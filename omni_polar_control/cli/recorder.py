@@ -39,6 +39,7 @@ TOPICS = {
     "reference": "omni_polar_msgs/msg/PolarReference",
     "controller_state": "omni_polar_msgs/msg/ControllerState",
     "excitation": "omni_polar_msgs/msg/WheelVoltages",  # injected part (bringup --excite)
+    "excitation/plan": "std_msgs/msg/String",       # its break-away, amplitudes (latched)
     "sim/true_pose": "nav_msgs/msg/Odometry",
     "mocap/pose": "geometry_msgs/msg/PoseStamped",  # motion capture (or the sim's)
     "odometry/fused": "nav_msgs/msg/Odometry",      # the odometry node's fusion.enabled
@@ -55,7 +56,7 @@ EXIT_DISK_FULL = 4
 CHECK_PERIOD_S = 0.5  # [s] between two looks at the free space
 MIB = 1 << 20
 #: Published transient-local: subscribed so, a recorder started later still gets them.
-LATCHED_TOPICS = {"reference_path", "estop_state"}
+LATCHED_TOPICS = {"reference_path", "estop_state", "excitation/plan"}
 
 
 def typestore_with_project_types():
