@@ -168,6 +168,23 @@ class EncoderDecoder:
         self._counts = [0, 0, 0]
         self._vel = [0.0, 0.0, 0.0]
 
+    def rebase(self, raw):
+        """Take ``raw`` (3 ints) as the reference of the next increment, counts kept.
+
+        After a board reset (counters back at 0) or a replug, the next reading
+        continues from the counts accumulated so far: the pose holds.
+        """
+        self._prev = _raw_list(raw)
+        self._vel = [0.0, 0.0, 0.0]
+
+    def held(self):
+        """Return the last reading held: counts and angles kept, speeds 0, no increment."""
+        counts, rpc = tuple(self._counts), self._rpc
+        return EncoderReading(
+            raw=tuple(self._prev or (0, 0, 0)), counts=counts,
+            angle=tuple(c * rpc for c in counts), velocity=(0.0, 0.0, 0.0), delta=(0, 0, 0),
+            faults=EncoderFault.NONE, jump_mask=(False, False, False))
+
     def max_increment(self, dt):
         """Largest plausible |increment| [counts] within ``dt`` [s]."""
         return self.config.max_wheel_speed * max(dt, 0.0) / self._rpc \

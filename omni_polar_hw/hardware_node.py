@@ -15,6 +15,7 @@ counted). ``free_running`` writes the latest command at each cycle, as before.
 Each ``wheel_states`` carries the read→write latency of the last answer
 written and the missed / stale counts; ``/diagnostics`` their summary.
 ``joint_states`` and the latched ``estop_state`` are `omni_polar_hw.hw_services`'.
+A serial board's reset or replug is mended while active: `omni_polar_hw.hw_recovery`.
 The real-time options (`omni_polar_control.nodes.realtime`) are applied at
 the first configure; a refusal fails the configure with the reason.
 A latched fault (backend error,
@@ -48,6 +49,7 @@ from omni_polar_hw import hw_messages
 from omni_polar_hw.backends.base import Backend, BackendError
 from omni_polar_hw.encoders import EncoderDecoder
 from omni_polar_hw.hw_loop import IDLE_PHASE, MAX_IDLE_PERIOD_S, SampleLoop
+from omni_polar_hw.hw_recovery import BoardRecovery
 from omni_polar_hw.hw_services import EstopAndDiagnostics
 from omni_polar_hw.hw_writes import OutputWrites
 from omni_polar_hw.node_config import (
@@ -66,7 +68,7 @@ FAILURE = TransitionCallbackReturn.FAILURE
 ERROR = TransitionCallbackReturn.ERROR
 
 
-class HardwareNode(SampleLoop, OutputWrites, EstopAndDiagnostics, LifecycleNode):
+class HardwareNode(SampleLoop, OutputWrites, BoardRecovery, EstopAndDiagnostics, LifecycleNode):
     """See the module docstring. Parameters: `omni_polar_hw.node_config.PARAMETERS`.
 
     The loop and the command inputs are `omni_polar_hw.hw_loop.SampleLoop`'s, the
@@ -176,6 +178,7 @@ class HardwareNode(SampleLoop, OutputWrites, EstopAndDiagnostics, LifecycleNode)
         if self._estopped:
             self.gate.estop()
         self.decoder = EncoderDecoder(self.cfg.encoder)
+        self.configure_recovery()
         self.configure_joint_states()
         path = self.get_parameter("write_log_path").value
         self._log = open(path, "a", buffering=1) if path else None  # noqa: SIM115

@@ -8,7 +8,8 @@ cycle writes (sample-triggered: only a stop), hand the sample to the direct sink
 and publish it, then the monitoring (kept back with ``defer_monitoring`` until
 the answer is written). `SampleLoop.on_command` / `on_answer` take a command and
 write it at once if it answers a recent reading. `SampleLoop._idle` is the
-backend's work between reads. Any error on these paths latches a fault: 0 V.
+backend's work between reads. Any error on these paths latches a fault: 0 V,
+but a board fault a reconnect mends (`omni_polar_hw.hw_recovery`).
 Every k-th cycle hands ``joint_states`` to `later` too (`hw_services`).
 """
 
@@ -43,13 +44,25 @@ class SampleLoop:
     def _cycle(self):
         if self.gate is None or not self.gate.active:
             return
+        # While a board fault is being mended (`hw_recovery`), the cycle is its.
+        step = self.recovery_cycle if self.gate.suspended else self._cycle_inner
+        if self._guarded(step):
+            # A board fault a reconnect takes on: named in this cycle's wheel state,
+            # and a first attempt at once (a reset board is configured again now).
+            self._guarded(self.recovery_cycle)
+
+    def _guarded(self, step):
+        """Run ``step``; latch a fault on an error; True if a reconnect took it on instead."""
         try:
-            self._cycle_inner()
+            step()
         except BackendError as e:
             self._stats.counts["backend_errors"] += 1
+            if self.board_fault(e):
+                return True
             self._fault(Fault.BACKEND, f"backend error: {e}")
         except Exception as e:  # a bug must still stop the motors
             self._fault(Fault.BACKEND, f"exception in the loop: {e!r}")
+        return False
 
     def _cycle_inner(self):
         self.run_later()  # no answer came: the last cycle's monitoring goes out now
@@ -222,6 +235,7 @@ class SampleLoop:
             self.run_later()  # the answer is out (or was not taken): monitoring may go
         except BackendError as e:
             self._stats.counts["backend_errors"] += 1
-            self._fault(Fault.BACKEND, f"backend error: {e}")
+            if not self.board_fault(e):  # taken on: the next cycle names it and mends it
+                self._fault(Fault.BACKEND, f"backend error: {e}")
         except Exception as e:  # a bug must still stop the motors
             self._fault(Fault.BACKEND, f"exception writing a command: {e!r}")

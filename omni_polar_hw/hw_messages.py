@@ -187,7 +187,8 @@ def fill_mocap_pose(msg, stamp_ns, frame_id, position, quaternion):
     return msg
 
 
-def diagnostic_status(state, cfg, stats, estopped, gate, fault_text, backend, tracker=None):
+def diagnostic_status(state, cfg, stats, estopped, gate, fault_text, backend, tracker=None,
+                      link=None):
     """Condense the hardware node's state into one diagnostic status.
 
     Parameters
@@ -209,11 +210,14 @@ def diagnostic_status(state, cfg, stats, estopped, gate, fault_text, backend, tr
     tracker : omni_polar_hw.sample_sync.AnswerTracker or None
         The sample clock's counts (missed samples, stale commands) and the
         read→write latency p50 / p99 / max [ms] of its recent answers.
+    link : omni_polar_hw.reconnect.Reconnector or None
+        The board link's reconnect state (serial backend with reconnect).
 
     Returns
     -------
     diagnostic_msgs.msg.DiagnosticStatus
-        ERROR on a fault, WARN on a latched e-stop, else OK.
+        ERROR on a fault (a board fault being mended: named in the text), WARN on
+        a latched e-stop or within a while of a board fault mended, else OK.
     """
     from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
@@ -246,6 +250,12 @@ def diagnostic_status(state, cfg, stats, estopped, gate, fault_text, backend, tr
         vals["backend_message"] = h.message
         vals["backend_errors"] = str(h.errors)
         vals.update({f"backend_{k}": v for k, v in (h.details or {}).items()})
+    if link is not None:
+        vals.update(link=link.state.value, link_attempts=str(link.attempts),
+                    link_recoveries=str(link.recoveries))
+        note = link.note(time.monotonic())
+        if note and level == DiagnosticStatus.OK:
+            level, text = DiagnosticStatus.WARN, note
     if level == DiagnosticStatus.OK and estopped:
         level, text = DiagnosticStatus.WARN, "e-stop latched"
     st.level, st.message = level, text

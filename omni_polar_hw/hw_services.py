@@ -100,7 +100,7 @@ class EstopAndDiagnostics:
         arr.status = [hw_messages.diagnostic_status(
             self._state_machine.current_state[1], self.cfg, self._stats, self._estopped,
             self.gate, self._fault_text, self.backend,
-            self._writes.tracker if self._writes else None)]
+            self._writes.tracker if self._writes else None, self._reconnect)]
         # /diagnostics is shared by every robot of the domain: the name says whose.
         arr.status[0].name = f"{self.get_fully_qualified_name().lstrip('/')}: hardware"
         self.pub_diag.publish(arr)

@@ -33,6 +33,7 @@ from omni_polar_hw.backends.hctl2032 import Hctl2032Wiring
 from omni_polar_hw.backends.pio import PioConfig
 from omni_polar_hw.backends.pio_da import PioDaWiring
 from omni_polar_hw.backends.serial_bridge import SerialConfig
+from omni_polar_hw.reconnect import ReconnectConfig
 from omni_polar_hw.backends.sim import SimConfig
 from omni_polar_hw.encoders import EncoderConfig
 from omni_polar_hw.node_params import (  # noqa: F401 - the table's home for the node
@@ -131,6 +132,7 @@ class NodeConfig:
     mocap: MocapOptions | None = None  # the sim backend's emulated motion capture
     mocap_enabled: bool = False
     mocap_frame: str = "world"
+    reconnect: ReconnectConfig = field(default_factory=lambda: ReconnectConfig(enabled=False))
 
 
 def _mocap_options(v):
@@ -226,7 +228,11 @@ def build(values):
                       realtime={n: v[n] for n in REALTIME_NAMES},
                       mocap=_mocap_options(v) if kind is BackendKind.SIM else None,
                       mocap_enabled=kind is BackendKind.SIM and bool(v["sim.mocap.enabled"]),
-                      mocap_frame=str(v["sim.mocap.frame"]))
+                      mocap_frame=str(v["sim.mocap.frame"]),
+                      reconnect=ReconnectConfig(
+                          enabled=kind is BackendKind.SERIAL and bool(v["serial.reconnect"]),
+                          backoff_s=float(v["serial.reconnect_backoff_s"]),
+                          give_up_s=float(v["serial.reconnect_give_up_s"])))
 
 
 def make_backend(cfg):

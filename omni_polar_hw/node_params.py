@@ -54,7 +54,11 @@ PARAMETERS = (
       "it answers the newest reading (or the one before); free_running: written at the next "
       "cycle (omni_polar_hw.sample_sync)", "-", choices=SYNC_CHOICES),
     P("auto_activate", False, "configure and activate at start (standalone use)", "-"),
-    P("exit_on_error", True, "leave the process with code 1 after a fault (0 V written)", "-"),
+    P("exit_on_error", True, "leave the process with code 1 after a latched fault (0 V "
+      "written): frozen counters, an exception in the loop, a backend error no reconnect "
+      "mends (pio, sim; serial with serial.reconnect false or past serial.reconnect_give_up_s"
+      ", a board refusing a request); not a serial board's reset or replug it recovers from",
+      "-"),
     P("command_timeout_s", 0.2, "command age beyond which 0 V is applied", "s", 0.001, 10.0),
     P("check_command_stamp", True, "refuse commands stamped further than stamp_tolerance_s "
       "from their arrival (ages count from arrival either way)", "-"),
@@ -114,6 +118,14 @@ PARAMETERS = (
     P("serial.timeout_s", 0.02, "response wait per attempt", "s", 0.001, 1.0, when=SERIAL),
     P("serial.retries", 2, "extra attempts per request", "-", 0, 20, when=SERIAL),
     P("serial.watchdog_ms", 250, "board-side watchdog", "ms", 10, 60000, when=SERIAL),
+    P("serial.reconnect", True, "on a board reset (it answers unconfigured) or a lost link "
+      "(port gone, no answer) hold 0 V and reopen, reconfigure, rebase the counters, all "
+      "while active; false: such a fault latches (exit_on_error)", "-", when=SERIAL),
+    P("serial.reconnect_backoff_s", 0.1, "wait after a failed reopen; doubles per failure up "
+      "to 16 times this (the first attempt is at once)", "s", 0.01, 10.0, when=SERIAL),
+    P("serial.reconnect_give_up_s", 0.0, "a link still down this long after the fault "
+      "latches a backend fault (exit_on_error); 0 = retry for ever", "s", 0.0, 86400.0,
+      when=SERIAL),
     P("sim.alpha", SAME, "plant's Eq. 11 alpha; -1 = robot.drive.alpha_nominal",
       "rad/(s^2 V)", SAME, 1000.0, when=EQ11),
     P("sim.beta", SAME, "plant's Eq. 11 beta; -1 = robot.drive.beta_nominal", "1/s",

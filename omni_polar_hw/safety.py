@@ -30,6 +30,8 @@ class Fault(enum.IntFlag):
     ESTOP = 32
     OVERRUN = 64
     INACTIVE = 128  # only in the last wheel state before the node leaves its active state
+    BOARD_RESET = 256  # the board came back unconfigured (a reset): reconfigured, rebased
+    LINK_LOST = 512  # the board's port went away or fell silent: reconnecting
 
 
 #: Faults that stop the node (0 V, error state) until it is reconfigured.
@@ -111,6 +113,7 @@ class CommandGate:
         self.active = False
         self.estopped = False
         self.latched = Fault.NONE
+        self.suspended = Fault.NONE  # a fault being mended (`suspend`): 0 V, not latched
         self._cmd = None
         self._cmd_time = -math.inf
         self.last_stamp_gap = math.nan  # arrival - stamp of the last command [s] (diagnostics)
@@ -143,7 +146,7 @@ class CommandGate:
             NONE if accepted; the reason otherwise (the command is then
             replaced by 0 V until a valid one arrives).
         """
-        if not self.active or self.estopped or self.latched:
+        if not self.active or self.estopped or self.latched or self.suspended:
             self.counts["ignored"] += 1
             return CommandRefusal.NONE
         u, why = validate_command(values)
@@ -178,6 +181,16 @@ class CommandGate:
     def latch_fault(self, fault):
         """Latch a fault (e.g. BACKEND): 0 V until `reset`."""
         self.latched |= Fault(fault)
+        self._drop_command()
+
+    def suspend(self, faults):
+        """Hold 0 V and ignore commands for ``faults`` (a fault being mended) until `resume`."""
+        self.suspended = Fault(faults)
+        self._drop_command()
+
+    def resume(self):
+        """End a `suspend`: 0 V until a new command, which the slew limit takes from 0 V."""
+        self.suspended = Fault.NONE
         self._drop_command()
 
     def set_active(self, active):
@@ -253,10 +266,13 @@ class CommandGate:
             faults |= Fault.ESTOP
         if self.latched:
             faults |= self.latched
+        if self.suspended:
+            faults |= self.suspended
         if self._invalid:
             faults |= Fault.COMMAND_INVALID
         fresh = self._cmd is not None and (now - self._cmd_time) <= self.config.command_timeout_s
-        if self.active and not self.estopped and not self.latched and not self._invalid:
+        if self.active and not (self.estopped or self.latched or self.suspended
+                                or self._invalid):
             if fresh:
                 stop = False
                 self._timed_out = False

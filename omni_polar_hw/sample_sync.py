@@ -208,7 +208,8 @@ class SampledWrites:
         self.gate.submit(values, now, stamp_age)
         self._reading = int(reading_cycle)
         g = self.gate
-        if not self.tracker.triggered or not g.active or g.estopped or g.latched:
+        if not self.tracker.triggered or not g.active or g.estopped or g.latched \
+                or g.suspended:
             return None
         last = self._last_write
         out = g.step(now, self.period if last is None else now - last)

@@ -4,7 +4,9 @@ A backend owns the device: ``open`` it, ``read_counts`` (three raw 32-bit
 counter values), ``write_outputs`` (a `DacCommand`: codes and direction
 bits), ``health`` and ``close``. Hardware-specific imports stay inside each
 backend module. Errors that mean "the device is gone or lying" are
-`BackendError`; the node turns them into a BACKEND fault and 0 V.
+`BackendError`; the node turns them into a BACKEND fault and 0 V. A
+`RecoverableError` (the serial board's reset or lost link) the node may mend
+by `Backend.reopen` instead (`omni_polar_hw.hw_recovery`).
 """
 
 import abc
@@ -14,6 +16,21 @@ from dataclasses import dataclass
 
 class BackendError(RuntimeError):
     """The backend cannot do what was asked (device missing, silent, garbled)."""
+
+
+class BoardFault(enum.Enum):
+    """A device fault a reopen can mend (`RecoverableError`); values name it in logs."""
+
+    RESET = "board_reset"  # the board answers as after power-up: unconfigured, counters 0
+    LINK_LOST = "link_lost"  # the port went away (unplugged) or the board fell silent
+
+
+class RecoverableError(BackendError):
+    """A `BackendError` that reopening the device may mend (`BoardFault` in ``fault``)."""
+
+    def __init__(self, fault, text):
+        super().__init__(text)
+        self.fault = BoardFault(fault)
 
 
 class BackendStatus(enum.Enum):
@@ -83,6 +100,11 @@ class Backend(abc.ABC):
     @abc.abstractmethod
     def close(self):
         """Release the device (callers write 0 V first). Safe to call twice."""
+
+    def reopen(self):
+        """Close and open again (a `RecoverableError` being mended); raise `BackendError`."""
+        self.close()
+        self.open()
 
     def true_pose(self):
         """Return the true pose ``(x, y, theta)`` [m, m, rad], or None off the simulator."""

@@ -6,6 +6,11 @@ only a response with that number (and the matching type) is accepted, so a
 late answer to an earlier attempt can never be mistaken for the current
 one. A request is retried ``retries`` times after ``timeout_s`` each; after
 that the backend raises `BackendError` and the node stops the robot.
+
+Board faults a reopen mends are `RecoverableError`: a board that answers
+unconfigured (NACK NOT_CONFIGURED, or a status without CONFIGURED: it was
+reset) is ``BoardFault.RESET``; a port that fails or hangs up (unplugged) or
+a board that no longer answers is ``BoardFault.LINK_LOST``.
 """
 
 import os
@@ -13,7 +18,14 @@ import select
 import time
 from dataclasses import dataclass
 
-from omni_polar_hw.backends.base import Backend, BackendError, BackendHealth, BackendStatus
+from omni_polar_hw.backends.base import (
+    Backend,
+    BackendError,
+    BackendHealth,
+    BackendStatus,
+    BoardFault,
+    RecoverableError,
+)
 from omni_polar_hw.backends.protocol import FrameParser, MsgType, NackCode, Status, pack
 
 
@@ -70,7 +82,8 @@ class SerialBackend(Backend):
         self._seq = 0
         self._last_feed = -1e9
         self.stats = {"requests": 0, "retries": 0, "nacks": 0, "timeouts": 0,
-                      "watchdog_trips": 0}
+                      "watchdog_trips": 0, "opens": 0}
+        self._configured = False  # the board acknowledged our CONFIGURE since the open
         self._status = BackendStatus.CLOSED
         self._message = "not opened"
         self.board_status = Status.NONE
@@ -81,6 +94,10 @@ class SerialBackend(Backend):
         import serial  # hardware import stays inside the backend
 
         c = self.config
+        self._configured = False
+        self._status_raw = None
+        self.board_status = Status.NONE
+        self._parser.reset()
         try:
             self._ser = serial.Serial(c.port, c.baudrate, timeout=0.002, write_timeout=0.1)
         except (serial.SerialException, OSError) as e:
@@ -94,6 +111,8 @@ class SerialBackend(Backend):
         self._poll.register(self._fd, select.POLLIN)
         z = self.zero
         self._request(MsgType.CONFIGURE, *z.codes, _bits(z.directions), int(c.watchdog_ms))
+        self._configured = True
+        self.stats["opens"] += 1
         self._last_feed = time.monotonic()
         self._status = BackendStatus.OK
         self._message = f"{c.port} at {c.baudrate} Bd"
@@ -114,7 +133,8 @@ class SerialBackend(Backend):
                 if n < len(frame):  # the output queue is full: pyserial waits it out
                     self._ser.write(frame[n:])
             except Exception as e:  # serial.SerialTimeoutException, OSError
-                raise BackendError(f"write to {c.port} failed: {e}") from e
+                raise RecoverableError(BoardFault.LINK_LOST,
+                                       f"write to {c.port} failed: {e}") from e
             deadline = time.monotonic() + c.timeout_s
             while True:
                 left = deadline - time.monotonic()
@@ -127,15 +147,21 @@ class SerialBackend(Backend):
                 except BlockingIOError:
                     continue  # woken without data
                 except OSError as e:
-                    raise BackendError(f"read from {c.port} failed: {e}") from e
+                    raise RecoverableError(BoardFault.LINK_LOST,
+                                           f"read from {c.port} failed: {e}") from e
                 if not data:
-                    raise BackendError(f"read from {c.port} failed: the port closed")
+                    raise RecoverableError(BoardFault.LINK_LOST,
+                                           f"read from {c.port} failed: the port closed")
                 for f in self._parser.feed(data):
                     if f.seq != self._seq:
                         continue  # stale answer to an earlier attempt
                     if f.type == MsgType.NACK:
                         self.stats["nacks"] += 1
                         code = f.values()[1]
+                        if code == NackCode.NOT_CONFIGURED and msg_type != MsgType.CONFIGURE:
+                            raise RecoverableError(BoardFault.RESET, "board answers "
+                                                   f"NOT_CONFIGURED to {MsgType(msg_type).name}:"
+                                                   " it was reset")
                         raise BackendError(
                             f"board refused {MsgType(msg_type).name}: "
                             f"{NackCode(code).name if code in iter(NackCode) else code}")
@@ -149,13 +175,17 @@ class SerialBackend(Backend):
         self.stats["timeouts"] += 1
         self._status = BackendStatus.FAILED
         self._message = f"no answer to {MsgType(msg_type).name} after {c.retries + 1} attempts"
-        raise BackendError(f"serial board on {c.port}: {self._message}")
+        raise RecoverableError(BoardFault.LINK_LOST, f"serial board on {c.port}: {self._message}")
 
     def _note_status(self, status):
         if status == self._status_raw:  # the same bits as the last answer (nearly always)
             return
         self._status_raw = status
         st = Status(status & 0x03)
+        if self._configured and not st & Status.CONFIGURED:
+            self.board_status = st
+            raise RecoverableError(BoardFault.RESET, "board reports itself unconfigured: "
+                                   "it was reset")
         if st & Status.WATCHDOG_TRIPPED and not self.board_status & Status.WATCHDOG_TRIPPED:
             self.stats["watchdog_trips"] += 1
         self.board_status = st

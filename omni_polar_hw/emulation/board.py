@@ -6,6 +6,14 @@ pyserial exactly as it opens ``/dev/ttyACM0`` on the robot. Faults can be
 injected on the board's transmit side (random garbage bytes, dropped bytes,
 flipped bits) and the board can go silent. Its encoders turn in proportion
 to the applied codes, so counts move when the outputs do.
+
+Board faults, triggered by the test: `BoardEmulator.reset` (the counters go
+to 0 and the board answers NOT_CONFIGURED until configured again, its
+outputs off as at power-up) and `BoardEmulator.unplug` (the pty goes away and
+a new one comes back after a while). With ``link`` the port is a symlink to
+the pty, as udev's ``/dev/serial/by-id`` names are, so a replug comes back
+under the same path. Unplugged, the board keeps its own supply: its watchdog
+zeroes the outputs ``watchdog_ms`` after the last feed (`watchdog_trip_times`).
 """
 
 import os
@@ -31,6 +39,8 @@ class BoardEmulator:
         Encoder speed [counts/s] per DAC code away from the zero code.
     seed : int
         Seed of the fault injector.
+    link : str or path, optional
+        If given, ``port`` is this path: a symlink to the pty, remade at a replug.
 
     Attributes
     ----------
@@ -46,12 +56,23 @@ class BoardEmulator:
         ``(monotonic time [s], type)`` (``MsgType.GET_COUNTS`` / ``SET_OUTPUTS``
         as ints): the instants themselves, on the board's side of the link,
         where the host sees only the round trips. None (default): nothing noted.
+    watchdog_trip_times : list of (float, float)
+        ``(last feed, trip)`` monotonic instants [s] of each watchdog trip.
+    plugged : bool
+        False between `unplug` and the replug.
+    resets : int
+        `reset` calls so far.
     """
 
-    def __init__(self, counts_per_code_s=10.0, seed=1):
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.slave)  # no echo, no line discipline: a plain byte pipe
-        self.port = os.ttyname(self.slave)
+    def __init__(self, counts_per_code_s=10.0, seed=1, link=None):
+        self.link = None if link is None else os.fspath(link)
+        self._open_pty()
+        self.port = self.link or self.tty
+        self.plugged = True
+        self._replug_at = None
+        self._wake_r, self._wake_w = os.pipe()
+        self.watchdog_trip_times = []
+        self.resets = 0
         self.counts_per_code_s = counts_per_code_s
         self.rng = random.Random(seed)
         self.noise_prob = 0.0
@@ -76,6 +97,51 @@ class BoardEmulator:
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._last_t = self._now = time.monotonic()
 
+    def _open_pty(self):
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)  # no echo, no line discipline: a plain byte pipe
+        self.tty = os.ttyname(self.slave)
+        if self.link is not None:
+            tmp = f"{self.link}.new"
+            if os.path.lexists(tmp):
+                os.remove(tmp)
+            os.symlink(self.tty, tmp)
+            os.replace(tmp, self.link)  # atomic: the path names the old pty or the new one
+
+    def _close_pty(self):
+        if self.link is not None and os.path.lexists(self.link):
+            os.remove(self.link)
+        for fd in (self.master, self.slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        self.master = self.slave = None
+
+    # -- faults a test triggers ------------------------------------------------
+    def reset(self):
+        """Reset the board now: counters to 0, unconfigured, outputs off (power-up)."""
+        with self._lock:
+            self.counts = [0.0, 0.0, 0.0]
+            self.configured = False
+            self.tripped = False
+            self.codes, self.dirs = None, 0
+            self.resets += 1
+
+    def unplug(self, for_s):
+        """Unplug the cable now; the port (and ``link``) comes back after ``for_s`` [s].
+
+        The board stays powered (its watchdog runs on) and configured, its counts
+        unchanged by the replug. Returns once the pty is gone.
+        """
+        with self._lock:
+            self._replug_at = time.monotonic() + float(for_s)
+            self.plugged = False
+        os.write(self._wake_w, b"u")
+        deadline = time.monotonic() + 1.0
+        while self.master is not None and time.monotonic() < deadline:
+            time.sleep(0.001)
+
     def start(self):
         """Start the board's thread."""
         self._thread.start()
@@ -84,12 +150,11 @@ class BoardEmulator:
     def stop(self):
         """Stop the thread and close both pty ends."""
         self._stop.set()
+        os.write(self._wake_w, b"s")
         self._thread.join(timeout=1.0)
-        for fd in (self.master, self.slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
+        self._close_pty()
+        for fd in (self._wake_r, self._wake_w):
+            os.close(fd)
 
     def __enter__(self):
         return self.start()
@@ -111,8 +176,9 @@ class BoardEmulator:
     # -- the board's main loop -------------------------------------------------
     def _run(self):
         while not self._stop.is_set():
+            fds = [self._wake_r] if self.master is None else [self.master, self._wake_r]
             try:
-                r, _, _ = select.select([self.master], [], [], self._wait_s())
+                r, _, _ = select.select(fds, [], [], self._wait_s())
             except (OSError, ValueError):
                 return
             now = self._now = time.monotonic()
@@ -121,9 +187,20 @@ class BoardEmulator:
                 if self.configured and now - self._last_feed > self.watchdog_s:
                     if not self.tripped:
                         self.watchdog_trips += 1
+                        self.watchdog_trip_times.append((self._last_feed, now))
                     self.tripped = True
                     self.codes, self.dirs = self.zero_codes, self.zero_dirs
-            if not r:
+                plug = self._replug_at
+            if self._wake_r in r:
+                os.read(self._wake_r, 64)
+            if plug is not None and self.master is not None and not self.plugged:
+                self._close_pty()  # unplugged: the host's fd sees the hang-up
+            if plug is not None and self.master is None and now >= plug:
+                self._open_pty()
+                with self._lock:
+                    self._replug_at, self.plugged = None, True
+                self._parser.reset()
+            if self.master is None or self.master not in r:
                 continue
             try:
                 data = os.read(self.master, 4096)
@@ -142,10 +219,13 @@ class BoardEmulator:
         process under test runs on. Counts are integrated at each wake (the
         codes are constant in between, so the counts are the same).
         """
+        cap = 0.05
+        if self._replug_at is not None:
+            cap = min(cap, max(self._replug_at - time.monotonic(), 0.0) + 1e-4)
         if not self.configured or self.tripped:
-            return 0.05
+            return cap
         left = self._last_feed + self.watchdog_s - time.monotonic()
-        return min(0.05, max(left, 0.0) + 1e-4)
+        return min(cap, max(left, 0.0) + 1e-4)
 
     def _integrate(self, now):
         dt, self._last_t = now - self._last_t, now
@@ -201,7 +281,7 @@ class BoardEmulator:
             frame = self._corrupt(frame)
         try:
             os.write(self.master, frame)
-        except OSError:
+        except (OSError, TypeError):
             pass
 
     def _corrupt(self, frame):

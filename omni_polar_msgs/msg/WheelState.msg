@@ -8,6 +8,8 @@ uint32 FAULT_COMMAND_INVALID = 16    # last command refused (non-finite or wrong
 uint32 FAULT_ESTOP = 32              # latched e-stop: 0 V, commands ignored
 uint32 FAULT_OVERRUN = 64            # this cycle started late by more than one period
 uint32 FAULT_INACTIVE = 128          # the node is leaving its active state: its last message
+uint32 FAULT_BOARD_RESET = 256       # the board came back unconfigured: reconfigured, counters rebased
+uint32 FAULT_LINK_LOST = 512         # the board's port went away or fell silent: reconnecting
 
 std_msgs/Header header     # stamp: time the counters were read; frame_id: base_link
 uint64 cycle               # the node's cycle count since activation
