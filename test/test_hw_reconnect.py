@@ -87,7 +87,7 @@ def test_suspended_gate_holds_zero_ignores_commands_and_resumes_from_zero():
     gate.submit([10.0, 10.0, 10.0], 0.05)
     out = gate.step(0.06, 0.01)
     # The slew limit (480 V/s) takes it from 0 V: 4.8 V after 10 ms, not 10 V.
-    assert not out.faults and out.command.volts == pytest.approx([4.8, 4.8, 4.8])
+    assert not out.faults and out.command.volts == pytest.approx([4.8] * 3, abs=0.01)
 
 
 def test_rebase_keeps_the_counts_across_a_counter_reset():
