@@ -2,7 +2,9 @@
 
 A board that goes silent (backend error) and a board whose counters never move
 under a driving voltage (frozen counters) must both stop the node: fault bit
-published, 0 V, lifecycle error, process exit code 1.
+published, 0 V, lifecycle error, process exit code 1. Silence is a lost link a
+reconnect may mend (test_hw_node_board_faults.py): it stops the node without
+``serial.reconnect`` or once ``serial.reconnect_give_up_s`` has passed.
 """
 
 import os
@@ -39,13 +41,17 @@ def start_node(tmp_path, name, board, *extra):
     return proc, log
 
 
-def test_silent_board_stops_node_with_exit_1(listener, tmp_path):
+@pytest.mark.parametrize("extra, text", [
+    (("-p", "serial.reconnect:=false"), "backend error"),
+    (("-p", "serial.reconnect_give_up_s:=0.5"), "link_lost: not mended within 0.5 s")])
+def test_silent_board_stops_node_with_exit_1(listener, tmp_path, extra, text):
     with BoardEmulator(counts_per_code_s=10.0) as board:
-        proc, log = start_node(tmp_path, "silent", board)
+        t0 = time.time()  # the listener heard the other case's node before
+        proc, log = start_node(tmp_path, "silent", board, *extra)
         cmd = Commander(listener.node, (9.0, 9.0, 9.0))
         try:
             node_log = tmp_path / "silent.log"
-            assert wait_for(lambda: any(moving(m) for m in states_after(listener, 0)), 25.0), \
+            assert wait_for(lambda: any(moving(m) for m in states_after(listener, t0)), 25.0), \
                 node_log.read_text()
             board.silent = True
             assert wait_for(lambda: proc.poll() is not None, 10.0), \
@@ -58,7 +64,7 @@ def test_silent_board_stops_node_with_exit_1(listener, tmp_path):
             cmd.stop()
             stop(proc)
     assert rc == 1, node_log.read_text()
-    assert "backend error" in node_log.read_text(), node_log.read_text()
+    assert text in node_log.read_text(), node_log.read_text()
 
 
 def test_frozen_counters_fault(listener, tmp_path):

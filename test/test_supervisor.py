@@ -152,6 +152,26 @@ def test_leaving_a_hold_resets_the_law_with_one_period():
     assert law.resets[-1][1] is True  # estimates kept
 
 
+@pytest.mark.parametrize("named", [256, 512])  # WheelState.FAULT_BOARD_RESET, FAULT_LINK_LOST
+def test_a_board_fault_being_mended_holds_then_the_law_restarts(named):
+    # The hardware node flags each cycle of a board reset / lost link with BACKEND and
+    # the fault's own bit; once they clear the law starts again at the pose (soft start).
+    rig = Rig()
+    rig.reference(rig.now)
+    rig.reading(1, rig.now, 0.2)
+    for k in range(2, 6):
+        rig.reading(k, rig.now + (k - 1) * T, 0.2, faults=int(WheelFault.BACKEND) | named)
+        assert rig.commands[-1][0] == (0.0, 0.0, 0.0)
+        assert rig.reports[-1].hold is HoldReason.BACKEND_FAULT
+    law = rig.sup.controller
+    assert len(law.steps) == 1 and law.frozen
+    rig.now += 0.05  # the outage went on without readings the listener saw
+    rig.reference(rig.now)
+    rig.reading(12, rig.now, 0.2)  # dt: one period, not the hold's
+    assert len(law.steps) == 2 and law.steps[-1][1] == pytest.approx(T) and not law.frozen
+    assert len(law.resets) == 2 and law.resets[-1][1] is True
+
+
 def test_a_reference_restart_or_switch_resets_the_law():
     rig = Rig()
     rig.reference(rig.now, ref_t=5.0)
