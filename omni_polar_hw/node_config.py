@@ -33,7 +33,6 @@ from omni_polar_hw.backends.hctl2032 import Hctl2032Wiring
 from omni_polar_hw.backends.pio import PioConfig
 from omni_polar_hw.backends.pio_da import PioDaWiring
 from omni_polar_hw.backends.serial_bridge import SerialConfig
-from omni_polar_hw.reconnect import ReconnectConfig
 from omni_polar_hw.backends.sim import SimConfig
 from omni_polar_hw.encoders import EncoderConfig
 from omni_polar_hw.node_params import (  # noqa: F401 - the table's home for the node
@@ -48,6 +47,7 @@ from omni_polar_hw.node_params import (  # noqa: F401 - the table's home for the
     selection,
 )
 from omni_polar_hw.outputs import ChannelMap, OutputMode, OutputStage
+from omni_polar_hw.reconnect import ReconnectConfig
 from omni_polar_hw.safety import SafetyConfig
 
 

@@ -98,7 +98,7 @@ class Reconnector:
         return self.state is LinkState.RECONNECTING and now >= self._next
 
     def wait_s(self):
-        """The wait [s] after the failures so far (0 before the first)."""
+        """Return the wait [s] after the failures so far (0 before the first)."""
         if self.attempts == 0:
             return 0.0
         factor = min(2 ** (self.attempts - 1), MAX_BACKOFF_FACTOR)

@@ -13,9 +13,9 @@ import sys
 import time
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from test_hw_node import ZERO_CODES, Commander, moving
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from omni_polar_hw.emulation.board import BoardEmulator
 from omni_polar_msgs.msg import WheelState
 from rosproc import REPO, Listener, start, stop, wait_for

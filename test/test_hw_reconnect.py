@@ -1,5 +1,8 @@
-"""Board faults a reopen mends, without ROS: the reconnect schedule, then the serial
-backend against an emulated board that is reset or unplugged and replugged."""
+"""Board faults a reopen mends, without ROS.
+
+The reconnect schedule, the suspended gate, the decoder's rebase, then the
+serial backend against an emulated board that is reset or unplugged and replugged.
+"""
 
 import os
 import time
