@@ -68,8 +68,14 @@ class OutputWrites:
                             f"{' '.join(f'{v:.6f}' for v in cmd.volts)}\n")
 
     def _write_zero(self):
-        """Write 0 V; return False (and log) if the backend refuses."""
+        """Write 0 V; return False (and log) if the backend refuses.
+
+        While a board fault is being mended (`omni_polar_hw.hw_recovery`) nothing is
+        written: the board is gone or unconfigured, and holds 0 V by itself.
+        """
         if self.backend is None or self.cfg is None:
+            return True
+        if self.gate is not None and self.gate.suspended:
             return True
         try:
             self._write(self.cfg.stage.zero())
