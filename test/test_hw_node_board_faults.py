@@ -168,3 +168,30 @@ def test_unplug_and_replug_recovers_under_the_same_port(listener, tmp_path):
     assert any("link_lost" in t for t in errors), [s.message for s in diags]
     warns = [s.message for s in diags if s.level == DiagnosticStatus.WARN]
     assert any("recovered from link_lost" in t for t in warns), [s.message for s in diags]
+
+
+def test_sigint_while_unplugged_ends_with_code_0(listener, tmp_path):
+    # Stopping the node while the board is away: nothing is written to the gone port
+    # (the board's watchdog holds 0 V), the process ends at once with code 0.
+    with BoardEmulator(counts_per_code_s=10.0, link=tmp_path / "ttyBOARD") as board:
+        proc, log = start_node(tmp_path, "away", board)
+        node_log = tmp_path / "away.log"
+        cmd = Commander(listener.node, (9.0, 9.0, 9.0))
+        try:
+            t_start = time.time()
+            assert wait_for(lambda: any(moving(m) for m in states(listener, t_start)), 20.0), \
+                node_log.read_text()
+            board.unplug(30.0)
+            assert wait_for(lambda: sum(bool(m.faults & WheelState.FAULT_LINK_LOST)
+                                        for m in states(listener, t_start)) > 20, 5.0)
+            rc = stop(proc, timeout=5.0)
+        finally:
+            cmd.stop()
+            stop(proc)
+        assert board.outputs()[0] == tuple(int(c) for c in ZERO_CODES)  # its watchdog's
+    assert rc == 0, node_log.read_text()
+    ev = events(log)
+    i = [k for k, e in enumerate(ev) if e[1] == "fault"]
+    assert len(i) == 1 and ev[i[0]][2] == ["link_lost"]
+    assert not [e for e in ev[i[0]:] if e[1] in ("write", "recovered")], ev[i[0]:]
+    assert "could not write 0 V" not in node_log.read_text()

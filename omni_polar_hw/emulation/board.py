@@ -16,6 +16,7 @@ under the same path. Unplugged, the board keeps its own supply: its watchdog
 zeroes the outputs ``watchdog_ms`` after the last feed (`watchdog_trip_times`).
 """
 
+import contextlib
 import os
 import random
 import select
@@ -112,10 +113,9 @@ class BoardEmulator:
         if self.link is not None and os.path.lexists(self.link):
             os.remove(self.link)
         for fd in (self.master, self.slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
+            if fd is not None:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
         self.master = self.slave = None
 
     # -- faults a test triggers ------------------------------------------------
