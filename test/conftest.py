@@ -1,6 +1,7 @@
 """Test-wide settings: DDS stays on the loopback, each run gets a domain."""
 
 import os
+import pathlib
 
 # Set before anything imports rclpy: discovery must never leave the loopback.
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -21,7 +22,10 @@ ROS_TEST_FILES = [
     "test_graph_hold.py", "test_service_calls.py", "test_hardware_process.py",
     "test_hw_read_stamp.py", "test_hw_idle.py", "test_single_process_path.py",
     "test_trajectory_pose.py", "test_wire.py", "test_param_refusal.py", "test_graph_mocap.py",
-    "test_graph_view.py", "test_conversions_view.py", "test_graph_disk_full.py", "test_graph_teleop.py",
-    "test_trajectory_teleop.py",
+    "test_graph_view.py", "test_conversions_view.py", "test_trajectory_teleop.py",
+    "test_hw_node_board_faults.py",
 ]
+# Every graph test runs the nodes: ROS, whether listed above or not.
+ROS_TEST_FILES += sorted({p.name for p in pathlib.Path(__file__).parent.glob("test_graph_*.py")}
+                         - set(ROS_TEST_FILES))
 collect_ignore = ROS_TEST_FILES if os.environ.get("OMNI_POLAR_CORE_ONLY") == "1" else []
