@@ -3,7 +3,7 @@
 <package format="3">
   <name>omni_polar_msgs</name>
   <version>0.1.0</version>
-  <description>Messages and services of omni_polar: polar pose and reference, wheel state and voltages, controller state, set-pose.</description>
+  <description>Messages and services of omni_polar: polar pose and reference, wheel state and voltages, controller state, set-pose, the run-trajectory action.</description>
   <maintainer email="maintainers@omni-polar.dev">omni_polar maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,7 @@
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
   <depend>builtin_interfaces</depend>
   <depend>std_msgs</depend>
+  <depend>action_msgs</depend>
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>
 
