@@ -4,6 +4,7 @@ Shared by the multi-process graph and the single-process run.
 """
 
 import argparse
+import json
 import pathlib
 import re
 
@@ -155,6 +156,8 @@ def node_overrides(args, node):
             items.append("backend:=sim")
     if node == "trajectory_node":
         items.append("autostart:=false")
+        if getattr(args, "record", None) is not None:  # RunTrajectory's result names it
+            items.append(f"record_bag_path:={json.dumps(str(args.record.resolve()))}")
     if node == "controller_node" and getattr(args, "excite", False):
         items.append("controller:=excite")
     # Before the user's own -p items: a frame given there still wins.

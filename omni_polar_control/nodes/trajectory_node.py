@@ -18,7 +18,8 @@ time accelerates over that many seconds, so the robot is never asked to
 outrun it. Each ramp costs ``start_ramp_s / 2`` of reference time.
 
 What it shows (``reference_path``, ``desired_pose``, ``travelled_path``,
-``/diagnostics``) is `omni_polar_control.nodes.trajectory_view`'s.
+``/diagnostics``) is `omni_polar_control.nodes.trajectory_view`'s; its action
+``~/run`` (one experiment and its errors) `omni_polar_control.nodes.trajectory_action`'s.
 """
 
 import math
@@ -42,7 +43,7 @@ from omni_polar_control.core.reference.start_ramp import StartRamp
 from omni_polar_control.core.reference.tick_phase import PhaseAction, TickPhase
 from omni_polar_control.core.reference.time_base import ReferenceTimeBase, RunState
 from omni_polar_control.nodes import conversions as conv
-from omni_polar_control.nodes import realtime, trajectory_view
+from omni_polar_control.nodes import realtime, trajectory_action, trajectory_view
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_control.sim.scenarios import SCENARIOS
@@ -88,7 +89,8 @@ PARAMS = (
           "after an e-stop: stay paused until ~/start, or resume by itself", "-",
           choices=("wait_for_start", "resume")),
     realtime.EXECUTOR,
-) + trajectory_view.PARAMS + robot_description.ROBOT  # ROBOT: as in every node (platform.yaml)
+) + trajectory_view.PARAMS + trajectory_action.PARAMS \
+    + robot_description.ROBOT  # ROBOT: as in every node (platform.yaml)
 
 
 def build_reference(p):
@@ -144,6 +146,7 @@ class TrajectoryNode(trajectory_view.ReferenceView, Node):
         self.add_on_set_parameters_callback(self.on_params)
         self.timer = self.create_timer(self.period, self._on_timer)
         self.create_view()
+        self.run_server = trajectory_action.RunServer(self)  # ~/run
 
     def _now(self):
         """Node time [s]: the clock the timer and the stamps count on."""
@@ -218,6 +221,7 @@ class TrajectoryNode(trajectory_view.ReferenceView, Node):
             and msg.hold_reason != ControllerState.HOLD_NONE
         self.base.on_state(pose, msg.speed_scale, holds, msg.hold_reason)
         self.view_state(pose, msg.hold_reason if holds else 0)
+        self.run_server.on_state(msg, pose)
 
     # ------------------------------------------------------------------- loop
     def _on_timer(self):
