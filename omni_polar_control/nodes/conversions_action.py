@@ -55,11 +55,9 @@ def metrics_state_from_msg(msg, pose):
     """Return `RunMetrics.add_state`'s arguments of a ``ControllerState``.
 
     ``pose`` is `conversions.state_pose_from_msg`'s of the same message
-    (None: no usable pose). Returns ``(stamp [s], running, z, z_error, voltage)``.
+    (None: no usable pose). Returns ``(stamp [s], running, pose, voltage)``.
     """
     from omni_polar_msgs.msg import ControllerState
 
-    running = msg.status == ControllerState.STATUS_RUNNING
-    z = None if pose is None else pose[1]
-    return (stamp_to_seconds(msg.header.stamp), running, z,
-            tuple(float(v) for v in msg.pose_error), tuple(float(v) for v in msg.voltage))
+    return (stamp_to_seconds(msg.header.stamp), msg.status == ControllerState.STATUS_RUNNING,
+            pose, tuple(float(v) for v in msg.voltage))

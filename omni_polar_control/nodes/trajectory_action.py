@@ -3,7 +3,8 @@
 One experiment: a reference (a scenario, a curve with its mode, or the node's
 current one) for ``duration`` seconds of reference time, and the errors it
 left. Held by `omni_polar_control.nodes.trajectory_node.TrajectoryNode`
-(``self.run_server``), which hands it each controller state; what a goal is
+(``self.run_server``), which hands it each reference sample it publishes and
+each controller state; what a goal is
 and what a run measured are `omni_polar_control.core.reference.run_metrics`'s.
 
 - A goal while one runs is rejected: the reference is the node's, one run
@@ -12,8 +13,9 @@ and what a run measured are `omni_polar_control.core.reference.run_metrics`'s.
   switch, as ``ros2 param set`` would), and the reference runs from its time
   0 (a restart, then a start if it was idle or paused). A goal that does not
   check out ends ABORTED at once, the reason in the result's ``message``.
-- Each controller state feeds `RunMetrics`; the state on which the
-  reference time reaches ``duration`` ends the run: the reference pauses
+- The samples and states feed `RunMetrics` (errors against the published
+  reference, as bag_report's); the state on which the reference time
+  reaches ``duration`` ends the run: the reference pauses
   (the robot holds that z_d; ``~/start`` resumes it) and the goal SUCCEEDS.
   Holds do not count: the reference stands still while the controller holds.
 - Feedback every `FEEDBACK_PERIOD_S`: progress, the latest position error,
@@ -120,6 +122,11 @@ class RunServer:
         return CancelResponse.ACCEPT
 
     # ---------------------------------------------------------------- driving
+    def on_reference(self, t, sample):
+        """Take a published reference sample, stamped ``t`` [s] (its errors' z_d)."""
+        if self.run is not None:
+            self.run.metrics.add_reference(t, sample.z_d, sample.z_d_dot, sample.z_d_ddot)
+
     def on_state(self, msg, pose):
         """Take a controller state (``pose``: `conversions.state_pose_from_msg`'s)."""
         run = self.run

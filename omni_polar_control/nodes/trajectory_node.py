@@ -240,6 +240,7 @@ class TrajectoryNode(trajectory_view.ReferenceView, Node):
             self.pub.publish(conv.reference_msg(t, sample, self.base.name,
                                                 self.params["frame_id"]))
             self.publish_desired_pose(t, sample)
+            self.run_server.on_reference(t, sample)
 
 
 def _settings(p):

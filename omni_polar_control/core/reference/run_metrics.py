@@ -9,42 +9,49 @@ scenario, or a curve with its mode, or neither (the node's current
 reference), for ``duration_s`` of reference time (holds do not count: the
 reference stands still while the controller holds 0 V).
 
-`RunMetrics` takes every controller state of the run. Its errors are those of
-``bag_report``'s ``rms_position_error_measured_m`` on a bag of the same run:
-the distance between the measured position (the pose the controller's cycle
-stepped on) and the reference point z_d it was compared with
-(``z_d = z - pose_error``), over the states with the law running
-(``STATUS_RUNNING``) stamped ``settle_time_s`` or later after the first such
-state. The peak voltage is the largest commanded |U| over every state of the
-run, as ``max_abs_voltage_v`` is the whole run's.
+`RunMetrics` takes every reference sample the node publishes and every
+controller state of the run. Its errors are those of ``bag_report``'s
+``rms_position_error_measured_m`` on a bag of the same run, computed the same
+way: for each state with the law running (``STATUS_RUNNING``) and a pose, the
+distance between the measured position (the pose its cycle stepped on) and
+the latest published reference stamped at or before the state, carried to
+the pose's stamp along its derivatives (`references.carry`); over the states
+stamped ``settle_time_s`` or later after the first such state. Not the
+state's own ``pose_error``: after a restart the controller soft-starts from
+the robot's pose, and its error is against that blend, not the reference
+(0.05 mm against 28 mm on a run measured here). The peak voltage is the
+largest commanded |U| over every state of the run, as ``max_abs_voltage_v``
+is the whole run's.
 """
 
+import bisect
 import math
 from dataclasses import dataclass
 
 from omni_polar_control.core.errors import ParameterError, require_range
+from omni_polar_control.core.reference.references import carry
 
 #: The modes of a user curve (the trajectory node's ``mode`` parameter).
 MODES = ("tracking", "path_following", "regulation")
+#: Published reference samples kept to look a state's up in (seconds of them at 100 Hz).
+REFERENCES_KEPT = 500
 
 
-def position_error(z, z_error):
-    """Return the distance [m] between the positions of ``z`` and ``z - z_error``.
+def position_error(z, z_d):
+    """Return the distance [m] between the positions of two polar poses.
 
     Parameters
     ----------
-    z : sequence of float
-        Measured polar pose ``(r, phi, theta)`` [m, rad, rad].
-    z_error : sequence of float
-        ``z - z_d`` [m, rad, rad] (the controller's ``pose_error``).
+    z, z_d : sequence of float
+        Polar poses ``(r, phi, theta)`` [m, rad, rad] about the same pole;
+        the heading does not count.
 
     Returns
     -------
     float
-        ``|xy(z) - xy(z_d)|`` [m], both about the same pole.
+        ``|xy(z) - xy(z_d)|`` [m].
     """
-    r, phi = float(z[0]), float(z[1])
-    r_d, phi_d = r - float(z_error[0]), phi - float(z_error[1])
+    r, phi, r_d, phi_d = float(z[0]), float(z[1]), float(z_d[0]), float(z_d[1])
     return math.hypot(r * math.cos(phi) - r_d * math.cos(phi_d),
                       r * math.sin(phi) - r_d * math.sin(phi_d))
 
@@ -145,7 +152,7 @@ class RunSummary:
 
 
 class RunMetrics:
-    """Accumulates a run's errors and voltages, one controller state at a time.
+    """Accumulates a run's errors and voltages (see the module doc).
 
     Parameters
     ----------
@@ -155,6 +162,7 @@ class RunMetrics:
 
     def __init__(self, settle_time_s):
         self.settle_time_s = require_range("settle_time", settle_time_s, 0.0)
+        self._ref_stamps, self._refs = [], []
         self._t0 = None
         self._sum_sq = 0.0
         self._max = 0.0
@@ -163,7 +171,29 @@ class RunMetrics:
         self._first = self._last = math.nan
         self.last_error = math.nan  # [m] of the latest running state with a pose
 
-    def add_state(self, stamp, running, z=None, z_error=None, voltage=()):
+    def add_reference(self, stamp, z_d, z_d_dot, z_d_ddot):
+        """Take one published reference sample, stamped ``stamp`` [s] (its header's).
+
+        ``z_d``, ``z_d_dot``, ``z_d_ddot``: 3 floats each [m, rad, rad] and
+        their rates [/s, /s^2]. Samples come in stamp order.
+        """
+        self._ref_stamps.append(float(stamp))
+        self._refs.append((tuple(z_d), tuple(z_d_dot), tuple(z_d_ddot)))
+        if len(self._refs) > 2 * REFERENCES_KEPT:
+            del self._ref_stamps[:REFERENCES_KEPT], self._refs[:REFERENCES_KEPT]
+
+    def reference_at(self, stamp, pose_stamp):
+        """Return z_d of the latest sample stamped at or before ``stamp``, at ``pose_stamp``.
+
+        Both [s]; None when no sample is that old.
+        """
+        i = bisect.bisect_right(self._ref_stamps, stamp) - 1
+        if i < 0:
+            return None
+        z_d, z_d_dot, z_d_ddot = self._refs[i]
+        return carry(z_d, z_d_dot, z_d_ddot, pose_stamp - self._ref_stamps[i])[0]
+
+    def add_state(self, stamp, running, pose=None, voltage=()):
         """Take one controller state.
 
         Parameters
@@ -173,11 +203,9 @@ class RunMetrics:
         running : bool
             The law ran (``STATUS_RUNNING``); held and idle states count for
             the voltage only.
-        z : sequence of float or None
-            The measured pose it stepped on ``(r, phi, theta)`` [m, rad, rad];
-            None when it carries none.
-        z_error : sequence of float or None
-            Its ``pose_error`` ``z - z_d`` [m, rad, rad].
+        pose : tuple or None
+            ``(pose stamp [s], (r, phi, theta) [m, rad, rad])``: the measured
+            pose its cycle stepped on; None when it carries none.
         voltage : sequence of float
             Its commanded voltages [V].
         """
@@ -185,9 +213,10 @@ class RunMetrics:
             u = abs(float(u))
             if math.isfinite(u) and not u <= self._peak:  # not <=: NaN peak is replaced
                 self._peak = u
-        if not running or z is None or z_error is None:
+        if not running or pose is None:
             return
-        err = position_error(z, z_error)
+        z_d = self.reference_at(stamp, pose[0])
+        err = math.nan if z_d is None else position_error(pose[1], z_d)
         if not math.isfinite(err):
             return
         self.last_error = err
