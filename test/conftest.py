@@ -21,6 +21,6 @@ ROS_TEST_FILES = [
     "test_graph_hold.py", "test_service_calls.py", "test_hardware_process.py",
     "test_hw_read_stamp.py", "test_hw_idle.py", "test_single_process_path.py",
     "test_trajectory_pose.py", "test_wire.py", "test_param_refusal.py", "test_graph_mocap.py",
-    "test_graph_view.py", "test_conversions_view.py",
+    "test_graph_view.py", "test_conversions_view.py", "test_graph_action.py",
 ]
 collect_ignore = ROS_TEST_FILES if os.environ.get("OMNI_POLAR_CORE_ONLY") == "1" else []

@@ -14,20 +14,20 @@ and what a run measured are `omni_polar_control.core.reference.run_metrics`'s.
   0 (a restart, then a start if it was idle or paused). A goal that does not
   check out ends ABORTED at once, the reason in the result's ``message``.
 - The samples and states feed `RunMetrics` (errors against the published
-  reference, as bag_report's); the state on which the reference time
-  reaches ``duration`` ends the run: the reference pauses
+  reference, as bag_report's); the first sample or state after the reference
+  time reached ``duration`` ends the run: the reference pauses
   (the robot holds that z_d; ``~/start`` resumes it) and the goal SUCCEEDS.
   Holds do not count: the reference stands still while the controller holds.
 - Feedback every `FEEDBACK_PERIOD_S`: progress, the latest position error,
   the hold reason and the reference's run state.
 - A cancel is accepted: the reference pauses at once and the goal ends
-  CANCELED (at the next controller state or feedback tick) with the run so far.
+  CANCELED (at the next sample, state or feedback tick) with the run so far.
 - ``bag_path`` is ``record_bag_path`` (bringup ``--record DIR`` sets it to
   that bag) while a recorder node (``bag_recorder``, ``rosbag2_recorder``)
   runs in the node's namespace; else "". The action does not start a recorder.
 
-Nothing waits in the executor: the node's controller states and the feedback
-timer drive the goal, which stays ACCEPTED while it runs and ends in one step
+Nothing waits in the executor: the node's ticks, controller states and the
+feedback timer drive the goal, which stays ACCEPTED while it runs and ends in one step
 (``execute``: EXECUTING, then its terminal state). An execute callback waiting
 for the end would be a coroutine, which the EventsExecutor resumes by polling
 (measured here: about 0.3 s of CPU per second of waiting).
@@ -79,6 +79,10 @@ class RunServer:
                                    handle_accepted_callback=self._on_accepted,
                                    cancel_callback=self._on_cancel)
         node.create_timer(FEEDBACK_PERIOD_S, self._on_feedback_timer)
+        # Said now, not first at a goal: rclpy's first log call of a process looks its
+        # caller up through inspect (70-190 ms here), and the reference then went out
+        # late enough for the controller to hold on it.
+        node.get_logger().info("action ~/run (omni_polar_msgs/action/RunTrajectory) ready")
 
     # ----------------------------------------------------------------- goals
     def _on_goal(self, _request):
@@ -107,10 +111,16 @@ class RunServer:
         node.get_logger().info(f"RunTrajectory: {base.name} for {goal.duration_s:g} s")
 
     def _set_parameters(self, values):
-        """Set the node's parameters ``values`` at once; raise `OmniPolarError` if refused."""
-        if not values:
+        """Set those of ``values`` that differ, at once; raise `OmniPolarError` if refused.
+
+        Unchanged ones are left alone: a switch builds the reference anew, and
+        while it does no sample goes out (the controller held on a stale
+        reference for 50 ms after one, measured here); the restart is enough.
+        """
+        params = [Parameter(k, value=v) for k, v in values.items()
+                  if self.node.params[k] != v]
+        if not params:
             return
-        params = [Parameter(k, value=v) for k, v in values.items()]
         result = self.node.set_parameters_atomically(params)
         if not result.successful:
             raise OmniPolarError(result.reason)
@@ -123,27 +133,29 @@ class RunServer:
 
     # ---------------------------------------------------------------- driving
     def on_reference(self, t, sample):
-        """Take a published reference sample, stamped ``t`` [s] (its errors' z_d)."""
+        """Take a published reference sample, stamped ``t`` [s]: its errors' z_d."""
         if self.run is not None:
             self.run.metrics.add_reference(t, sample.z_d, sample.z_d_dot, sample.z_d_ddot)
+            self._check_end()
 
     def on_state(self, msg, pose):
         """Take a controller state (``pose``: `conversions.state_pose_from_msg`'s)."""
+        if self.run is not None:
+            self.run.metrics.add_state(*conv.metrics_state_from_msg(msg, pose))
+            self._check_end()
+
+    def _check_end(self):
+        """End the run if it was canceled or its reference time is done; return whether."""
         run = self.run
-        if run is None:
-            return
-        run.metrics.add_state(*conv.metrics_state_from_msg(msg, pose))
         if run.handle.is_cancel_requested:
             self._finish("canceled", "canceled")
         elif self.node.base.ref_time >= run.goal.duration_s:
             self._finish("succeed", f"ran {run.goal.duration_s:g} s of reference time")
+        return self.run is None
 
     def _on_feedback_timer(self):
         run = self.run
-        if run is None:
-            return
-        if run.handle.is_cancel_requested:
-            self._finish("canceled", "canceled")
+        if run is None or self._check_end():
             return
         base = self.node.base
         reason = int(self.node.hold_reason)
