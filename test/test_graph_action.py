@@ -1,14 +1,15 @@
 """The trajectory node's action ``~/run`` on the sim graph, recorded (bringup --sim --record).
 
-One graph for the file, one sequence: a goal runs ``ellipse-robot`` for
-`DURATION` s of reference time (a second goal sent meanwhile is rejected),
-then a goal is canceled after about a second; then bringup stops, which
-closes its bag. The run gives at least 10 feedback messages, SUCCEEDS, names
-the bag and leaves the reference paused; its RMS position error agrees within
-10 % with bag_report's measured-pose RMS over the same controller states (the
-result's window, read from the bag with `omni_polar_control.cli.report`); the
-cancel returns CANCELED and pauses the reference too. Judged on the messages'
-own stamps and fields, never on this process's clock.
+One graph for the file, one sequence: a goal naming no scenario is aborted;
+a goal runs ``ellipse-robot`` for `DURATION` s of reference time (a second
+goal sent meanwhile is rejected); a goal on a user curve, path following, is
+canceled a second of reference time in; then bringup stops, which closes its
+bag. The run gives at least 10 feedback messages, SUCCEEDS, names the bag and
+leaves the reference paused; its RMS position error agrees within 10 % with
+bag_report's measured-pose RMS over the same controller states (the result's
+window, read from the bag with `omni_polar_control.cli.report`); the cancel
+returns CANCELED and pauses the reference (now the goal's curve) too. Judged
+on the messages' own stamps and fields, never on this process's clock.
 """
 
 import math
@@ -26,6 +27,7 @@ pytestmark = pytest.mark.graph
 
 DOMAIN = 164  # no other test uses it
 DURATION, SETTLE = 7.0, 2.0  # [s] of reference time
+CURVE = "0.2 + 0.05*cos(phi)"
 
 
 def _goal(**fields):
@@ -64,6 +66,8 @@ def sequence(tmp_path_factory):
         assert wait_for(driving, 30.0), log.read_text()
         client = ActionClient(lis.node, RunTrajectory, "/trajectory_node/run")
         assert client.wait_for_server(timeout_sec=10.0), log.read_text()
+        bad = _send(client, _goal(scenario="nowhere", duration=5.0))
+        out["bad"] = (bad.accepted, _result(bad, 5.0))
         feedback = []
         handle = _send(client, _goal(scenario="ellipse-robot", duration=DURATION,
                                      settle_time=SETTLE), lambda m: feedback.append(m.feedback))
@@ -75,11 +79,13 @@ def sequence(tmp_path_factory):
         n = len(lis.get("reference"))
         assert wait_for(lambda: len(lis.get("reference")) >= n + 20, 5.0)
         out["after_run"] = [m for _, m in lis.get("reference")[n + 5:]]
-        # A cancel: the reference is the node's current one (both fields empty).
+        # A cancel, of a run on a user curve (the goal switches the node's parameters).
         cancel_fb = []
-        handle = _send(client, _goal(duration=30.0), lambda m: cancel_fb.append(m.feedback))
+        handle = _send(client, _goal(curve=CURVE, mode="path_following", duration=30.0),
+                       lambda m: cancel_fb.append(m.feedback))
         assert handle.accepted
-        assert wait_for(lambda: len(cancel_fb) >= 2, 5.0)
+        # (The switch to a new curve stalls the node while it builds it: ~0.7 s here.)
+        assert wait_for(lambda: cancel_fb and cancel_fb[-1].progress > 1.0 / 30.0, 8.0)
         cancel = handle.cancel_goal_async()
         assert wait_for(cancel.done, 5.0)
         out["cancel_response"] = cancel.result()
@@ -119,14 +125,22 @@ def test_a_run_gives_feedback_succeeds_and_pauses_the_reference(sequence):
     assert all(list(m.z_d_dot) == [0.0, 0.0, 0.0] for m in after)
 
 
+def test_a_goal_that_does_not_check_out_is_aborted_naming_the_field(sequence):
+    accepted, res = sequence["bad"]
+    assert accepted and res.status == 6  # GoalStatus.STATUS_ABORTED
+    assert res.result.message.startswith("goal refused: scenario must be one of")
+    assert "nowhere" in res.result.message and math.isnan(res.result.rms_position_error)
+
+
 def test_a_cancel_returns_canceled_and_pauses_the_reference(sequence):
     s = sequence
     assert len(s["cancel_response"].goals_canceling) == 1
     res = s["canceled"]
     assert res.status == 5, res.result.message  # GoalStatus.STATUS_CANCELED
-    assert 0.0 < res.result.reference_time < 5.0
+    assert 1.0 <= res.result.reference_time < 5.0
     after = s["after_cancel"]
-    assert after and all(m.kind == PolarReference.KIND_REGULATION for m in after)
+    assert after and all(m.name == f"r = {CURVE}" for m in after)  # the goal's curve
+    assert all(m.kind == PolarReference.KIND_REGULATION for m in after)
     assert all(m.reference_time == after[0].reference_time for m in after)
     assert after[0].reference_time == pytest.approx(res.result.reference_time, abs=1e-9)
 
