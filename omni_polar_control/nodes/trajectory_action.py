@@ -98,7 +98,7 @@ class RunServer:
         try:
             goal = conv.goal_from_msg(handle.request, SCENARIOS)
             self._set_parameters(goal.parameters())
-        except OmniPolarError as exc:
+        except Exception as exc:  # noqa: BLE001 - refused (OmniPolarError) or not: it ends
             self._end(handle, "abort", RunTrajectory.Result(
                 rms_position_error=math.nan, max_position_error=math.nan,
                 peak_voltage=math.nan, message=f"goal refused: {exc}"))
@@ -114,8 +114,9 @@ class RunServer:
         """Set those of ``values`` that differ, at once; raise `OmniPolarError` if refused.
 
         Unchanged ones are left alone: a switch builds the reference anew, and
-        while it does no sample goes out (the controller held on a stale
-        reference for 50 ms after one, measured here); the restart is enough.
+        meanwhile no sample goes out (measured here: 50 ms for a scenario, 0.7 s
+        for a user curve; the controller held on the stale reference, a hold the
+        result counts); the restart is enough.
         """
         params = [Parameter(k, value=v) for k, v in values.items()
                   if self.node.params[k] != v]
