@@ -22,9 +22,13 @@ bringup --sim --record "$OUT/bag" --duration "$DURATION" --status-period 5 \
   -p "trajectory_node:scenario:=$SCENARIO"
 echo "demo: bag -> figures"
 bag_report "$OUT/bag" --out "$OUT/graph"
-# The offline run uses the law and preset the graph ran (config/sim.yaml's controller_node).
-read -r LAW PRESET < <(python -c 'import yaml; p = yaml.safe_load(open("config/sim.yaml"))
-p = p["controller_node"]["ros__parameters"]; print(p["controller"], p["preset"])')
+# The offline run uses the law and preset the graph ran: controller_node's table defaults,
+# then what config/sim.yaml sets for it.
+read -r LAW PRESET < <(python -c 'import yaml
+from omni_polar_control.nodes.controller_params import FIXED
+p = {r.name: r.default for r in FIXED}
+p.update((yaml.safe_load(open("config/sim.yaml")).get("controller_node") or {}).get("ros__parameters", {}))
+print(p["controller"], p["preset"])')
 echo "demo: the same scenario in the offline simulator ($LAW, $PRESET)"
 sim --scenario "$SCENARIO" --controller "$LAW" --preset "$PRESET" --real-encoders \
   --plant rigid_body --duration "$DURATION" --out "$OUT/offline"
