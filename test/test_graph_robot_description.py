@@ -105,9 +105,11 @@ def test_override_of_l_reaches_controller_odometry_and_plant(tmp_path):
     true_theta = np.unwrap([yaw(truth[t]) for t in both])
     d_theta = true_theta[-1] - true_theta[0]
     # The window heard on all three topics: a listener whose polar_pose match came late
-    # (a CI run) had 0.66 rad of the turn. From 0.5 rad an L of 0.23 still shows 0.04 rad
-    # in the odometry's heading, four times the bound below.
-    assert d_theta > 0.5, d_theta
+    # had 0.66 rad of the turn in one CI run, 0.46 rad in another. From 0.3 rad an L of
+    # 0.23 still shows 0.3 x 0.08 = 0.024 rad in the odometry's heading, over twice the
+    # bound below, and 3 counts in the 3 L 0.3 / R ~ 4.5 rad of wheel angle are 2e-4
+    # relative, a tenth of the plant_l tolerance.
+    assert d_theta > 0.3, d_theta
     d_phi = np.subtract(wheels[last].angle, wheels[first].angle).sum()
     plant_l = R * d_phi / (3.0 * d_theta)
     # Quantization: 3 counts of 2 pi / 24000 in 20+ rad of wheel angle: < 1e-4 relative;
