@@ -77,6 +77,9 @@ def teleop(tmp_path_factory):
         n = len(g.lis.get("controller_state"))
         assert wait_for(lambda: any(not m.flags & ControllerState.FLAG_SOFT_START
                                     for _, m in g.lis.get("controller_state")[n:]), 5.0)
+        # The listener's odom subscription may match later than the others (discovery
+        # order): the moves are judged on odom, so it must flow before the first one.
+        assert wait_for(lambda: len(g.lis.get("odom")) > 5, 10.0), g.log.read_text()
         yield g
     finally:
         g.close()
