@@ -191,6 +191,24 @@ class Listener:
         rclpy.try_shutdown(context=self.context)
 
 
+def get_params(listener, node, names):
+    """Return ``{name: value}`` of ``node`` over its ``get_parameters`` service."""
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import Parameter
+
+    client = listener.node.create_client(GetParameters, f"/{node}/get_parameters")
+    try:
+        assert client.wait_for_service(timeout_sec=10.0), f"{node} has no parameter service"
+        future = client.call_async(GetParameters.Request(names=list(names)))
+        assert wait_for(future.done, 10.0), f"{node} did not answer"
+        values = future.result().values
+    finally:
+        listener.node.destroy_client(client)
+    return {n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
+            for n, v in zip(names, values)}
+
+
 def linked_nodes(domain_id, params_file):
     """Make the four nodes of ``bringup --single-process``, linked as it links them, active.
 

@@ -23,15 +23,12 @@ import time
 import numpy as np
 import pytest
 import yaml
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.srv import GetParameters
-from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 from test_identify import negative_beta_run, written_files
 
 from omni_polar_hw.node_params import DEFAULTS
 from omni_polar_msgs.msg import WheelState
-from rosproc import REPO, Listener, executable, start, stop, wait_for
+from rosproc import REPO, Listener, executable, get_params, start, stop, wait_for
 
 pytestmark = pytest.mark.graph
 
@@ -129,20 +126,6 @@ def test_excite_estop_and_identify_recovers_the_hidden_drives(tmp_path):
     assert (tmp_path / "params_validation.png").is_file()
 
 
-def _get_params(listener, node, names):
-    """Return ``{name: value}`` of ``node`` over its ``get_parameters`` service."""
-    client = listener.node.create_client(GetParameters, f"/{node}/get_parameters")
-    try:
-        assert client.wait_for_service(timeout_sec=10.0), f"{node} has no parameter service"
-        future = client.call_async(GetParameters.Request(names=list(names)))
-        assert wait_for(future.done, 10.0), f"{node} did not answer"
-        values = future.result().values
-    finally:
-        listener.node.destroy_client(client)
-    return {n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
-            for n, v in zip(names, values)}
-
-
 def test_the_written_overlays_start_the_graph_on_the_plant_they_name(tmp_path):
     # The fit's beta is negative: left out of both files, which bringup must then take.
     judgement, desc, sim, _ = written_files(negative_beta_run(), tmp_path)
@@ -159,7 +142,7 @@ def test_the_written_overlays_start_the_graph_on_the_plant_they_name(tmp_path):
                  OVERLAY_DOMAIN, log_path=log)
     try:
         assert wait_for(lambda: len(listener.get("wheel_states")) > 20, 40.0), log.read_text()
-        got = _get_params(listener, "hardware_node",
+        got = get_params(listener, "hardware_node",
                           ["sim.plant", "sim.alpha", "sim.f", "robot.drive.alpha_nominal"])
         assert got["sim.plant"] == "eq11", got
         assert got["sim.alpha"] == sim["sim.alpha"]

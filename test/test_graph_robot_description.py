@@ -22,12 +22,19 @@ import signal
 import numpy as np
 import pytest
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.srv import GetParameters
-from rclpy.parameter import Parameter
 
 from omni_polar_msgs.msg import PolarPose, WheelState
-from rosproc import REPO, Listener, alive, children_of, executable, start, stop, wait_for
+from rosproc import (
+    REPO,
+    Listener,
+    alive,
+    children_of,
+    executable,
+    get_params,
+    start,
+    stop,
+    wait_for,
+)
 
 pytestmark = pytest.mark.graph
 
@@ -43,20 +50,6 @@ def stamp(msg):
 def yaw(msg):
     q = msg.pose.pose.orientation
     return 2.0 * math.atan2(q.z, q.w)  # a rotation about z only (planar sim)
-
-
-def get_params(listener, node, names):
-    """Return ``{name: value}`` of ``node`` over its ``get_parameters`` service."""
-    client = listener.node.create_client(GetParameters, f"/{node}/get_parameters")
-    try:
-        assert client.wait_for_service(timeout_sec=10.0), f"{node} has no parameter service"
-        future = client.call_async(GetParameters.Request(names=list(names)))
-        assert wait_for(future.done, 10.0), f"{node} did not answer"
-        values = future.result().values
-    finally:
-        listener.node.destroy_client(client)
-    return {n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
-            for n, v in zip(names, values)}
 
 
 def test_override_of_l_reaches_controller_odometry_and_plant(tmp_path):
