@@ -20,25 +20,25 @@ from omni_polar_control.nodes.conversions_teleop import twist_command
 from omni_polar_control.nodes.ros_params import Param
 
 VELOCITY_NAME = "velocity (cmd_vel)"
+_LIM = VelocityLimits()   # one default per value: the rows take the core's
 
 PARAMS = (
     Param("cmd_vel_stamped", True, "cmd_vel is geometry_msgs/TwistStamped (Jazzy); false: "
           "plain Twist", "-", read_only=True),
     Param("base_frame", "base_link", "frame a stamped cmd_vel must be in (or empty)", "-",
           read_only=True),
-    Param("max_linear_speed", 0.3, "velocity mode: planar speed limit of the reference",
-          "m/s", 1e-3, 5.0),
-    Param("max_yaw_rate", 1.0, "velocity mode: yaw rate limit of the reference", "rad/s",
-          1e-3, 20.0),
-    Param("max_linear_accel", 0.2, "velocity mode: planar acceleration limit (0.5 "
-          "saturated the demo robot's 24 V drives)", "m/s^2",
-          1e-3, 20.0),
-    Param("max_yaw_accel", 1.0, "velocity mode: yaw acceleration limit", "rad/s^2",
-          1e-3, 100.0),
-    Param("cmd_vel_timeout_s", 0.5, "velocity mode: no cmd_vel this long, the reference "
-          "decelerates to rest and holds", "s", 0.01, 10.0),
-    Param("cmd_vel_bound", 10.0, "velocity mode: a cmd_vel component beyond +-this is "
-          "refused (m/s or rad/s; within it, clipped to the limits)", "m/s, rad/s",
+    Param("max_linear_speed", _LIM.max_linear_speed,
+          "velocity mode: planar speed limit of the reference", "m/s", 1e-3, 5.0),
+    Param("max_yaw_rate", _LIM.max_yaw_rate,
+          "velocity mode: yaw rate limit of the reference", "rad/s", 1e-3, 20.0),
+    Param("max_linear_accel", _LIM.max_linear_accel, "velocity mode: planar acceleration "
+          "limit (0.5 saturated the demo robot's 24 V drives)", "m/s^2", 1e-3, 20.0),
+    Param("max_yaw_accel", _LIM.max_yaw_accel, "velocity mode: yaw acceleration limit",
+          "rad/s^2", 1e-3, 100.0),
+    Param("cmd_vel_timeout_s", _LIM.timeout_s, "velocity mode: no cmd_vel this long, the "
+          "reference decelerates to rest and holds", "s", 0.01, 10.0),
+    Param("cmd_vel_bound", _LIM.command_bound, "velocity mode: a cmd_vel component beyond "
+          "+-this is refused (m/s or rad/s; within it, clipped to the limits)", "m/s, rad/s",
           1e-3, 1e3),
 )
 

@@ -118,23 +118,26 @@ class AmplitudeConfig:
                                  f"must be in (0, target_share_high = {self.target_share_high})")
 
 
+_DEFAULT = AmplitudeConfig()   # one default per value: the rows take the dataclass's
+
 #: The node parameters of the search (``excite.*`` of `excitation.PARAMS`).
 PARAMS = (
-    Param("excite.adaptive", True, "break-away staircase and amplitude probes before the "
-          "signal (false: the fixed amplitudes)", "-", read_only=True),
-    Param("excite.staircase_step_v", 0.5, "voltage step of the break-away staircase", "V",
-          0.01, 12.0, True),
-    Param("excite.staircase_step_s", 0.25, "time each staircase level is held", "s",
-          0.01, 10.0, True),
-    Param("excite.breakaway_speed", 0.05, "wheel speed that counts as broken away (at least "
-          "two encoder counts a reading)", "rad/s",
-          0.01, 100.0, True),
-    Param("excite.probe_s", 2.5, "length of one amplitude probe", "s", 0.1, 60.0, True),
-    Param("excite.amplitude_probes", 4, "most amplitude probes per direction", "-", 1, 100,
-          True),
-    Param("excite.target_share_low", 0.4, "each wheel's speed reaches at least this share "
-          "of excite.wheel_speed_limit each way", "-", 0.01, 0.9, True),
-    Param("excite.target_share_high", 0.7, "and at most this share", "-", 0.02, 0.95, True),
+    Param("excite.adaptive", _DEFAULT.adaptive, "break-away staircase and amplitude "
+          "probes before the signal (false: the fixed amplitudes)", "-", read_only=True),
+    Param("excite.staircase_step_v", _DEFAULT.staircase_step_v,
+          "voltage step of the break-away staircase", "V", 0.01, 12.0, True),
+    Param("excite.staircase_step_s", _DEFAULT.staircase_step_s,
+          "time each staircase level is held", "s", 0.01, 10.0, True),
+    Param("excite.breakaway_speed", _DEFAULT.breakaway_speed, "wheel speed that counts as "
+          "broken away (at least two encoder counts a reading)", "rad/s", 0.01, 100.0, True),
+    Param("excite.probe_s", _DEFAULT.probe_s, "length of one amplitude probe", "s",
+          0.1, 60.0, True),
+    Param("excite.amplitude_probes", _DEFAULT.amplitude_probes,
+          "most amplitude probes per direction", "-", 1, 100, True),
+    Param("excite.target_share_low", _DEFAULT.target_share_low, "each wheel's speed reaches "
+          "at least this share of excite.wheel_speed_limit each way", "-", 0.01, 0.9, True),
+    Param("excite.target_share_high", _DEFAULT.target_share_high, "and at most this share",
+          "-", 0.02, 0.95, True),
 )
 
 
