@@ -6,10 +6,12 @@ Run from the repository root in the built environment::
     python benchmarks/bench_soak.py --minutes 2 --window 0.5 --no-doc  # a quick look
 
 One ``bringup --sim --record DIR`` (the shipped sim config: platform law, robot
-ellipse, sample-triggered at 100 Hz) runs for ``--minutes``. An in-process
-`rosproc.Listener` (its threads at nice 19, as in bench_graph) hears
-``wheel_states`` and ``controller_state``; at the end of each window of
-``--window`` minutes the script reads, and then forgets, what it heard.
+ellipse, sample-triggered at 100 Hz) runs for ``--minutes`` and is stopped with
+SIGINT. At the end of each window of ``--window`` minutes the script reads each
+process's RSS and the bag's size; the other figures come afterwards from the
+product's own records in that bag (``wheel_states``, ``controller_state``),
+split into the windows by their stamps: no listener of this script has to keep
+up with the graph on a loaded machine.
 
 Columns, per window
 -------------------
@@ -34,9 +36,11 @@ the last window's p99 within 20 % of the first's; 0 holds. Writes section
 """
 
 import argparse
+import bisect
 import math
 import os
 import pathlib
+import shutil
 import sys
 import tempfile
 import time
@@ -45,7 +49,7 @@ REPO = pathlib.Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "test"))
 sys.path.insert(0, str(REPO))
 
-from bench_graph import pct, quiet_listener, stamp  # noqa: E402 - after the path it needs
+from bench_graph import pct, stamp  # noqa: E402 - after the path it needs
 
 TARGETS = ("Targets: RSS growth <= 10 MB per process from the end of minute 5 to the end; "
            "the last window's p99 within 20 % of the first window's; 0 holds.")
@@ -79,12 +83,20 @@ def dir_mb(path):
     return sum(f.stat().st_size for f in pathlib.Path(path).rglob("*") if f.is_file()) / 1e6
 
 
-def take(lis):
-    """Return and forget the listener's records ``{topic: [msg, ...]}``."""
-    with lis.lock:
-        out = {t: [m for _, m in r] for t, r in lis.records.items()}
-        for r in lis.records.values():
-            r.clear()
+def read_records(bag, topics=("wheel_states", "controller_state")):
+    """Return ``{topic: [msg, ...]}`` of ``topics`` in the bag, in stamp order."""
+    from rosbags.rosbag2 import Reader
+
+    from omni_polar_control.cli.recorder import typestore_with_project_types
+
+    store = typestore_with_project_types()
+    out = {t: [] for t in topics}
+    with Reader(pathlib.Path(bag)) as reader:
+        conns = [c for c in reader.connections if c.topic.lstrip("/") in out]
+        for conn, _, raw in reader.messages(connections=conns):
+            out[conn.topic.lstrip("/")].append(store.deserialize_cdr(raw, conn.msgtype))
+    for msgs in out.values():
+        msgs.sort(key=lambda m: stamp(m.header.stamp))
     return out
 
 
@@ -99,7 +111,7 @@ class Holds:
         from omni_polar_msgs.msg import ControllerState
 
         entries = held = 0
-        for m in sorted(states, key=lambda m: stamp(m.header.stamp)):
+        for m in states:
             if m.status == ControllerState.STATUS_RUNNING:
                 self.running_seen, self.holding = True, False
             elif m.status == ControllerState.STATUS_HOLD_ZERO and self.running_seen:
@@ -109,60 +121,63 @@ class Holds:
         return entries, held
 
 
-def window_row(t_min, msgs, holds, rss, bag):
-    """Return one window's figures from the messages heard in it."""
-    ws = msgs["wheel_states"]
-    lat = [m.answer_latency for m in ws if math.isfinite(m.answer_latency)]
-    missed = (max(m.missed_samples for m in ws) - min(m.missed_samples for m in ws)) if ws else 0
-    entries, held = holds.window(msgs["controller_state"])
-    return {"t_min": t_min, "rss": rss, "lat50": pct(lat, 0.5), "lat99": pct(lat, 0.99),
-            "missed": missed, "holds": entries, "held": held, "bag_mb": bag,
-            "heard": len(ws)}
+def windows(records, marks):
+    """Return one row per window ``marks[k-1] .. marks[k]`` (wall times [s], with RSS, bag).
+
+    ``marks`` is ``[(t_wall, t_min, rss, bag_mb), ...]``, the first the start.
+    """
+    ws, cs = records["wheel_states"], records["controller_state"]
+    t_ws = [stamp(m.header.stamp) for m in ws]
+    t_cs = [stamp(m.header.stamp) for m in cs]
+    holds, rows = Holds(), []
+    for (t_a, *_), (t_b, t_min, rss, bag) in zip(marks, marks[1:]):
+        w = ws[bisect.bisect_left(t_ws, t_a):bisect.bisect_left(t_ws, t_b)]
+        c = cs[bisect.bisect_left(t_cs, t_a):bisect.bisect_left(t_cs, t_b)]
+        lat = [m.answer_latency for m in w if math.isfinite(m.answer_latency)]
+        entries, held = holds.window(c)
+        rows.append({"t_min": t_min, "rss": rss, "lat50": pct(lat, 0.5),
+                     "lat99": pct(lat, 0.99),
+                     "missed": (w[-1].missed_samples - w[0].missed_samples) if w else 0,
+                     "holds": entries, "held": held, "bag_mb": bag, "heard": len(w)})
+    return rows
 
 
-def run(minutes, window_min, workdir, domain, nice):
-    """Run the soak; return ``(rows, process names, recorder exit)``."""
-    from omni_polar_msgs.msg import ControllerState, WheelState
-    from rosproc import Listener, executable, start, stop, wait_for
+def run(minutes, window_min, workdir, domain, graph_nice=0):
+    """Run the soak; return ``(rows, process names, bringup's exit)``."""
+    from rosproc import executable, start, stop, wait_for
 
     bag = workdir / "bag"
-    lis = Listener(domain, {"wheel_states": WheelState, "controller_state": ControllerState})
-    quiet_listener(nice)
-    cmd = [executable("bringup"), "--sim", "--record", bag, "--duration",
-           str(minutes * 60.0 + 5.0), "--status-period", "0"]
-    proc = start(cmd, domain, log_path=workdir / "bringup.log")
-    rows = []
+    log = workdir / "bringup.log"
+    # A robot PC gives its control processes priority; on a shared machine so can this.
+    prefix = [shutil.which("nice"), "-n", str(graph_nice)] if graph_nice else []
+    cmd = [*prefix, executable("bringup"), "--sim", "--record", bag, "--status-period", "0"]
+    proc = start(cmd, domain, log_path=log)
     try:
-        def running():
-            return any(m.status == ControllerState.STATUS_RUNNING
-                       for _, m in lis.get("controller_state")[-5:])
-
-        if not wait_for(running, 60.0, interval=0.05):
-            raise RuntimeError(f"the controller never ran; see {workdir}")
+        # bringup says when every node is up and the recorder runs; the run is timed from there.
+        if not wait_for(lambda: "bringup: running" in log.read_text(errors="replace"), 90.0):
+            raise RuntimeError(f"the graph never ran; bringup's log ends:\n"
+                               f"{log.read_text(errors='replace')[-3000:]}")
+        time.sleep(2.0)  # the soft start
         names = process_names(proc.pid)
-        holds, t0 = Holds(), time.monotonic()
-        take(lis)  # the start-up is not part of the first window
+        t0 = time.monotonic()
+        marks = [(time.time(), 0.0, None, 0.0)]
         for k in range(1, round(minutes / window_min) + 1):
             time.sleep(max(0.0, t0 + k * window_min * 60.0 - time.monotonic()))
             rss = {pid: rss_mb(pid) for pid in names}
-            rows.append(window_row(k * window_min, take(lis), holds, rss, dir_mb(bag)))
-            r = rows[-1]
-            print(f"# {r['t_min']:.1f} min: p50 {r['lat50'] * 1e3:.2f} ms, p99 "
-                  f"{r['lat99'] * 1e3:.2f} ms, missed {r['missed']}, holds {r['holds']}, "
-                  f"bag {r['bag_mb']:.0f} MB, RSS "
+            marks.append((time.time(), k * window_min, rss, dir_mb(bag)))
+            print(f"# {k * window_min:.1f} min: bag {marks[-1][3]:.0f} MB, RSS "
                   + ", ".join(f"{names[p]} {v:.0f}" for p, v in rss.items()), flush=True)
-        code = proc.wait(120)
+        code = stop(proc, timeout=60.0)  # SIGINT: the nodes stop, the recorder closes the bag
     finally:
-        lis.close()
         stop(proc)
-    return rows, names, code
+    return windows(read_records(bag), marks), names, code
 
 
 def table(rows, names):
     pids = list(names)
     head = " | ".join(f"RSS {names[p]} [MB]" for p in pids)
     lines = [f"| window end [min] | {head} | latency p50 / p99 [ms] | missed | holds (cycles) "
-             "| bag [MB] | states heard |",
+             "| bag [MB] | wheel states recorded |",
              "|" + "---|" * (6 + len(pids))]
     for r in rows:
         rss = " | ".join(f"{r['rss'][p]:.1f}" for p in pids)
@@ -196,7 +211,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--minutes", type=float, default=30.0, help="length of the run [min]")
     p.add_argument("--window", type=float, default=5.0, help="length of a window [min]")
-    p.add_argument("--listener-nice", type=int, default=19, metavar="N")
+    p.add_argument("--graph-nice", type=int, default=0, metavar="N",
+                   help="run bringup (and so its children) at nice N (< 0 needs root)")
     p.add_argument("--domain", type=int, default=120, help="ROS_DOMAIN_ID of the run")
     p.add_argument("--no-doc", action="store_true", help="do not write docs/results.md")
     args = p.parse_args(argv)
@@ -206,7 +222,7 @@ def main(argv=None):
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="bench_soak_") as tmp:
         rows, names, code = run(args.minutes, args.window, pathlib.Path(tmp),
-                                args.domain, args.listener_nice)
+                                args.domain, args.graph_nice)
     load1 = os.getloadavg()
     text = table(rows, names)
     line = summary(verdict(rows, names))
@@ -219,7 +235,8 @@ def main(argv=None):
             "Written by `benchmarks/bench_soak.py` (do not edit by hand; run it again). "
             f"{os.cpu_count()} cores, `bringup --sim --record` for {args.minutes:g} min "
             f"(the shipped sim config: platform law, robot ellipse, 100 Hz, sample-triggered), "
-            f"windows of {args.window:g} min; load average {load0[0]:.2f} before, "
+            f"windows of {args.window:g} min, the graph at nice {args.graph_nice}; "
+            f"load average {load0[0]:.2f} before, "
             f"{load1[0]:.2f} after (other work shares these machines). " + TARGETS,
             "", text, "", line])
         print(f"wrote section soak of {write_section(REPO / 'docs' / 'results.md', 'soak', body)}")
