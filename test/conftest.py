@@ -23,7 +23,7 @@ ROS_TEST_FILES = [
     "test_hw_read_stamp.py", "test_hw_idle.py", "test_single_process_path.py",
     "test_trajectory_pose.py", "test_wire.py", "test_param_refusal.py", "test_graph_mocap.py",
     "test_graph_view.py", "test_conversions_view.py", "test_trajectory_teleop.py",
-    "test_hw_node_board_faults.py", "test_graph_action.py",
+    "test_hw_node_board_faults.py", "test_graph_action.py", "test_bench_soak.py",
 ]
 # Every graph test runs the nodes: ROS, whether listed above or not.
 ROS_TEST_FILES += sorted({p.name for p in pathlib.Path(__file__).parent.glob("test_graph_*.py")}
