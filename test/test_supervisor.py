@@ -7,6 +7,7 @@ free-running steps on a timer; the excite mode runs the excitation with no
 reference. The enum numbers are the messages' (read from the ``.msg`` files).
 """
 
+import math
 import pathlib
 import re
 
@@ -248,3 +249,24 @@ def test_the_enums_carry_the_messages_numbers():
     assert all(faults[f.name] == f.value for f in WheelFault)
     holds = _constants("ControllerState.msg", "HOLD_")
     assert {h.name: h.value for h in HoldReason} == holds
+
+
+@pytest.mark.parametrize("ahead", [1e6, 5.0, math.nan])
+def test_a_reading_stamped_beyond_the_tolerance_is_refused_and_the_next_real_one_drives(ahead):
+    # A pose (with its wheel state) stamped far in the future was taken by the sample
+    # clock as its newest reading: every real one after it was "older", and the law held
+    # 0 V for good (found by the graph fuzzer, benchmarks/fuzz_runs.py).
+    rig = Rig()
+    rig.reference(rig.now)
+    rig.reading(1, rig.now, 0.2)
+    assert rig.reports[-1].status is ControllerStatus.RUNNING
+    rig.now += T
+    rig.reading(2**64 - 1, rig.now + ahead, 0.9)
+    assert rig.commands[-1] == ((0.0, 0.0, 0.0), 0, None)  # 0 V at once, answering nothing
+    assert rig.reports[-1].status is ControllerStatus.HOLD_ZERO
+    assert [s[0] for s in rig.sup.controller.steps] == [0.2]  # the law never saw it
+    rig.now += T
+    rig.reading(2, rig.now, 0.21)
+    assert rig.reports[-1].status is ControllerStatus.RUNNING, rig.reports[-1]
+    assert rig.commands[-1][1:] == (2, "stamp2")
+    assert rig.sup.controller.steps[-1][0] == 0.21

@@ -218,11 +218,23 @@ class Supervisor:
     def _on_sample(self, pose, wheels):
         """Sample-triggered: one law step on a reading (each reading once)."""
         got, reading = pose
+        now = self._now()
+        tolerance = self.limits.stamp_tolerance_s
+        if not (abs(now - got[0]) <= tolerance and abs(now - wheels[0]) <= tolerance):
+            # Refused (0 V at once, answering nothing) and kept from the clock: as its
+            # newest reading, a stamp from the future made every real one after it "older"
+            # and the law held 0 V for good (a single bad pose did it).
+            self.pose, self.wheels = got, wheels
+            self._arrived["pose"] = self._arrived["wheels"] = now
+            self.pairer.reset()
+            self.run_cycle(now, self.period)
+            self._check_offset("pose", got[0])
+            self._check_offset("wheels", wheels[0])
+            return
         step = self.clock.accept(reading[1], got[0])
         if step is None:
             return  # seen already, or older than one seen
         self.pose, self.wheels = got, wheels
-        now = self._now()
         self._sample_arrival = self._arrived["pose"] = self._arrived["wheels"] = now
         self.run_cycle(now, step.dt, reading, step.skipped)
         # Only warnings: after the command is out (`stale` judges the same gaps for it).
