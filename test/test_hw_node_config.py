@@ -67,3 +67,19 @@ def test_int_for_float_and_modes():
     cfg = build({"rate_hz": 200, "output.mode": "magnitude_direction", "output.card_min_v": 0})
     assert cfg.rate_hz == 200.0 and cfg.stage.maps[0].mode is OutputMode.MAGNITUDE_DIRECTION
     assert parse_schedule("30 35 0.41 0.41") == ((30.0, 35.0, 0.41, 0.41),)
+
+
+@pytest.mark.parametrize("name, value", [
+    ("encoder.signs", [2**62] * 3), ("encoder.signs", [1, 1]), ("output.signs", [1] * 53),
+    ("output.signs", [-2, 1, 1]), ("sim.initial_pose", [0.0, 0.0]),
+    ("sim.slip", [0.0] * 4),
+])
+def test_a_wrong_length_or_out_of_range_array_is_refused_when_set_with_a_reason(name, value):
+    # These were taken at run time (the graph fuzzer, benchmarks/fuzz_runs.py) and refused
+    # only at the next configure, which then failed.
+    from omni_polar_hw.node_params import PARAMETERS
+
+    row = {p.name: p for p in PARAMETERS}[name]
+    reason = row.check(value)
+    assert reason and reason.startswith(name), reason
+    assert row.check(list(row.default)) is None
