@@ -230,7 +230,7 @@ class FuzzGraph:
         return sent
 
     # -- parameters ---------------------------------------------------------------------
-    def _call(self, node, service, timeout=5.0, **fields):
+    def _call(self, node, service, timeout=20.0, **fields):
         from rcl_interfaces import srv
 
         kinds = {"list_parameters": srv.ListParameters, "describe_parameters":
@@ -335,7 +335,8 @@ class FuzzGraph:
                 out["goal_ran"] += 1
                 out["examples"].append(f"goal {goal.duration} {goal.settle_time!r}: status "
                                        f"{result.status} {result.result.message!r}")
-        client.destroy()
+        # Kept, not destroyed: the spinning thread may be adding it to its wait set.
+        self._action_client = client
         return out
 
     @staticmethod
