@@ -253,3 +253,18 @@ def test_bag_report_takes_the_latency_and_counts_from_the_wheel_states(tmp_path)
     path = write_latency_histogram(clock["latency_s"], tmp_path / "latency.png")
     assert path.stat().st_size > 1000
     assert write_latency_histogram([math.nan], tmp_path / "none.png") is None
+
+
+def test_a_reading_from_the_future_is_refused_and_the_real_ones_go_on():
+    # The odometry took a wheel state stamped 1e6 s ahead as its last, then dropped every
+    # real one as old (found by reading after the graph fuzzer hit the same in the
+    # controller, benchmarks/fuzz_runs.py).
+    from omni_polar_control.core.sampling import reading_in_order
+
+    now = 1000.0
+    assert reading_in_order(now - 0.01, None, now, 0.75)
+    assert not reading_in_order(now + 1e6, now - 0.01, now, 0.75)
+    assert not reading_in_order(math.nan, None, now, 0.75)
+    assert not reading_in_order(now - 0.02, now - 0.01, now, 0.75)  # older: as before
+    assert reading_in_order(now + 0.5, now - 0.01, now, 0.75)  # a clock 0.5 s ahead
+    assert reading_in_order(now, now - 0.01, now, 0.75)

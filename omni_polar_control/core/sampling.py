@@ -72,6 +72,20 @@ class SampleStep:
     first: bool
 
 
+def reading_in_order(stamp, last, now, tolerance):
+    """Whether a reading stamped ``stamp`` [s] may follow the last one taken.
+
+    ``last`` is the stamp of the last reading taken (None: none yet), ``now``
+    the arrival [s] on the receiver's clock. Refused: a non-finite stamp, one
+    older than ``last``, and one further than ``tolerance`` [s] ahead of its
+    arrival: taken, a stamp from the future makes every real reading after it
+    look old, and the receiver drops them all.
+    """
+    if not math.isfinite(stamp) or stamp - now > tolerance:
+        return False
+    return last is None or stamp >= last
+
+
 class SampleClock:
     """Accept each reading once; ``dt`` and the period from the stamps.
 

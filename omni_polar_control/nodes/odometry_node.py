@@ -35,6 +35,7 @@ from rclpy.qos import qos_profile_sensor_data
 from omni_polar_control.core.errors import require_finite
 from omni_polar_control.core.odometry import DeadReckoning
 from omni_polar_control.core.params import robot_description
+from omni_polar_control.core.sampling import reading_in_order
 from omni_polar_control.nodes import conversions as conv
 from omni_polar_control.nodes import realtime, wire
 from omni_polar_control.nodes.fusion import FUSION, FusionLink
@@ -52,6 +53,9 @@ PARAMS = (
           0.0, 1.0),
     Param("correction_timeout_s", 0.5, "pose corrections older than this are ignored", "s",
           0.0, 60.0),
+    Param("stamp_tolerance_s", 0.75, "a wheel state stamped further than this ahead of its "
+          "arrival is dropped (taken, it made every later one look old)", "s", 0.001, 3600.0,
+          True),
     Param("odom_frame", "odom", "frame of the pose (REP-105)", "-", read_only=True),
     Param("base_frame", "base_link", "child frame of odom (REP-105)", "-", read_only=True),
     Param("publish_tf", True, "broadcast odom -> base_link on /tf (needs tf2_ros)", "-",
@@ -93,6 +97,7 @@ class OdometryNode(Node):
         self.dropped = 0
         self.corrections = 0
         self._last_stamp = None
+        self.stamp_tolerance = p["stamp_tolerance_s"]
         self.pose_sinks = []  # bringup --single-process: called with each conv.PoseSample
         # How odom and /tf go out after the pose: at once; in bringup's hardware process the
         # hardware node's `later`, once the command answering this sample is written.
@@ -116,9 +121,12 @@ class OdometryNode(Node):
 
     def on_wheel_sample(self, sample):
         """`on_wheels` of a `conv.WheelSample` (None: unusable; the direct call in one process)."""
-        if sample is None or (self._last_stamp is not None and sample.t < self._last_stamp):
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if sample is None or not reading_in_order(sample.t, self._last_stamp, now,
+                                                  self.stamp_tolerance):
             self.dropped += 1
-            self.get_logger().warn("dropped an unusable wheel state (non-finite or old)",
+            self.get_logger().warn("dropped an unusable wheel state (non-finite, old or "
+                                   "from the future)",
                                    throttle_duration_sec=1.0)
             return
         t, angle = sample.t, sample.angle
