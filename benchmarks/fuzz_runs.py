@@ -63,6 +63,7 @@ class FuzzGraph:
         self.lock = threading.Lock()
         self.windows = []  # (topic, wall start, wall end)
         self.limit = None
+        self.spin_error = None
 
     # -- set up -------------------------------------------------------------------------
     def __enter__(self):
@@ -100,8 +101,11 @@ class FuzzGraph:
         return False
 
     def _spin(self):
-        while self._run and self.ctx.ok():
-            self.executor.spin_once(timeout_sec=0.05)
+        try:
+            while self._run and self.ctx.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except Exception as exc:  # noqa: BLE001 - said by `run`: nothing heard is no result
+            self.spin_error = exc
 
     def _watch_judged_topics(self):
         from rclpy.qos import QoSProfile, qos_profile_sensor_data
@@ -172,17 +176,23 @@ class FuzzGraph:
 
         from benchmarks.fuzz_values import message_class
 
-        subs = []
+        # Nothing made here is destroyed while the fuzzer runs: destroyed from this thread
+        # while the spinning one waits on it, rclpy raised there (InvalidHandle) and the
+        # judged topics went unheard.
+        keep = {"on": True}
+
+        def take(topic, msg):
+            if keep["on"]:
+                self.templates[topic] = msg
+
         for topic, type_name in topics.items():
             cls = message_class(type_name)
             self.templates[topic] = cls()
             # Best-effort: it hears reliable and best-effort writers alike (wheel_states).
-            subs.append(self.node.create_subscription(
-                cls, topic, lambda m, t=topic: self.templates.__setitem__(t, m),
-                qos_profile_sensor_data))
+            self.node.create_subscription(cls, topic, lambda m, t=topic: take(t, m),
+                                          qos_profile_sensor_data)
         time.sleep(seconds)
-        for s in subs:
-            self.node.destroy_subscription(s)
+        keep["on"] = False
 
     def fuzz_topic(self, topic, type_name, count, rate_hz=2000.0):
         """Publish ``count`` bad messages on ``topic``; return ``{kind: sent}``.
@@ -225,8 +235,7 @@ class FuzzGraph:
             sent[kind] = sent.get(kind, 0) + len(out)
             time.sleep(max(0.0, start + i * period - time.monotonic()))
         self.windows.append((topic, t0, time.time()))
-        time.sleep(0.2)  # the last ones delivered before the publisher goes
-        self.node.destroy_publisher(pub)
+        time.sleep(0.2)  # the last ones delivered before the next topic's
         return sent
 
     # -- parameters ---------------------------------------------------------------------
@@ -335,8 +344,7 @@ class FuzzGraph:
                 out["goal_ran"] += 1
                 out["examples"].append(f"goal {goal.duration} {goal.settle_time!r}: status "
                                        f"{result.status} {result.result.message!r}")
-        # Kept, not destroyed: the spinning thread may be adding it to its wait set.
-        self._action_client = client
+        self._action_client = client  # kept (see `capture_templates`)
         return out
 
     @staticmethod
@@ -435,6 +443,8 @@ class FuzzGraph:
                                               else [])}
             log(f"{topic}: {rows[topic]['sent']} sent in {time.monotonic() - t0:.1f} s, "
                 f"driving again {recovery_s} s, lost {rows[topic]['lost']}")
+        if self.spin_error is not None:
+            raise RuntimeError(f"the fuzzer's own node stopped spinning: {self.spin_error!r}")
         missing, code = self.alive()
         return {"topics": rows, "params": params, "action": action,
                 "voltages": self.bad_voltages(), "recovery_s": recovery_s,
