@@ -52,13 +52,14 @@ CONTROLLERS = ("platform", "adaptive", BASELINE)
 SYMBOL = {"mass_hat": "m̂", "yaw_inertia_hat": "Î_z"}
 
 
-def run_all(case_list, scheduler=None, workers=None, progress=True, cluster_kw=None):
-    """Run ``case_list`` on Dask; return the results in the cases' order.
+def run_all(case_list, scheduler=None, workers=None, progress=True, cluster_kw=None,
+            fn=run_case, modules=(), desc="family"):
+    """Run ``fn`` on each of ``case_list`` on Dask; return the results in the cases' order.
 
     Parameters
     ----------
     case_list : list of tuple
-        `family_runs.cases`.
+        `family_runs.cases` (or ``fn``'s cases).
     scheduler : str or None
         ``tcp://HOST:PORT`` of an existing cluster; None = a LocalCluster.
     workers : int or None
@@ -67,12 +68,18 @@ def run_all(case_list, scheduler=None, workers=None, progress=True, cluster_kw=N
         A tqdm bar over the finished runs (on stderr).
     cluster_kw : dict or None
         More LocalCluster arguments (tests: ``processes=False``).
+    fn : callable
+        Run on each case (default `family_runs.run_case`).
+    modules : tuple of module
+        More of benchmarks/' modules ``fn`` needs, sent by value like these two.
+    desc : str
+        The progress bar's label.
     """
     import cloudpickle
     from distributed import Client, LocalCluster, as_completed
 
     # The workers need not see benchmarks/: these two modules travel by value.
-    for module in (family_runs, plant_runs):
+    for module in (family_runs, plant_runs, *modules):
         cloudpickle.register_pickle_by_value(module)
     cluster = None
     if scheduler is None:
@@ -83,12 +90,12 @@ def run_all(case_list, scheduler=None, workers=None, progress=True, cluster_kw=N
         cluster = LocalCluster(**kw)
     try:
         with Client(scheduler or cluster) as client:
-            futures = client.map(run_case, case_list, pure=False)
+            futures = client.map(fn, case_list, pure=False)
             done = as_completed(futures)
             if progress:
                 from tqdm import tqdm
 
-                done = tqdm(done, total=len(futures), unit="run", desc="family")
+                done = tqdm(done, total=len(futures), unit="run", desc=desc)
             for _ in done:
                 pass
             return client.gather(futures)

@@ -51,13 +51,22 @@ def run_case(case):
     projection bound), ``diverged``, ``wall_s``.
     """
     seed, draw, scenario, controller, duration = case
-    member = family(seed).draw(draw)
+    return case, run_member(family(seed).draw(draw), scenario, controller, duration)
+
+
+def run_member(member, scenario, controller, duration, config=None):
+    """Run ``controller`` on a family ``member``; return the figures of `run_case`.
+
+    ``config``: the law's `ControllerConfig` (None: the practical preset as it
+    is, configured for the nominal robot); e.g. one whose platform model is a
+    commissioned robot's description (``bench_commissioning.py``).
+    """
     base = SCENARIOS[scenario]
     # A short run (a smoke) settles over half of it at most: its windows stay non-empty.
     sc = base.with_changes(duration_s=duration, plant_kind=member.kind,
                            settle_time_s=min(base.settle_time_s, 0.5 * duration))
     kind = ControllerKind(controller)
-    config = controller_config(PRESET)
+    config = controller_config(PRESET) if config is None else config
     law = make_controller(kind, config)
     res = simulate(sc, kind, config, family_options(member, sc.rate_hz, duration),
                    controller=law)
@@ -74,7 +83,7 @@ def run_case(case):
     own = getattr(law, "estimate_bounds", None)
     at = parked(res.estimates, config, 1.0 / sc.rate_hz, own() if own is not None else None)
     m = res.metrics
-    return case, {
+    return {
         "rms_true_m": m["rms_position_error_m"], "rms_measured_m":
             m["rms_position_error_measured_m"], "u_rms_v": m["rms_voltage_v"],
         "saturated": float(np.mean(np.any(np.abs(volts) >= lim - 1e-9, axis=1))),

@@ -5,9 +5,13 @@ the encoders are read (quantised like the counters: ``floor(q / count +
 phase)`` counts), the pose is dead-reckoned from the counted angles (as the
 odometry node does), the `ExcitationController` answers the reading, and
 the plant runs the answer until the next reading (zero-order hold, no
-latency). The result is the `Recording` a bag of that run gives:
-``volts[k]`` is the voltage over the interval ending at reading ``k`` (the
-``applied_voltage`` of ``wheel_states`` on the sample-triggered graph).
+latency; or a graph's timing, ``timing``: each answer's latency and each
+reading's interval, replayed as the offline simulator replays them,
+`omni_polar_control.sim.replayed_timing`). The result is the `Recording` a
+bag of that run gives: ``volts[k]`` is the voltage over the interval ending
+at reading ``k`` (the ``applied_voltage`` of ``wheel_states`` on the
+sample-triggered graph), ``latency[k]`` how long the previous one still held
+in it.
 """
 
 import math
@@ -20,6 +24,7 @@ from omni_polar_control.core.identification.fit import Recording
 from omni_polar_control.core.kinematics import cartesian_to_polar, p_matrix
 from omni_polar_control.core.types import Measurement
 from omni_polar_control.plants.platform import PlatformParams
+from omni_polar_control.sim.replayed_timing import ReplayedTiming
 from omni_polar_control.sim.simulate import dead_reckon_step
 
 COUNTS_PER_REV = 24000  # 300 lines x 4 x gear 20: the robot's encoders
@@ -28,7 +33,7 @@ PRELUDE_MAX_S = 120.0   # [s] the staircase and the probes end before this (else
 
 def run_excitation(plant, config, geometry, duration_s=None, rate_hz=100.0,
                    counts_per_rev=COUNTS_PER_REV, encoder_phase=0.5, trace=None,
-                   controller=None):
+                   controller=None, timing=None):
     """Drive ``plant`` with the excitation and return the `Recording`.
 
     Parameters
@@ -54,11 +59,16 @@ def run_excitation(plant, config, geometry, duration_s=None, rate_hz=100.0,
     controller : ExcitationController or None
         The controller to run (None: a new one of ``config``); a test reads its
         search (`ExcitationController.plan`) afterwards.
+    timing : tuple or None
+        ``(latencies [s], intervals [s])`` of each reading, as
+        `omni_polar_control.plants.family.Timing.traces` gives them (answers
+        by the hardware node's rule, `ReplayedTiming`); None: every answer
+        at its reading, every interval one period.
 
     Returns
     -------
     Recording
-        With ``injected``; no latency.
+        With ``injected``; ``latency`` with ``timing`` (else None).
     """
     ctl = ExcitationController(config, geometry) if controller is None else controller
     dt = 1.0 / rate_hz
@@ -68,6 +78,8 @@ def run_excitation(plant, config, geometry, duration_s=None, rate_hz=100.0,
                   * rate_hz)) + 1
     rad = 2.0 * math.pi / counts_per_rev
     t = np.arange(n) * dt
+    replay = None if timing is None else ReplayedTiming(timing[0], dt, timing[1])
+    latency = None if replay is None else np.zeros(n)
     angle = np.empty((n, 3))
     volts = np.zeros((n, 3))
     injected = np.zeros((n, 3))
@@ -84,17 +96,42 @@ def run_excitation(plant, config, geometry, duration_s=None, rate_hz=100.0,
         angle[k] = q
         if trace is not None:
             trace.append(np.concatenate([plant.pose(), plant.wheel_speeds()]))
-        omega = np.zeros(3) if prev is None else (q - prev) / dt
+        # The law's dt from the stamps, capped as the controller node caps it.
+        step_dt = dt if replay is None or k == 0 else min(replay.interval(k - 1), 3.0 * dt)
+        omega = np.zeros(3) if prev is None else (q - prev) / step_dt
         if prev is not None:
             x, y, th = dead_reckon_step(x, y, th, (q - prev).tolist(), geometry.R, geometry.L)
         prev = q
         r, phi = cartesian_to_polar(x, y, (0.0, 0.0), phi)
-        out = ctl.step(Measurement(t[k], np.array([r, phi, th]), omega), None, dt)
-        if k + 1 < n:
+        out = ctl.step(Measurement(t[k], np.array([r, phi, th]), omega), None, step_dt)
+        if k + 1 < n and replay is None:
             volts[k + 1] = out.voltage
             injected[k + 1] = ctl.injected
             plant.step(out.voltage, dt)
-    return Recording(t[:n], angle[:n], volts[:n], injected=injected[:n])
+        elif k + 1 < n:
+            _replayed_step(plant, replay, k, t, out.voltage, ctl.injected, volts, injected,
+                           latency)
+    part = None if latency is None else latency[:n]
+    return Recording(t[:n], angle[:n], volts[:n], injected=injected[:n], latency=part)
+
+
+def _replayed_step(plant, replay, k, t, voltage, inj, volts, injected, latency):
+    """Run the plant from reading ``k`` to the next with the replayed answers; log them.
+
+    The answer carries its injected part along (the same tuple), so
+    ``injected[k + 1]`` is that of the voltage ``volts[k + 1]`` ends the
+    interval with; ``latency[k + 1]`` is how long the voltages before it held.
+    """
+    replay.offer(k, t[k], (*(float(v) for v in voltage), *(float(v) for v in inj)))
+    segments = replay.segments(k, t[k])
+    for u, seconds in segments:
+        if seconds > 0.0:
+            plant.step(np.array(u[:3]), seconds)
+    last = segments[-1][0]
+    volts[k + 1] = last[:3]
+    injected[k + 1] = last[3:6] if len(last) == 6 else 0.0
+    latency[k + 1] = sum(s for _, s in segments[:-1])
+    t[k + 1] = t[k] + replay.interval(k)
 
 
 def away(rng, nominal, low=0.25, high=0.5):
