@@ -185,10 +185,12 @@ def main(argv=None):
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--out", default="docs/results.md")
     ap.add_argument("--no-write", action="store_true")
-    ap.add_argument("--json", default=None, help="also write every draw's figures here")
+    ap.add_argument("--json", default=None,
+                    help="also write every draw's figures here, one JSON line per draw as "
+                         "it finishes")
     ap.add_argument("--from-json", default=None,
-                    help="no runs: the tables of a --json file (written to --out unless "
-                         "--no-write)")
+                    help="no runs: the tables of the draws of a --json file (written to "
+                         "--out unless --no-write)")
     args = ap.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if args.quick:
@@ -197,18 +199,26 @@ def main(argv=None):
     draws = [args.draw] if args.draw is not None else list(range(args.draws))
     t0 = time.perf_counter()
     if args.from_json:
-        rows = json.loads(pathlib.Path(args.from_json).read_text())
+        lines = pathlib.Path(args.from_json).read_text().splitlines()
+        rows = rows_of(tuple(json.loads(s)) for s in lines if s.strip())
         text = section(rows, args, sum(r["wall_s"] for r in rows), "s of worker time")
         print(text)
         if not args.no_write:
             print(f"wrote {write_section(args.out, SECTION, text)}")
         return 0
+    keep = None
+    if args.json:
+        path = pathlib.Path(args.json)
+        path.write_text("")
+
+        def keep(result):
+            with path.open("a") as f:
+                f.write(json.dumps(result, default=str) + "\n")
+
     results = run_all(cases(args.seed, draws, args.duration, args.excite), args.scheduler,
                       args.workers, not args.no_progress, fn=run_draw,
-                      modules=(commissioning_runs,), desc="commissioning")
+                      modules=(commissioning_runs,), desc="commissioning", on_result=keep)
     rows = rows_of(results)
-    if args.json:
-        pathlib.Path(args.json).write_text(json.dumps(rows, indent=1, default=str) + "\n")
     text = section(rows, args, time.perf_counter() - t0)
     print(text)
     if not (args.no_write or args.quick or args.draw is not None):

@@ -53,7 +53,7 @@ SYMBOL = {"mass_hat": "m̂", "yaw_inertia_hat": "Î_z"}
 
 
 def run_all(case_list, scheduler=None, workers=None, progress=True, cluster_kw=None,
-            fn=run_case, modules=(), desc="family"):
+            fn=run_case, modules=(), desc="family", on_result=None):
     """Run ``fn`` on each of ``case_list`` on Dask; return the results in the cases' order.
 
     Parameters
@@ -74,6 +74,9 @@ def run_all(case_list, scheduler=None, workers=None, progress=True, cluster_kw=N
         More of benchmarks/' modules ``fn`` needs, sent by value like these two.
     desc : str
         The progress bar's label.
+    on_result : callable or None
+        Called with each result as it comes (in the order the runs finish): a
+        long benchmark keeps what it has if it is stopped.
     """
     import cloudpickle
     from distributed import Client, LocalCluster, as_completed
@@ -96,8 +99,9 @@ def run_all(case_list, scheduler=None, workers=None, progress=True, cluster_kw=N
                 from tqdm import tqdm
 
                 done = tqdm(done, total=len(futures), unit="run", desc=desc)
-            for _ in done:
-                pass
+            for future in done:
+                if on_result is not None:
+                    on_result(future.result())
             return client.gather(futures)
     finally:
         if cluster is not None:
