@@ -185,5 +185,10 @@ def run_draw(case):
 
 
 def cases(seed, draws, duration, excite_s):
-    """Return one case per draw, mujoco draws first (the pool ends on the short runs)."""
-    return sorted([(seed, d, duration, excite_s) for d in draws], key=lambda c: c[1] % 2 == 0)
+    """Return one case per draw, in pairs: each mujoco draw before the rigid_body one below it.
+
+    The pairs keep the draws that finish first (`bench_commissioning.py
+    --json`, a run stopped early) of both plants.
+    """
+    return sorted([(seed, d, duration, excite_s) for d in draws],
+                  key=lambda c: (c[1] // 2, c[1] % 2 == 0))
