@@ -173,7 +173,8 @@ def main(argv=None):
     """Commission the draws, print the tables, write the results section."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--draws", type=int, default=12, help="draws 0..N-1")
-    ap.add_argument("--draw", type=int, default=None, help="only this draw (no write)")
+    ap.add_argument("--draw", type=int, nargs="+", default=None,
+                    help="only these draws (no write)")
     ap.add_argument("--seed", type=int, default=2029)
     ap.add_argument("--duration", type=float, default=90.0, help="[s] per law run")
     ap.add_argument("--excite", type=float, default=60.0,
@@ -196,7 +197,7 @@ def main(argv=None):
     if args.quick:
         args.draws, args.duration, args.excite = QUICK["draws"], QUICK["duration"], \
             QUICK["excite"]
-    draws = [args.draw] if args.draw is not None else list(range(args.draws))
+    draws = list(args.draw) if args.draw is not None else list(range(args.draws))
     t0 = time.perf_counter()
     if args.from_json:
         lines = pathlib.Path(args.from_json).read_text().splitlines()

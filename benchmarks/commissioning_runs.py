@@ -33,6 +33,7 @@ from plant_runs import controller_config
 
 from omni_polar_control.cli.identify import overlays
 from omni_polar_control.core.controllers import ControllerKind
+from omni_polar_control.core.errors import ParameterError
 from omni_polar_control.core.identification.adaptive import AmplitudeConfig
 from omni_polar_control.core.identification.body import MotorConstants
 from omni_polar_control.core.identification.excitation import ExcitationConfig
@@ -176,7 +177,11 @@ def run_draw(case):
         if result.body is not None:
             out.update(mass_err=_rel(result.body.body_mass.value, p.body_mass),
                        yaw_inertia_err=_rel(result.body.yaw_inertia.value, p.yaw_inertia))
-    overlay_cfg = law_config(rows)
+    try:
+        overlay_cfg = law_config(rows)
+    except ParameterError as exc:   # the node would not start: it runs nothing, nominal here
+        out["node_refused"] = str(exc)
+        overlay_cfg = law_config({})
     out["runs"] = {sc: {"nominal": run_member(member, sc, LAW, duration),
                         "overlay": run_member(member, sc, LAW, duration, overlay_cfg)}
                    for sc in SCENARIOS}

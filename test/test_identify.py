@@ -100,6 +100,10 @@ def assert_the_nodes_take(desc, sim):
     assert node_config.build({**desc, **sim}).sim.plant_kind.value == "eq11"
     node_config.build({**desc, "sim.plant": "rigid_body"})
     PlatformModel.from_fields(**platform_fields(desc))
+    # The controller node builds its default law (controller: platform) on the description.
+    from omni_polar_control.nodes import controller_params
+
+    controller_params.build(dict(desc))
 
 
 class NegativeDamping:
@@ -237,6 +241,36 @@ def test_a_negative_beta_is_left_out_named_and_makes_the_verdict_not_trusted(tmp
     assert any(r.startswith("robot.drive.beta_nominal") for r in judgement.reasons)
     assert "VERDICT: NOT TRUSTED" in text
     assert_the_nodes_take(robot, sim)
+
+
+def test_a_friction_outside_the_platform_laws_box_is_left_out_named():
+    # A multibody draw of the plant family (rollers, contacts) once gave 0.100 N m s/rad of
+    # viscous friction: a valid robot row, but outside the default law's projection box
+    # platform.viscous_bounds (-0.015, 0.05), so controller_node refused to start on it.
+    from omni_polar_control.core.errors import ParameterError
+    from omni_polar_control.core.identification.overlay import (
+        Row,
+        check_overlay,
+        check_robot_row,
+        check_robot_set,
+    )
+    from omni_polar_control.nodes import controller_params
+
+    rows = [Row("robot.body_mass_kg", 15.0), Row("robot.friction.viscous_nm_s_per_rad", 0.1),
+            Row("robot.friction.coulomb_nm", 0.03)]
+    assert all(check_robot_row(r.name, r.value) is None for r in rows)   # each row passes
+    with pytest.raises(ParameterError, match="viscous_hat"):
+        controller_params.build({r.name: r.value for r in rows})
+    out = check_overlay("/**", rows, check_robot_row, check_robot_set)
+    assert out.values() == {"robot.body_mass_kg": 15.0, "robot.friction.coulomb_nm": 0.03}
+    (row, why), = out.left_out
+    assert row.name == "robot.friction.viscous_nm_s_per_rad"
+    assert "platform.viscous_hat" in why and "refuse to start" in why
+    controller_params.build(out.values())   # what is written, the node takes
+    # The same for the Coulomb box (0, 0.1) and the mass box (-15, 80).
+    for name, value in (("robot.friction.coulomb_nm", 0.2), ("robot.body_mass_kg", 90.0)):
+        hit = check_robot_set({name: value})
+        assert hit is not None and hit[0] == name, hit
 
 
 def test_the_verdict_weighs_the_free_run_error_and_the_intervals(tmp_path):

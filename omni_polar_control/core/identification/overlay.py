@@ -5,7 +5,10 @@ Two files, each consistent with what it names:
 - the description overlay (``params.yaml``): ``robot.*`` rows under ``/**``,
   each checked against `robot_description.ROBOT` (the table every node
   declares), then as a set by building the platform the controller node
-  builds from them (`PlatformParams.from_fields`);
+  builds from them (`PlatformParams.from_fields`) and the default law's
+  configuration on it (`PlatformLawConfig`: its estimates' projection boxes,
+  ``platform.*_bounds`` at their defaults, must contain the nominal body and
+  friction, else ``controller: platform`` refuses to start);
 - the simulator overlay (``params.sim.yaml``): ``hardware_node``'s
   ``sim.plant: eq11`` with that plant's rows (``sim.alpha``, ``sim.beta``,
   ``sim.f``, ``sim.coulomb_friction``). The hardware node's table lives above
@@ -31,6 +34,7 @@ from omni_polar_control.core.params.robot_description import (
     ROBOT,
     platform_fields,
 )
+from omni_polar_control.core.platform.config import ESTIMATE_NAMES, PlatformLawConfig
 from omni_polar_control.core.platform.description import PlatformParams
 
 DESCRIPTION = {p.name: p for p in ROBOT}
@@ -41,6 +45,10 @@ PLATFORM_LAW_ROWS = ("robot.body_mass_kg", "robot.yaw_inertia_kg_m2", "robot.com
                      "robot.motor.emf_constant_v_s_per_rad",
                      "robot.motor.armature_resistance_ohm",
                      "robot.friction.viscous_nm_s_per_rad")
+# The platform law's estimate -> the description row its nominal value comes from.
+_ESTIMATE_ROW = dict(zip(ESTIMATE_NAMES, ("robot.body_mass_kg", "robot.yaw_inertia_kg_m2",
+                                          "robot.friction.viscous_nm_s_per_rad",
+                                          "robot.friction.coulomb_nm")))
 _ROW_OF = {"gear_ratio": "robot.gear_ratio",
            "torque_constant": "robot.motor.torque_constant_nm_per_a",
            "emf_constant": "robot.motor.emf_constant_v_s_per_rad",
@@ -178,11 +186,24 @@ def check_robot_row(name, value):
 
 
 def check_robot_set(values):
-    """Return ``(row, reason)`` if the controller's platform refuses ``values``, else None."""
+    """Return ``(row, reason)`` if the controller refuses ``values``, else None.
+
+    Two builds, as ``controller_node`` makes them: the platform
+    (`PlatformParams.from_fields`), then the platform law's configuration on
+    it with the default ``platform.*`` rows (`PlatformLawConfig.validate`:
+    each estimate's projection box must contain its nominal value, the row's).
+    """
     try:
-        PlatformParams.from_fields(**platform_fields(values))
+        model = PlatformParams.from_fields(**platform_fields(values))
     except ParameterError as e:
         return PLATFORM_FIELDS.get(e.name, e.name), f"{e.reason} (the platform the nodes build)"
+    try:
+        PlatformLawConfig(model=model).validate()
+    except ParameterError as e:
+        estimate = e.name.removeprefix("platform.").removesuffix(" bounds")
+        row = _ESTIMATE_ROW.get(estimate, e.name)
+        return row, (f"outside the default law's projection box platform.{estimate}: "
+                     f"{e.reason} (controller: platform would refuse to start)")
     return None
 
 
