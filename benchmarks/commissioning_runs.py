@@ -156,7 +156,9 @@ def run_draw(case):
     model's own-wheel values, `own_wheel_truth`); ``mass_err``,
     ``yaw_inertia_err`` (relative; NaN without a body fit); ``rows`` (the
     overlay's rows as read back); ``runs`` (``{scenario: {"nominal" |
-    "overlay": family_runs.run_member figures}}``); ``excite_s``, ``wall_s``.
+    "overlay": family_runs.run_member figures}}``); ``excite_s``, ``wall_s``;
+    ``node_refused`` (why) if the law would not build on the overlay (then its
+    runs are nominal's).
     """
     seed, draw, duration, excite_s, *amplitude = case
     t0 = time.perf_counter()
