@@ -44,6 +44,7 @@ import plant_runs  # noqa: E402
 from family_runs import BASELINE, cases, pair_rows, run_case  # noqa: E402
 from plant_runs import fmt  # noqa: E402
 
+from omni_polar_control.plants.family import FAMILY_SEED  # noqa: E402
 from tools.results_doc import write_section  # noqa: E402
 
 SECTION = "family-benchmark"
@@ -173,7 +174,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--draws", type=int, default=24, help="draws 0..N-1")
     ap.add_argument("--draw", type=int, default=None, help="only this draw (no write)")
-    ap.add_argument("--seed", type=int, default=2029)
+    ap.add_argument("--seed", type=int, default=FAMILY_SEED)
     ap.add_argument("--duration", type=float, default=90.0, help="[s] per run")
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
     ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS),

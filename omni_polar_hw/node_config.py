@@ -26,6 +26,7 @@ from omni_polar_control.core.sampling import SyncMode
 from omni_polar_control.nodes.realtime import NAMES as REALTIME_NAMES
 from omni_polar_control.plants.base import PlantKind
 from omni_polar_control.plants.factory import parse_plant_kind
+from omni_polar_control.plants.family import PlantFamily
 from omni_polar_control.plants.motor import MotorParams
 from omni_polar_control.plants.platform import PlatformParams
 from omni_polar_control.sim.mocap import MocapOptions
@@ -79,22 +80,38 @@ def parse_schedule(text):
     return tuple(out)
 
 
+def family_member(base, seed, draw):
+    """Return draw ``draw`` of the plant family ``seed`` around ``base``, or None for draw -1.
+
+    ``base`` is the robot description's `PlatformParams` (the family benchmark's
+    nominal robot: the same draw is the same plant there and here).
+    """
+    if int(draw) < 0:
+        return None
+    return PlantFamily(int(seed), base=base).draw(int(draw))
+
+
 def _sim_config(v, enc):
     """Build the sim backend's `SimConfig` from the (resolved) values ``v``.
 
     The Eq. 11 plant's parameters are checked here, so a bad one fails the
     configuration naming its ``sim.*`` parameter (not the backend's open).
     The rigid-body and multibody plants get the robot description's platform
-    with the plant-truth geometry ``sim.wheel_base``, ``sim.wheel_radius``.
+    with the plant-truth geometry ``sim.wheel_base``, ``sim.wheel_radius``;
+    ``sim.family_draw`` >= 0 replaces that plant by the family's draw
+    (`family_member`): its kind and platform.
     """
     kind = parse_plant_kind(v["sim.plant"], "sim.plant")
     geometry = Geometry(L=float(v["sim.wheel_base"]), R=float(v["sim.wheel_radius"]))
-    platform = None
+    platform = member = None
     if kind is not PlantKind.EQ11:
         try:
             platform = PlatformParams(geometry=geometry, **platform_fields(v))
         except ParameterError as e:
             raise ParameterError(PLATFORM_FIELDS.get(e.name, e.name), e.value, e.reason) from None
+        member = family_member(platform, v["sim.family_seed"], v["sim.family_draw"])
+    if member is not None:  # the draw replaces sim.plant's plant
+        kind, platform = member.kind, member.platform
     sim = SimConfig(
         motor=MotorParams(float(v["sim.alpha"]), float(v["sim.beta"])),
         schedule=parse_schedule(v["sim.schedule"]), f=_vec3("sim.f", v["sim.f"]),
@@ -104,6 +121,8 @@ def _sim_config(v, enc):
         slip=_vec3("sim.slip", v["sim.slip"]), accel_noise=float(v["sim.accel_noise"]),
         count_noise=int(v["sim.count_noise"]), seed=int(v["sim.seed"]),
         encoder_phase=float(v["sim.encoder_phase"]), plant_kind=kind, platform=platform,
+        family_seed=int(v["sim.family_seed"]), family_draw=int(v["sim.family_draw"]),
+        member=member,
     )
     if kind is PlantKind.EQ11:
         try:

@@ -16,6 +16,7 @@ from omni_polar_control.core.params.robot_description import ROBOT
 from omni_polar_control.core.sampling import SYNC_CHOICES
 from omni_polar_control.nodes.realtime import REALTIME
 from omni_polar_control.plants.base import PlantKind
+from omni_polar_control.plants.family import FAMILY_SEED
 
 
 class BackendKind(enum.Enum):
@@ -38,6 +39,7 @@ P = Param
 # Which rows a backend and a plant read (Param.when): the node declares only those.
 SIM = (("backend", ("sim",)),)
 EQ11 = SIM + (("sim.plant", ("eq11",)),)
+BODY = SIM + (("sim.plant", (PlantKind.RIGID_BODY.value, PlantKind.MUJOCO.value)),)
 PIO = (("backend", ("pio",)),)
 SERIAL = (("backend", ("serial",)),)
 SAME = -1.0  # a sim.* plant-truth value that follows the robot description
@@ -152,6 +154,13 @@ PARAMETERS = (
       "robot.* platform rows, or eq11 (the paper's Eq. 11 drives: sim.alpha, beta, f, "
       "schedule, coulomb_friction, slip, accel_noise, which only it reads)", "-",
       read_only=True, choices=tuple(k.value for k in PlantKind), when=SIM),
+    P("sim.family_draw", -1, "plant family draw (omni_polar_control.plants.family): draw i of "
+      "family sim.family_seed replaces sim.plant's plant (kind, platform, wheel phase: even i "
+      "rigid_body, odd mujoco; its timing is the graph's own); -1 = none", "-", -1, 2**31 - 1,
+      read_only=True, when=BODY),
+    P("sim.family_seed", FAMILY_SEED, "seed of the plant family sim.family_draw draws from "
+      f"({FAMILY_SEED}: the family benchmark's, docs/results.md)", "-", 0, 2**31 - 1,
+      read_only=True, when=BODY),
     # Emulated motion capture of the plant's truth (omni_polar_control.sim.mocap).
     P("sim.mocap.enabled", False, "publish mocap/pose (geometry_msgs/PoseStamped): the "
       "plant's true pose as a motion-capture system sees it", "-", when=SIM),

@@ -53,6 +53,7 @@ WHEEL_FACTORS = {"inertia": "inertia_factors", "gain": "gain_factors", "emf": "e
 STALL_RATE_HZ = 0.2          # stalls per second of run, on average
 STALL_S = (0.005, 0.015)     # [s] how much later than due a stalled reading comes
 KINDS = (PlantKind.RIGID_BODY, PlantKind.MUJOCO)
+FAMILY_SEED = 2029           # the family benchmark's seed (bench_family.py, docs/results.md)
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from omni_polar_control.core.kinematics import Geometry
 from omni_polar_control.plants.base import PlantKind
 from omni_polar_control.plants.eq11 import Eq11Config, Friction
 from omni_polar_control.plants.factory import make_plant
+from omni_polar_control.plants.family import FAMILY_SEED, Member
 from omni_polar_control.plants.motor import MotorParams, ParamSchedule
 from omni_polar_control.plants.platform import PlatformParams
 from omni_polar_hw.backends.base import Backend, BackendError, BackendHealth, BackendStatus
@@ -82,6 +83,11 @@ class SimConfig:
         The plant model (default EQ11: the fields above; the others take ``platform``).
     platform : PlatformParams or None
         The rigid-body or multibody plant's platform (None = its defaults).
+    family_seed, family_draw : int
+        The plant family draw chosen (``family_draw`` -1: none).
+    member : omni_polar_control.plants.family.Member or None
+        That draw (its kind and platform are ``plant_kind`` and ``platform``; the
+        plant is seeded with its ``plant_seed``, not ``seed``). None: no draw.
     """
 
     motor: MotorParams = field(default_factory=MotorParams)
@@ -100,6 +106,9 @@ class SimConfig:
     seed: int = 0
     plant_kind: PlantKind = PlantKind.EQ11
     platform: PlatformParams | None = None
+    family_seed: int = FAMILY_SEED
+    family_draw: int = -1
+    member: Member | None = None
 
     def eq11_config(self):
         """Return the `Eq11Config` these fields describe."""
@@ -147,6 +156,8 @@ class SimBackend(Backend):
     def _make_plant(self):
         c = self.config
         try:
+            if c.member is not None:
+                return c.member.make_plant(c.initial_pose)
             return make_plant(c.plant_kind, c.initial_pose, c.seed,
                               eq11=c.eq11_config() if c.plant_kind is PlantKind.EQ11 else None,
                               platform=c.platform)

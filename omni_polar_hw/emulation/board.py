@@ -5,7 +5,10 @@ end of ``os.openpty()``; the backend opens the slave's tty path with
 pyserial exactly as it opens ``/dev/ttyACM0`` on the robot. Faults can be
 injected on the board's transmit side (random garbage bytes, dropped bytes,
 flipped bits) and the board can go silent. Its encoders turn in proportion
-to the applied codes, so counts move when the outputs do.
+to the applied codes, so counts move when the outputs do; or, given a
+``plant`` (`omni_polar_hw.emulation.board_plant.BoardPlant`, e.g. a plant
+family draw), the codes' voltages drive that plant on the board's own clock
+and the counters count its wheels.
 
 Board faults, triggered by the test: `BoardEmulator.reset` (the counters go
 to 0 and the board answers NOT_CONFIGURED until configured again, its
@@ -25,6 +28,7 @@ import time
 import tty
 
 from omni_polar_hw.backends.protocol import FrameParser, MsgType, NackCode, Status, pack
+from omni_polar_hw.emulation.board_plant import WAKE_S
 
 _WRAP = 1 << 32
 _TYPES = {int(t): t for t in MsgType}
@@ -42,6 +46,10 @@ class BoardEmulator:
         Seed of the fault injector.
     link : str or path, optional
         If given, ``port`` is this path: a symlink to the pty, remade at a replug.
+    plant : BoardPlant or None
+        The robot behind the outputs and counters (``counts_per_code_s`` then
+        unused); stepped after each answer and every `board_plant.WAKE_S`.
+        None (default): the counts follow the codes.
 
     Attributes
     ----------
@@ -65,7 +73,8 @@ class BoardEmulator:
         `reset` calls so far.
     """
 
-    def __init__(self, counts_per_code_s=10.0, seed=1, link=None):
+    def __init__(self, counts_per_code_s=10.0, seed=1, link=None, plant=None):
+        self.plant = plant
         self.link = None if link is None else os.fspath(link)
         self._open_pty()
         self.port = self.link or self.tty
@@ -123,9 +132,11 @@ class BoardEmulator:
         """Reset the board now: counters to 0, unconfigured, outputs off (power-up)."""
         with self._lock:
             self.counts = [0.0, 0.0, 0.0]
+            if self.plant is not None:
+                self.plant.zero(time.monotonic())
             self.configured = False
             self.tripped = False
-            self.codes, self.dirs = None, 0
+            self._set_outputs(None, 0)
             self.resets += 1
 
     def unplug(self, for_s):
@@ -189,7 +200,7 @@ class BoardEmulator:
                         self.watchdog_trips += 1
                         self.watchdog_trip_times.append((self._last_feed, now))
                     self.tripped = True
-                    self.codes, self.dirs = self.zero_codes, self.zero_dirs
+                    self._set_outputs(self.zero_codes, self.zero_dirs, now)
                 plug = self._replug_at
             if self._wake_r in r:
                 os.read(self._wake_r, 64)
@@ -201,6 +212,7 @@ class BoardEmulator:
                     self._replug_at, self.plugged = None, True
                 self._parser.reset()
             if self.master is None or self.master not in r:
+                self._step_plant()
                 continue
             try:
                 data = os.read(self.master, 4096)
@@ -210,6 +222,12 @@ class BoardEmulator:
                 reply = self._handle(f)
                 if reply is not None and not self.silent:
                     self._send(reply)
+            self._step_plant()  # after the answers: off the host's round trip
+
+    def _step_plant(self):
+        if self.plant is not None:
+            with self._lock:
+                self.plant.advance(time.monotonic())
 
     def _wait_s(self):
         """How long to wait for bytes [s]: until the watchdog's deadline, at most 50 ms.
@@ -219,7 +237,7 @@ class BoardEmulator:
         process under test runs on. Counts are integrated at each wake (the
         codes are constant in between, so the counts are the same).
         """
-        cap = 0.05
+        cap = 0.05 if self.plant is None else WAKE_S
         if self._replug_at is not None:
             cap = min(cap, max(self._replug_at - time.monotonic(), 0.0) + 1e-4)
         if not self.configured or self.tripped:
@@ -227,8 +245,16 @@ class BoardEmulator:
         left = self._last_feed + self.watchdog_s - time.monotonic()
         return min(cap, max(left, 0.0) + 1e-4)
 
+    def _set_outputs(self, codes, dirs, now=None):
+        self.codes, self.dirs = codes, dirs
+        if self.plant is not None:
+            self.plant.hold(time.monotonic() if now is None else now, codes, dirs)
+
     def _integrate(self, now):
         dt, self._last_t = now - self._last_t, now
+        if self.plant is not None:
+            self.counts = self.plant.counts(now)
+            return
         if self.codes is None:
             return
         for i in range(3):
@@ -254,7 +280,7 @@ class BoardEmulator:
                 self.zero_codes, self.zero_dirs = tuple(vals[:3]), vals[3]
                 self.watchdog_s = vals[4] / 1000.0
                 self.configured = True
-                self.codes, self.dirs = self.zero_codes, self.zero_dirs
+                self._set_outputs(self.zero_codes, self.zero_dirs)
                 self._last_feed = time.monotonic()
                 return pack(MsgType.CONFIGURE_ACK, f.seq, self._status())
             if not self.configured:
@@ -265,7 +291,7 @@ class BoardEmulator:
                 c = [int(x) % _WRAP for x in self.counts]
                 return pack(MsgType.COUNTS, f.seq, *c, self._status())
             if t is MsgType.SET_OUTPUTS:
-                self.codes, self.dirs = tuple(vals[:3]), vals[3]
+                self._set_outputs(tuple(vals[:3]), vals[3])
                 self.tripped = False
                 self._last_feed = time.monotonic()
                 if self.journal is not None:
