@@ -39,6 +39,35 @@ def growth_windows(duration, settle):
     return settle, width
 
 
+def voltage_figures(t, volts, settle_time_s, voltage_limit):
+    """Return ``{"saturated", "growth"}`` of one run's voltages (the benchmark's figures).
+
+    Parameters
+    ----------
+    t : array, shape (n,)
+        Reading times [s] from the run's start.
+    volts : array, shape (n, 3)
+        The wheels' voltages [V] at those readings.
+    settle_time_s : float
+        The scenario's settle time [s]: the first growth window starts there.
+    voltage_limit : float
+        [V]: a reading with any wheel at it (within 1e-9 V) is saturated.
+
+    Returns
+    -------
+    dict
+        ``saturated``: share of the readings (whole run); ``growth``: U RMS over
+        the last window over that of the window after settling (`growth_windows`).
+    """
+    t, volts = np.asarray(t, float), np.asarray(volts, float)
+    start, width = growth_windows(float(t[-1]) if len(t) else 0.0, settle_time_s)
+    first = volts[(t >= start) & (t < start + width)]
+    last = volts[t >= t[-1] - width + 1e-9] if len(t) else volts
+    lim = float(voltage_limit)
+    return {"saturated": float(np.mean(np.any(np.abs(volts) >= lim - 1e-9, axis=1))),
+            "growth": _rms(last) / _rms(first) if width > 0 else math.nan}
+
+
 def run_case(case):
     """Run one case; return ``(case, figures)`` (see the module docstring).
 
@@ -61,11 +90,7 @@ def run_case(case):
     law = make_controller(kind, config)
     res = simulate(sc, kind, config, family_options(member, sc.rate_hz, duration),
                    controller=law)
-    t, volts = res.t, res.voltage
-    start, width = growth_windows(float(t[-1]) if len(t) else 0.0, sc.settle_time_s)
-    first = volts[(t >= start) & (t < start + width)]
-    last = volts[t >= t[-1] - width + 1e-9] if len(t) else volts
-    lim = float(sc.voltage_limit)
+    t = res.t
     half = t >= 0.5 * duration
     est = {}
     for name, truth in TRUTH.items():
@@ -77,8 +102,7 @@ def run_case(case):
     return case, {
         "rms_true_m": m["rms_position_error_m"], "rms_measured_m":
             m["rms_position_error_measured_m"], "u_rms_v": m["rms_voltage_v"],
-        "saturated": float(np.mean(np.any(np.abs(volts) >= lim - 1e-9, axis=1))),
-        "growth": _rms(last) / _rms(first) if width > 0 else math.nan,
+        **voltage_figures(t, res.voltage, sc.settle_time_s, sc.voltage_limit),
         "estimates": est, "at_bound": sorted(k for k, v in at.items() if v[0]),
         "diverged": bool(m["diverged"]), "wall_s": res.wall_time_s, "kind": member.kind.value,
     }
