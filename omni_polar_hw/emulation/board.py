@@ -28,7 +28,7 @@ import time
 import tty
 
 from omni_polar_hw.backends.protocol import FrameParser, MsgType, NackCode, Status, pack
-from omni_polar_hw.emulation.board_plant import WAKE_S
+from omni_polar_hw.emulation.board_plant import CHUNK_STEPS, WAKE_S
 
 _WRAP = 1 << 32
 _TYPES = {int(t): t for t in MsgType}
@@ -75,6 +75,7 @@ class BoardEmulator:
 
     def __init__(self, counts_per_code_s=10.0, seed=1, link=None, plant=None):
         self.plant = plant
+        self._behind = False  # the plant is behind the board's clock
         self.link = None if link is None else os.fspath(link)
         self._open_pty()
         self.port = self.link or self.tty
@@ -227,7 +228,7 @@ class BoardEmulator:
     def _step_plant(self):
         if self.plant is not None:
             with self._lock:
-                self.plant.advance(time.monotonic())
+                self._behind = self.plant.advance(time.monotonic(), CHUNK_STEPS)
 
     def _wait_s(self):
         """How long to wait for bytes [s]: until the watchdog's deadline, at most 50 ms.
@@ -237,6 +238,8 @@ class BoardEmulator:
         process under test runs on. Counts are integrated at each wake (the
         codes are constant in between, so the counts are the same).
         """
+        if self._behind:
+            return 0.0  # the plant is behind: look at the port, then step on
         cap = 0.05 if self.plant is None else WAKE_S
         if self._replug_at is not None:
             cap = min(cap, max(self._replug_at - time.monotonic(), 0.0) + 1e-4)

@@ -4,11 +4,13 @@
 process), not the host's: the board tells it each change of its outputs
 (`BoardPlant.hold`, at the instant the board acted on it) and steps it to now
 (`BoardPlant.advance`) after answering a request and on its own timer, in
-whole substeps of ``substep_s`` with the voltages held between changes (the
-DAC's zero-order hold; a change acts from the substep boundary nearest its
-instant). The voltages are those the written codes represent, decoded by the
-host's own `omni_polar_hw.outputs.OutputStage` (so the DAC's resolution is in
-the loop); the counts are the plant's wheel angles quantised as the host's
+whole substeps of ``substep_s`` (at most `CHUNK_STEPS` before it looks at the
+port again, so a late board catches up without keeping the host waiting),
+with the voltages held between changes (the DAC's zero-order hold; a change
+acts from the substep boundary nearest its instant). The voltages are those
+the written codes represent, decoded by the host's own
+`omni_polar_hw.outputs.OutputStage` (so the DAC's resolution is in the loop);
+the counts are the plant's wheel angles quantised as the host's
 `omni_polar_hw.encoders.EncoderConfig` counts them, carried from the plant's
 time to the request's instant by the wheel speeds (at most a timer period and
 a substep: the error, acceleration * lead**2 / 2, is 1e-4 rad at 50 rad/s² and
@@ -25,6 +27,7 @@ from omni_polar_control.core.errors import require_range
 
 SUBSTEP_S = 0.001     # [s] the plant's fixed step (the multibody model's own)
 WAKE_S = 0.002        # [s] the board steps its plant at least this often
+CHUNK_STEPS = 2       # substeps at most between two looks at the port (~0.5 ms of MuJoCo)
 MAX_CATCH_UP_S = 0.25  # [s] longer since the last step (a starved process): the rest is lost
 
 
@@ -96,27 +99,37 @@ class BoardPlant:
             self._t = now
         self._held.append((now, self.volts(codes, dirs)))
 
-    def _step_to(self, t, rounding):
+    def _step_to(self, t, rounding, budget):
+        """Step towards ``t`` within ``budget[0]`` substeps; return True once there."""
         n = rounding((t - self._t) / self.h)
-        if n <= 0:
-            return
-        self.plant.step(self.u, n * self.h)
-        self._t += n * self.h
-        self.steps += n
+        k = min(n, budget[0])
+        if k > 0:
+            self.plant.step(self.u, k * self.h)
+            self._t += k * self.h
+            self.steps += k
+            budget[0] -= k
+        return k >= n
 
-    def advance(self, now):
-        """Step the plant to ``now`` [s] (within a substep), each change from its instant."""
+    def advance(self, now, max_steps=None):
+        """Step the plant to ``now`` [s] (within a substep), each change from its instant.
+
+        At most ``max_steps`` substeps (None: all); return True if the plant is
+        still behind ``now`` (the board answers what came in, then calls again).
+        """
         if self._t is None:
             self._t = now
         if now - self._t > MAX_CATCH_UP_S:
             lost = now - self._t - MAX_CATCH_UP_S
             self.lagged_s += lost
             self._t += lost
-        for t_w, u in self._held:
-            self._step_to(t_w, round)
+        budget = [math.inf if max_steps is None else int(max_steps)]
+        while self._held:
+            t_w, u = self._held[0]
+            if not self._step_to(t_w, round, budget):
+                return True
             self.u = u
-        self._held.clear()
-        self._step_to(now, math.floor)
+            self._held.pop(0)
+        return not self._step_to(now, math.floor, budget)
 
     def _raw(self, now):
         st = self.plant.state()
