@@ -183,6 +183,8 @@ class BoardEmulator:
     def raw_counts(self):
         """Return the counts as the board would report them (uint32)."""
         with self._lock:
+            if self.plant is not None:
+                self.counts = self.plant.counts(time.monotonic())
             return tuple(int(c) % _WRAP for c in self.counts)
 
     # -- the board's main loop -------------------------------------------------
@@ -256,8 +258,7 @@ class BoardEmulator:
     def _integrate(self, now):
         dt, self._last_t = now - self._last_t, now
         if self.plant is not None:
-            self.counts = self.plant.counts(now)
-            return
+            return  # counted when latched (GET_COUNTS, raw_counts)
         if self.codes is None:
             return
         for i in range(3):
@@ -289,6 +290,8 @@ class BoardEmulator:
             if not self.configured:
                 return pack(MsgType.NACK, f.seq, f.type, NackCode.NOT_CONFIGURED)
             if t is MsgType.GET_COUNTS:
+                if self.plant is not None:
+                    self.counts = self.plant.counts(self._now)
                 if self.journal is not None:  # latched when the counts were integrated
                     self.journal.append((self._now, f.type))
                 c = [int(x) % _WRAP for x in self.counts]

@@ -27,7 +27,7 @@ from omni_polar_control.core.errors import require_range
 
 SUBSTEP_S = 0.001     # [s] the plant's fixed step (the multibody model's own)
 WAKE_S = 0.002        # [s] the board steps its plant at least this often
-CHUNK_STEPS = 2       # substeps at most between two looks at the port (~0.5 ms of MuJoCo)
+CHUNK_STEPS = 4       # substeps at most between two looks at the port (~0.5 ms of MuJoCo)
 MAX_CATCH_UP_S = 0.25  # [s] longer since the last step (a starved process): the rest is lost
 
 
