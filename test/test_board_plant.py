@@ -87,9 +87,12 @@ def test_the_board_plant_holds_each_voltage_from_its_instant_in_whole_substeps()
     # A board reset clears the counters where the robot is; it moves on from there.
     bp.zero(100.2008)
     assert bp.counts(100.2008) == [0, 0, 0]
+    # In chunks: at most max_steps substeps a call, True while still behind.
+    chunks = [bp.advance(100.2108, max_steps=4) for _ in range(3)]
+    assert chunks == [True, True, False] and bp.steps == 210
     # A board that comes back too late loses the time beyond MAX_CATCH_UP_S, counted.
-    bp.advance(101.2008)
-    assert bp.lagged_s == pytest.approx(0.7508, abs=1e-9) and bp.steps in (449, 450)
+    bp.advance(101.2108)
+    assert bp.lagged_s == pytest.approx(0.7508, abs=1e-9) and bp.steps in (459, 460)
 
 
 def _signed(counts):

@@ -17,7 +17,6 @@ encoder) as the node would, so the board decodes and counts as the host does.
 
 import argparse
 import json
-import os
 import pathlib
 import signal
 import sys
@@ -41,10 +40,6 @@ def parse_args(argv=None):
                    help="ROS params files: their '/**' and hardware_node rows, in order")
     p.add_argument("--summary", type=pathlib.Path, default=None,
                    help="write what the board did here (JSON) when stopped")
-    p.add_argument("--nice", type=int, default=0,
-                   help="add this to the process's nice value (best effort: a negative one "
-                        "needs the privilege); a board is a computer of its own, which the "
-                        "host's load does not slow")
     args = p.parse_args(argv)
     if args.family_draw < -1 or args.family_seed < 0:
         p.error("--family-draw must be >= -1 and --family-seed >= 0")
@@ -88,11 +83,6 @@ def summary(board):
 def main(argv=None):
     """Run the board until SIGTERM / SIGINT; return 0."""
     args = parse_args(argv)
-    if args.nice:
-        try:
-            os.nice(args.nice)
-        except OSError as e:
-            print(f"board_cli: --nice {args.nice} not applied ({e})", file=sys.stderr)
     board = make_board(args).start()
     print(board.port, flush=True)
     stop = []
