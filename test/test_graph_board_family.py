@@ -17,8 +17,12 @@ The figures are the family benchmark's (``benchmarks/family_runs.py``:
 law's commanded voltages (the voltage the law limits; the 14-bit DAC gives
 +23.997 V for +24 V), the measured position RMS from the scenario's settle
 time (10 s) on. The law must show growth <= 1.15, saturation <= 2 % and a
-measured RMS at least twice better than PI's; the board must have kept up
-(no lagged plant time).
+measured RMS at least twice better than PI's. First the run must be one: the
+board kept its plant in real time (at most 0.5 s lost) and the host read it
+at its rate (90 % of 100 Hz, the board's count). On a machine too loaded for
+that (measured here at a load of 15-27 on 2 cores: the board lost 10-40 s, the
+host read at 50-60 Hz, and both laws saturated 40-90 % of the time) the test
+fails on these checks, not on the law's.
 """
 
 import json
@@ -40,6 +44,7 @@ DURATION_S = 60.0
 SCENARIO = "ellipse-robot"
 LAWS = ("platform", "cartesian_pi")
 MAX_LAGGED_S = 0.5  # [s] of plant time the board may have lost over a run
+RATE_HZ, MIN_READ_SHARE = 100.0, 0.9  # the hardware node's rate; readings it must have made
 
 
 def _start(tmp_path, law):
@@ -105,6 +110,8 @@ def test_the_law_on_a_gapped_roller_draw_behind_the_serial_board(tmp_path):
         # loses what is beyond MAX_CATCH_UP_S at a time: then the run is not the law's).
         assert b["lagged_s"] <= MAX_LAGGED_S and b["plant_t_s"] > DURATION_S, (law, seen)
         assert figures[law]["t_end_s"] > DURATION_S - 5.0, (law, seen)
+        # ... and the host read it at its rate (the board's own count of the readings).
+        assert b["received"]["GET_COUNTS"] >= MIN_READ_SHARE * RATE_HZ * DURATION_S, (law, seen)
     law, pi = figures["platform"], figures["cartesian_pi"]
     assert law["growth"] <= 1.15, seen
     assert law["saturated"] <= 0.02, seen
