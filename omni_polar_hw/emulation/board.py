@@ -251,8 +251,9 @@ class BoardEmulator:
         return min(cap, max(left, 0.0) + 1e-4)
 
     def _set_outputs(self, codes, dirs, now=None):
+        changed = (codes, dirs) != (self.codes, self.dirs)
         self.codes, self.dirs = codes, dirs
-        if self.plant is not None:
+        if self.plant is not None and changed:  # the plant holds each voltage until changed
             self.plant.hold(time.monotonic() if now is None else now, codes, dirs)
 
     def _integrate(self, now):
