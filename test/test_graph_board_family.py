@@ -22,7 +22,10 @@ board kept its plant in real time (at most 0.5 s lost) and the host read it
 at its rate (90 % of 100 Hz, the board's count). On a machine too loaded for
 that (measured here at a load of 15-27 on 2 cores: the board lost 10-40 s, the
 host read at 50-60 Hz, and both laws saturated 40-90 % of the time) the test
-fails on these checks, not on the law's.
+fails on these checks, not on the law's. Measured in a run that was one (the
+board lost 0 s, the host read 5952 / 5950 of ~6000): the law 0.15 mm measured
+RMS, U RMS 4.24 V, 1.0 % saturated, growth 1.03; PI 0.63 mm, 4.55 V, 4.3 %,
+0.85 (4.2x); 136 s for both runs.
 """
 
 import json
