@@ -159,8 +159,13 @@ def _timing_traces(msgs):
     return {"latency_trace_s": lat, "interval_trace_s": tuple(intervals)}
 
 
-def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace="", data=None):
-    """Build a `SimResult` from a bag (see module doc); ``data``: `read_bag` done already."""
+def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace="", data=None,
+                 pose_topic="polar_pose"):
+    """Build a `SimResult` from a bag (see module doc); ``data``: `read_bag` done already.
+
+    ``pose_topic`` is the measured pose: ``polar_pose`` (the odometry's) or
+    ``fused/polar_pose`` (the fusion's, what the law used with ``pose_source: fused``).
+    """
     if data is None:
         data = read_bag(path, namespace)
     states = [(t, m) for t, m in data["controller_state"] if m.status == 1]
@@ -174,7 +179,7 @@ def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace=""
     name, kind = "", ReferenceKind.TRACKING
     phi_true = None
     for t, st in states:
-        t_pose, pose = _latest(*series["polar_pose"], t)
+        t_pose, pose = _latest(*series[pose_topic], t)
         t_ref, ref = _latest(*series["reference"], t)
         _, wheels = _latest(*series["wheel_states"], t)
         if ref is None or pose is None or wheels is None:
