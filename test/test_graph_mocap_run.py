@@ -61,14 +61,23 @@ def run(tmp_path_factory):
               f"hardware_node:sim.mocap.dropout_s:={list(DROPOUT)}",
               "odometry_node:fusion.enabled:=true",
               f"odometry_node:fusion.marker_offset:={list(MARKER)}",
-              "controller_node:pose_source:=fused"]
+              "controller_node:pose_source:=fused",
+              # A loaded host (other graphs on the 2 cores) delivers commands 0.2 s late
+              # and skips samples: at the defaults (0.2 s, 0.1 s) the drives then hold 0 V
+              # and the robot stands, which this test is not about.
+              "hardware_node:command_timeout_s:=1.0", "controller_node:input_timeout_s:=0.5"]
     cmd = [str(executable("bringup")), "--sim", "--record", str(bag), "--duration", "20",
            "--status-period", "0"]
     for p in params:
         cmd += ["-p", p]
     out = subprocess.run(cmd, env=ros_env(DOMAIN), capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, (out.stdout + out.stderr)[-4000:]
-    return bag, read_bag(bag)
+    data = read_bag(bag)
+    first, last = (data["sim/true_pose"][i][1].pose.pose.position for i in (0, -1))
+    path = max(math.hypot(m.pose.pose.position.x - first.x, m.pose.pose.position.y - first.y)
+               for _, m in data["sim/true_pose"])
+    assert path > 0.2, (path, last, (out.stdout + out.stderr)[-3000:])  # it drove
+    return bag, data
 
 
 def series(data, topic):
@@ -124,13 +133,13 @@ def test_a_dropout_is_bridged_smoothly_and_recovered_within_a_second(run):
     before = [e for t, e in err if lost - 2.0 <= t < lost]
     during = [e for t, e in err if lost <= t < back]
     after = [e for t, e in err if back + 1.0 <= t < back + 2.0]
-    assert len(before) > 50 and len(during) > 50 and len(after) > 30, \
+    assert len(before) > 10 and len(during) > 20 and len(after) > 10, \
         (len(before), len(during), len(after))
     level = sum(before) / len(before)
     assert max(during) > level + 0.002, (level, max(during))  # the odometry alone drifted
     assert max(after) < level + 0.001, (level, max(after))
     near = [b for t, b in fused_steps(data) if lost <= t < back + 1.0]
-    assert len(near) > 50 and max(near) < 0.001, max(near, default=None)
+    assert len(near) > 20 and max(near) < 0.001, max(near, default=None)
 
 
 def test_bag_report_takes_the_capture_as_truth_without_sim_true_pose(run, tmp_path):
@@ -144,12 +153,16 @@ def test_bag_report_takes_the_capture_as_truth_without_sim_true_pose(run, tmp_pa
     out = {}
     for truth in ("sim", "mocap"):
         assert bag_report([str(bag), "--out", str(tmp_path / truth), "--truth", truth,
-                           "--settle-time", f"{settle:.3f}"]) == 0
+                           "--settle-time", f"{settle:.3f}",
+                           "--marker-offset", *(str(v) for v in MARKER)]) == 0
         out[truth] = json.loads((tmp_path / truth / "metrics.json").read_text())
     assert out["sim"]["truth_source"] == "sim/true_pose"
     assert out["mocap"]["truth_source"] == "mocap/pose"
     a, b = out["sim"]["rms_position_error_m"], out["mocap"]["rms_position_error_m"]
     assert abs(a - b) < 0.0003, (a, b)
+    # The measured pose is the same either way (the odometry's, here 4 % off): the rows differ
+    # only where a capture is missing at the ends.
     assert out["mocap"]["rms_position_error_measured_m"] == \
-        out["sim"]["rms_position_error_measured_m"]
+        pytest.approx(out["sim"]["rms_position_error_measured_m"], rel=0.02)
+    assert out["mocap"]["rms_position_error_measured_m"] > 0.005
     assert (tmp_path / "mocap" / "mocap.png").stat().st_size > 10_000

@@ -255,6 +255,9 @@ def main(argv=None):
     p.add_argument("--truth", choices=("auto", "sim", "mocap"), default="auto",
                    help="true path: sim/true_pose, mocap/pose (motion capture; sim/true_pose "
                         "ignored), auto: sim where recorded, else mocap (default auto)")
+    p.add_argument("--measured", choices=("odom", "fused"), default="odom",
+                   help="measured pose: polar_pose (the odometry's) or fused/polar_pose "
+                        "(the fusion's: what the law used with pose_source fused)")
     p.add_argument("--marker-offset", type=float, nargs=3, default=(0.0, 0.0, 0.0),
                    metavar=("X", "Y", "YAW"), help="mocap: the marker set's pose in base_link "
                    "[m, m, rad] (the fusion's fusion.marker_offset; default 0 0 0)")
@@ -273,7 +276,9 @@ def main(argv=None):
         mocap = {"marker_offset": tuple(args.marker_offset),
                  "world_from_odom": args.world_from_odom and tuple(args.world_from_odom)}
         run = run_from_bag(args.bag, args.settle_time, tuple(args.polar_origin),
-                           args.namespace, data=data, truth=args.truth, mocap_options=mocap)
+                           args.namespace, data=data, truth=args.truth, mocap_options=mocap,
+                           pose_topic="fused/polar_pose" if args.measured == "fused"
+                           else "polar_pose")
     except ValueError as exc:
         print(f"bag_report: {exc}", file=sys.stderr)
         return 1
