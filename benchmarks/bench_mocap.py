@@ -27,7 +27,9 @@ reference; *tracking RMS*, the pose the law used (``fused/polar_pose`` or
 (what the fusion is off by, whichever pose the law used); the odometry's drift
 at the end. Targets (the spec's): fused true RMS <= half the no-fusion one,
 and <= max(0.5 mm, 1.5 x its tracking RMS); 0 ms within 10 % of 20 ms; the
-factor of switching the compensation off stated. Each run takes the graph
+factor of switching the compensation off stated. The command and input
+timeouts are raised to 1 s / 0.5 s (a host shared with other graphs delivers
+commands up to 0.2 s late; the law's rate is in the table). Each run takes the graph
 lock (``/tmp/omni_graph.lock``) for itself only, so other graphs interleave.
 Writes its section ``mocap-benchmark`` of docs/results.md unless
 ``--no-doc`` (``--quick`` implies it).
@@ -88,7 +90,11 @@ def command(case, duration, bag):
          "odometry_node:fusion.enabled:=true",
          f"odometry_node:fusion.latency_compensation:={'true' if comp else 'false'}",
          f"controller_node:pose_source:={'fused' if fused else 'odom'}",
-         f"trajectory_node:scenario:={scenario}"]
+         f"trajectory_node:scenario:={scenario}",
+         # a host shared with other graphs delivers commands up to 0.2 s late: at the
+         # defaults (0.2 s, 0.1 s) the drives hold 0 V now and then, and a run measures
+         # the holds instead of the pose it tracks
+         "hardware_node:command_timeout_s:=1.0", "controller_node:input_timeout_s:=0.5"]
     if mass is not None:
         p.append(f"hardware_node:robot.body_mass_kg:={mass}")
     cmd = [str(executable("bringup")), "--sim", "--record", str(bag), "--duration",
@@ -141,19 +147,21 @@ def one_run(case, duration, settle_s, workdir, domain):
             "estimate_rms": _true_fused_rms(data, settle_s),
             "drift": mo["odometry_drift_final_m"],
             "max_true": m["max_position_error_m"], "rows": len(run.t), "wall_s": wall,
+            "law_hz": run.rate_hz,
             "mocap": len(data["mocap/pose"])}
 
 
 def table(rows):
     """Return the Markdown table of ``rows`` ``(case, figures)``."""
     out = ["| case | law's pose | true RMS [mm] | tracking RMS vs law's pose [mm] | "
-           "fused estimate vs truth RMS [mm] | odometry drift at end [mm] | max true [mm] |",
-           "|---|---|---|---|---|---|---|"]
+           "fused estimate vs truth RMS [mm] | odometry drift at end [mm] | max true [mm] | "
+           "law's rate [Hz] |",
+           "|---|---|---|---|---|---|---|---|"]
     for case, f in rows:
         out.append(f"| {case[0]}: {case[1]} | {'fused' if case[3] else 'odom'} | "
                    f"{1e3 * f['true_rms']:.3f} | {1e3 * f['tracking_rms']:.3f} | "
                    f"{1e3 * f['estimate_rms']:.3f} | {1e3 * f['drift']:.2f} | "
-                   f"{1e3 * f['max_true']:.2f} |")
+                   f"{1e3 * f['max_true']:.2f} | {f['law_hz']:.0f} |")
     return "\n".join(out)
 
 
