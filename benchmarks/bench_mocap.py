@@ -29,8 +29,9 @@ at the end. Targets (the spec's): fused true RMS <= half the no-fusion one,
 and <= max(0.5 mm, 1.5 x its tracking RMS); 0 ms within 10 % of 20 ms; the
 factor of switching the compensation off stated. The command and input
 timeouts are raised to 1 s / 0.5 s (a host shared with other graphs delivers
-commands up to 0.2 s late; the law's rate is in the table). Each run takes the graph
-lock (``/tmp/omni_graph.lock``) for itself only, so other graphs interleave.
+commands up to 0.2 s late; the law's rate is in the table). Each run takes
+the graph lock (``omni_graph.lock`` in the temporary directory, or
+``$OMNI_GRAPH_LOCK``) for itself only, so other graphs interleave.
 Writes its section ``mocap-benchmark`` of docs/results.md unless
 ``--no-doc`` (``--quick`` implies it).
 """
@@ -49,7 +50,7 @@ REPO = pathlib.Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "test"))
 sys.path.insert(0, str(REPO))
 
-LOCK = "/tmp/omni_graph.lock"
+LOCK = os.environ.get("OMNI_GRAPH_LOCK", os.path.join(tempfile.gettempdir(), "omni_graph.lock"))
 OFFSET = "[0.5,-0.3,0.3]"
 TARGETS = ("Done when: fused true RMS <= half the no-fusion one and <= max(0.5 mm, 1.5 x "
            "tracking RMS against the fused pose); 0 ms feed within 10 % of 20 ms; the factor "
