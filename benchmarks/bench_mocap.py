@@ -203,6 +203,22 @@ def verdicts(res):
     return "\n".join(out)
 
 
+def doc_body(rows, res, duration, settle, note=""):
+    """Return the ``mocap-benchmark`` section of docs/results.md (Markdown)."""
+    return "\n".join([
+        "## Motion-capture fusion in the graph",
+        "",
+        f"Written by `python benchmarks/bench_mocap.py` (do not edit by hand; run it "
+        f"again): `bringup --sim` on the mujoco plant, robot ellipse, {duration:g} s "
+        f"runs (limaçon×10 at 20 kg: {0.5 * duration:g} s), errors from "
+        f"{settle:g} s on; sim motion capture at 120 Hz, 20 ms late, 0.5 mm noise, odom at "
+        "(0.5 m, -0.3 m, 0.3 rad) in its world, aligned at rest. True RMS: the plant's "
+        "`sim/true_pose` against the reference; tracking RMS: the pose the law stepped "
+        "on against it; fused estimate: `fused/polar_pose` against the truth (in every "
+        "run: the fusion runs with the law on the odometry too). " + TARGETS + note,
+        "", table(rows), "", verdicts(res)])
+
+
 def main(argv=None):
     """Run the cases; print and (unless ``--no-doc``) write the table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -231,23 +247,11 @@ def main(argv=None):
         res[case[0]] = f
         print(f"{case[0]}: {case[1]} ({duration:g} s): " + ", ".join(
             f"{k} {v:.6g}" for k, v in f.items()), flush=True)
-    text = table(rows)
-    judged = verdicts(res)
-    print(text)
-    print(judged)
+    body = doc_body(rows, res, args.duration, args.settle)
+    print(body)
     if not args.no_doc:
         from tools.results_doc import write_section
 
-        body = "\n".join([
-            "## Motion-capture fusion in the graph",
-            "",
-            f"Written by `python benchmarks/bench_mocap.py` (do not edit by hand; run it "
-            f"again): `bringup --sim` on the mujoco plant, robot ellipse, {args.duration:g} s "
-            f"runs (limaçon×10 at 20 kg: {0.5 * args.duration:g} s), errors from "
-            f"{args.settle:g} s on; sim motion capture at 120 Hz, 0.5 mm noise, odom at "
-            "(0.5 m, -0.3 m, 0.3 rad) in its world, aligned at rest. True RMS: the plant's "
-            "`sim/true_pose` against the reference; tracking RMS: the pose the law stepped "
-            "on against it. " + TARGETS, "", text, "", judged])
         path = write_section(REPO / "docs" / "results.md", "mocap-benchmark", body)
         print(f"\nwrote section mocap-benchmark of {path}")
     return 0
