@@ -46,9 +46,11 @@ def _stamp(msg):
 class RecoveryGraph:
     """The four nodes as processes on ``domain`` and a listener; use as a context manager."""
 
-    def __init__(self, domain, log_dir):
+    def __init__(self, domain, log_dir, params=None, env=None):
         self.domain = domain
         self.log_dir = log_dir
+        self.params = params or {}   # node -> ["name:=value", ...] beside the params file
+        self.env = env or {}         # extra environment of the four processes
         self.procs = {}
         self.listener = None
         self.clients = {}
@@ -61,10 +63,12 @@ class RecoveryGraph:
         from rosproc import Listener, executable, start
 
         for name in NODES:
-            extra = ["-p", "auto_activate:=true"] if name == "hardware_node" else []
+            given = (["auto_activate:=true"] if name == "hardware_node" else []) \
+                + list(self.params.get(name, ()))
+            extra = [a for p in given for a in ("-p", p)]
             self.procs[name] = start(
                 [executable(name), "--ros-args", "--params-file", REPO_PARAMS, *extra],
-                self.domain, log_path=os.path.join(self.log_dir, f"{name}.log"))
+                self.domain, log_path=os.path.join(self.log_dir, f"{name}.log"), **self.env)
         self.listener = Listener(self.domain, {
             "sim/true_pose": Odometry, "reference": PolarReference,
             "controller_state": ControllerState, "wheel_voltage_cmd": WheelVoltages})

@@ -124,10 +124,12 @@ def alive(pid):
 class Listener:
     """An in-process rclpy node on ``domain_id`` that records topics with stamps.
 
-    ``records[topic]`` is a list of ``(receive_time_s, msg)``.
+    ``records[topic]`` is a list of ``(receive_time_s, msg)``. A reliable topic
+    silent for ``resubscribe_s`` while its publisher is matched is subscribed
+    anew (`omni_polar_control.nodes.resubscribe`); ``recreations()`` counts them.
     """
 
-    def __init__(self, domain_id, topics):
+    def __init__(self, domain_id, topics, resubscribe_s=1.0):
         import threading
 
         import rclpy
@@ -144,15 +146,34 @@ class Listener:
         # and a deadline judged on the first one seen looked late (seen in a soak).
         sensor = QoSProfile(depth=1000, reliability=qos_profile_sensor_data.reliability,
                             durability=qos_profile_sensor_data.durability)
+        # Reliable ones as the controller's reference: silent while matched, subscribed anew
+        # (a stopped process of the graph sometimes left a reliable reader deaf for good).
+        from omni_polar_control.nodes.resubscribe import Resubscribed
+
+        self.kept = {}
         for topic, msg_type in topics.items():
-            qos = sensor if topic == "wheel_states" else QoSProfile(depth=1000)
-            self.node.create_subscription(
-                msg_type, topic, lambda m, t=topic: self._on(t, m), qos)
+            if topic == "wheel_states":
+                self.node.create_subscription(
+                    msg_type, topic, lambda m, t=topic: self._on(t, m), sensor)
+            else:
+                self.kept[topic] = Resubscribed(
+                    self.node, msg_type, topic, lambda m, t=topic: self._on(t, m),
+                    QoSProfile(depth=1000), resubscribe_s, time.monotonic,
+                    log=lambda text: print(f"test_listener: {text}", flush=True))
+        self.node.create_timer(resubscribe_s / 4.0, self._check)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._run = True
         self._thread.start()
+
+    def _check(self):
+        for kept in self.kept.values():
+            kept.check()
+
+    def recreations(self):
+        """Return ``{topic: subscriptions recreated}`` of the reliable topics."""
+        return {t: k.recreations for t, k in self.kept.items()}
 
     def _on(self, topic, msg):
         with self.lock:
