@@ -9,7 +9,8 @@ Run from the repository root in the built environment::
 For each of ``controller``, ``hardware`` and ``trajectory``: ``--count``
 SIGSTOPs of that process for ``--hold`` s, on graphs of `RecoveryGraph`
 (``config/sim.yaml``) started afresh every ``--per-graph`` stops, each run
-under ``flock /tmp/omni_graph.lock`` (other graph runs interleave), with two
+under the machine's graph lock (``omni_graph.lock`` in the temporary folder, the
+lock the graph tests are run under; other graph runs interleave), with two
 busy-loop processes beside it. Each stop is judged by `stop_runs.stop_once`
 on the product's records: the first ``controller_state`` RUNNING stamped
 after SIGCONT (within 3 s, within 6 s, never), a lurch (the hold test's
@@ -21,6 +22,7 @@ as the ``stopped-processes`` section of docs/results.md.
 import argparse
 import contextlib
 import fcntl
+import os
 import pathlib
 import sys
 import tempfile
@@ -30,7 +32,7 @@ sys.path.insert(0, str(REPO / "test"))
 sys.path.insert(0, str(REPO))
 
 PROCS = ("controller", "hardware", "trajectory")
-LOCK = "/tmp/omni_graph.lock"
+LOCK = os.path.join(tempfile.gettempdir(), "omni_graph.lock")
 
 
 @contextlib.contextmanager
