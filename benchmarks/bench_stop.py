@@ -22,6 +22,7 @@ as the ``stopped-processes`` section of docs/results.md.
 import argparse
 import contextlib
 import fcntl
+import json
 import os
 import pathlib
 import sys
@@ -64,7 +65,10 @@ def run_chunk(proc, count, args, log_dir):
                 if not g.wait_tracking(timeout=40.0, settle=1.0):
                     print(f"{proc}: did not settle within 2 mm; see {log_dir}", file=sys.stderr)
                 r = stop_once(g, proc, args.hold)
-                print(proc, {k: v for k, v in r.items() if k != "figures"}, flush=True)
+                f = r["figures"]
+                print(proc, {k: v for k, v in r.items() if k != "figures"},
+                      {k: round(f[k], 3) for k in ("path_speed", "peak_speed", "peak_u",
+                                                   "estimate_change")}, flush=True)
                 out.append(r)
         finally:
             for p in loops:
@@ -110,26 +114,41 @@ def main(argv=None):
                     help="the nodes' resubscribe_after (0: no recreation; default: theirs)")
     ap.add_argument("--env", action="append", default=[], help="KEY=VALUE for the nodes")
     ap.add_argument("--domain", type=int, default=151)
+    ap.add_argument("--jsonl", help="append each stop's figures to this file as they come")
+    ap.add_argument("--table-from", help="print (and write) the table of such a file; no run")
     ap.add_argument("--no-doc", action="store_true", help="do not write docs/results.md")
     args = ap.parse_args(argv)
     if args.count < 1 or args.per_graph < 1:
         ap.error(f"--count and --per-graph must be >= 1, got {args.count}, {args.per_graph}")
-    rows = []
-    for proc in args.procs.split(","):
+    procs = args.procs.split(",")
+    for proc in procs:
         if proc not in PROCS:
             ap.error(f"--procs: {proc!r} is none of {', '.join(PROCS)}")
-        results, left = [], args.count
-        while left > 0:
-            n = min(left, args.per_graph)
-            results += run_chunk(proc, n, args, tempfile.mkdtemp(prefix=f"bench_stop_{proc}_"))
-            left -= n
-        rows.append(row(proc, results))
-    text = table(rows)
+    results = {p: [] for p in procs}
+    if args.table_from:  # the table of a run's saved stops (one JSON object a line)
+        for line in pathlib.Path(args.table_from).read_text().splitlines():
+            r = json.loads(line)
+            results.setdefault(r["proc"], []).append(r)
+    # Round-robin by graph runs: a run cut short still has every process's stops.
+    while not args.table_from and any(len(results[p]) < args.count for p in procs):
+        for proc in procs:
+            n = min(args.count - len(results[proc]), args.per_graph)
+            if n <= 0:
+                continue
+            got = run_chunk(proc, n, args, tempfile.mkdtemp(prefix=f"bench_stop_{proc}_"))
+            results[proc] += got
+            if args.jsonl:
+                with open(args.jsonl, "a") as f:
+                    for r in got:
+                        f.write(json.dumps(r) + "\n")
+    counts = {p: len(results[p]) for p in results}
+    text = table([row(p, results[p]) for p in results if results[p]])
     print(text)
     if not args.no_doc:
         from tools.results_doc import write_section
 
-        body = (f"## Stopped processes\n\n`python benchmarks/bench_stop.py --count {args.count}`"
+        runs = ", ".join(f"{n} of the {p}" for p, n in counts.items())
+        body = (f"## Stopped processes\n\n`python benchmarks/bench_stop.py` ({runs})"
                 f": SIGSTOP of each process for {args.hold:g} s, {args.busy} busy loops beside "
                 "the graph (robot ellipse, sim backend), judged on controller_state stamps; "
                 "lurch: the hold test's bounds.\n\n" + text)
