@@ -138,7 +138,7 @@ class ControllerNode(Node):
         # 24 V on resuming after a 3 s SIGSTOP of this process, and commands for 1 s after the
         # trajectory node was killed. Reliable, a reader sometimes heard nothing more after
         # such a stop (0 V for good): silent while matched, it is subscribed anew (resubscribe).
-        after = fixed["input_timeout_s"] * fixed["resubscribe_after"]
+        after = built.resubscribe_s
         self.reference_input = None
         if after > 0.0:
             self.reference_input = Resubscribed(self, PolarReference, "reference",

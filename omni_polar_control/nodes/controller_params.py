@@ -189,6 +189,9 @@ class ControllerNodeConfig:
     frame_id, base_frame : str
     pose_source : str
         ``odom`` or ``fused`` (`POSE_TOPICS`).
+    resubscribe_s : float
+        [s] the reference silent this long while matched is subscribed anew
+        (``input_timeout_s`` x ``resubscribe_after``; 0: never).
     control : ControllerConfig
         The law's (its ``platform`` set for ``ControllerKind.PLATFORM``).
     excite : excitation.ExcitationConfig or None
@@ -208,6 +211,7 @@ class ControllerNodeConfig:
     control: ControllerConfig
     excite: object = None
     pose_source: str = "odom"
+    resubscribe_s: float = 0.0
 
 
 def law_config(base, kind, values, sync, model=None):
@@ -255,4 +259,5 @@ def build(values):
         stamp_tolerance_s=float(v["stamp_tolerance_s"]),
         stamp_offset_s=float(v["stamp_offset_s"]), frame_id=v["frame_id"],
         base_frame=v["base_frame"], control=control, excite=ex,
-        pose_source=v["pose_source"])
+        pose_source=v["pose_source"],
+        resubscribe_s=float(v["input_timeout_s"]) * float(v["resubscribe_after"]))

@@ -33,6 +33,7 @@ of Python, plus the second pose's publish), only with ``fusion.enabled``.
 """
 
 import math
+import time
 
 from omni_polar_control.core.fusion.filter import FusionConfig, PoseFusion
 from omni_polar_control.core.fusion.mocap import SampleVerdict, WorldAlignment
@@ -42,6 +43,7 @@ from omni_polar_control.core.params.param_table import Param
 from omni_polar_control.nodes import conversions as conv
 from omni_polar_control.nodes import wire
 from omni_polar_control.nodes.conversions_fields import pose_stamped_fields
+from omni_polar_control.nodes.resubscribe import Resubscribed
 
 #: The fusion's rows of the odometry node's table (all applied at start: read-only).
 FUSION = (
@@ -75,6 +77,9 @@ FUSION = (
           "on the floor)", "rad", 1e-3, 3.0, True),
     Param("fusion.max_dz_m", 0.05, "height change beyond which a sample is refused", "m",
           1e-4, 10.0, True),
+    Param("fusion.resubscribe_s", 1.0, "mocap/pose (reliable) silent this long while its "
+          "publisher is matched: subscribed anew (core.control.silence); 0: never", "s",
+          0.0, 3600.0, True),
 )
 NAMES = tuple(p.name for p in FUSION)
 
@@ -127,7 +132,13 @@ class FusionLink:
         self.fused_sinks = []  # bringup --single-process: the controller's, with pose_source fused
         self.pub = node.create_publisher(Odometry, "odometry/fused", 10)
         self.polar_pub = node.create_publisher(PolarPose, "fused/polar_pose", 10)
-        self.sub = node.create_subscription(PoseStamped, "mocap/pose", self.on_mocap, 50)
+        after = values["fusion.resubscribe_s"]
+        if after > 0.0:  # reliable: a reader deaf after a stopped process is made anew
+            self.mocap_input = Resubscribed(node, PoseStamped, "mocap/pose", self.on_mocap, 50,
+                                            after, time.monotonic)
+            node.create_timer(after / 4.0, self.mocap_input.check)
+        else:
+            node.create_subscription(PoseStamped, "mocap/pose", self.on_mocap, 50)
 
     def on_mocap(self, msg):
         """Check and fuse one motion-capture sample."""
