@@ -95,8 +95,32 @@ def stop_once(graph, proc, hold_s=3.0, give_up_s=6.0):
     fig = figures(recs, t_fault, t_release, t_release, WINDOW_S)
     after = _log_lines(graph)
     new = {n: after[n][len(before[n]):] for n in NODES}
-    return dict(proc=proc, resumed_s=resumed, figures=fig,
+    out = dict(proc=proc, resumed_s=resumed, figures=fig,
                 lurch=resumed is not None and lurched(fig),
                 recreated={n: len(v) for n, v in new.items() if v},
                 waiting=sum(UNTAKEN in ln for v in new.values() for ln in v),
                 listener=sum(graph.listener.recreations().values()) - lis_before)
+    if out["lurch"]:
+        out["trace"] = trace(recs, t_cont)
+    return out
+
+
+def trace(recs, t_cont, span=(-0.3, 1.0)):
+    """Return the controller's states and commands around SIGCONT (for a lurch's cause).
+
+    Rows ``(kind, stamp - t_cont [s], ...)``: ``("state", t, status, hold, flags,
+    max abs(U), pose error)`` and ``("cmd", t, max abs(U), reading cycle)``.
+    """
+    rows = []
+    for _, m in recs["controller_state"]:
+        t = _stamp(m) - t_cont
+        if span[0] <= t <= span[1]:
+            rows.append(("state", round(t, 3), m.status, m.hold_reason, m.flags,
+                         round(max(abs(v) for v in m.voltage), 2),
+                         [round(e, 4) for e in m.pose_error]))
+    for _, m in recs["wheel_voltage_cmd"]:
+        t = _stamp(m) - t_cont
+        if span[0] <= t <= span[1]:
+            rows.append(("cmd", round(t, 3), round(max(abs(v) for v in m.voltage), 2),
+                         m.reading_cycle))
+    return sorted(rows, key=lambda r: r[1])
