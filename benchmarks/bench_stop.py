@@ -25,6 +25,7 @@ import fcntl
 import json
 import os
 import pathlib
+import signal
 import sys
 import tempfile
 
@@ -118,6 +119,8 @@ def main(argv=None):
     ap.add_argument("--table-from", help="print (and write) the table of such a file; no run")
     ap.add_argument("--no-doc", action="store_true", help="do not write docs/results.md")
     args = ap.parse_args(argv)
+    # SIGTERM as an exit: the graph and the busy loops (sessions of their own) are stopped.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
     if args.count < 1 or args.per_graph < 1:
         ap.error(f"--count and --per-graph must be >= 1, got {args.count}, {args.per_graph}")
     procs = args.procs.split(",")

@@ -105,12 +105,20 @@ def stop_once(graph, proc, hold_s=3.0, give_up_s=6.0):
     return out
 
 
-def trace(recs, t_cont, span=(-0.3, 1.0)):
+def trace(recs, t_cont, span=(-0.3, WINDOW_S), around=0.15):
     """Return the controller's states and commands around SIGCONT (for a lurch's cause).
 
     Rows ``(kind, stamp - t_cont [s], ...)``: ``("state", t, status, hold, flags,
-    max abs(U), pose error)`` and ``("cmd", t, max abs(U), reading cycle)``.
+    max abs(U), pose error)`` and ``("cmd", t, max abs(U), reading cycle)``; the
+    first 0.15 s after SIGCONT and 0.15 s either side of the largest abs(U).
     """
+    rows = _rows(recs, t_cont, span)
+    peak = max((r for r in rows if r[0] == "cmd"), key=lambda r: r[2], default=None)
+    t_peak = peak[1] if peak else 0.0
+    return [r for r in rows if r[1] <= around or abs(r[1] - t_peak) <= around]
+
+
+def _rows(recs, t_cont, span):
     rows = []
     for _, m in recs["controller_state"]:
         t = _stamp(m) - t_cont
