@@ -117,6 +117,7 @@ def main(argv=None):
     ap.add_argument("--domain", type=int, default=151)
     ap.add_argument("--jsonl", help="append each stop's figures to this file as they come")
     ap.add_argument("--table-from", help="print (and write) the table of such a file; no run")
+    ap.add_argument("--note", help="a paragraph written under the table")
     ap.add_argument("--no-doc", action="store_true", help="do not write docs/results.md")
     args = ap.parse_args(argv)
     # SIGTERM as an exit: the graph and the busy loops (sessions of their own) are stopped.
@@ -154,7 +155,8 @@ def main(argv=None):
         body = (f"## Stopped processes\n\n`python benchmarks/bench_stop.py` ({runs})"
                 f": SIGSTOP of each process for {args.hold:g} s, {args.busy} busy loops beside "
                 "the graph (robot ellipse, sim backend), judged on controller_state stamps; "
-                "lurch: the hold test's bounds.\n\n" + text)
+                "lurch: the hold test's bounds.\n\n" + text
+                + (f"\n\n{args.note}" if args.note else ""))
         path = write_section(REPO / "docs" / "results.md", "stopped-processes", body)
         print(f"\nwrote section stopped-processes of {path}")
     return 0
