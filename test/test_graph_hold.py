@@ -17,8 +17,11 @@ controller process is stopped for ``HOLD`` s three times, the hardware and the
 trajectory processes once each: every time the controller drives again within
 3 s of SIGCONT, judged on its own ``controller_state`` stamps (a reliable
 reader left deaf by such a stop once held 0 V for good: the nodes subscribe
-anew, `core.control.silence`), with no lurch (the bounds above).
-`benchmarks/bench_stop.py` runs 50 of each.
+anew, `core.control.silence`), with no lurch (the bounds above). A lurch
+is reported as an expected failure with its trace for now: on a machine
+loaded far beyond its two cores, the first law steps after such a hold
+(and after an e-stop) were seen to saturate at 24 V, the cause not yet
+found. `benchmarks/bench_stop.py` runs 50 of each.
 """
 
 import pytest
@@ -79,18 +82,18 @@ def busy(graph, tmp_path):
 @pytest.mark.parametrize(("proc", "times"), [("controller", 3), ("hardware", 1),
                                              ("trajectory", 1)])
 def test_stopped_beside_busy_loops_drives_again_within_3_s(graph, busy, proc, times):
-    lurches = []
+    results = []
     for _ in range(times):
         assert graph.wait_tracking(timeout=20.0, settle=1.0)
         r = stop_once(graph, proc, HOLD, give_up_s=3.0)
         print(r)
         # On the controller's stamps: the first RUNNING state within 3 s of SIGCONT.
         assert r["resumed_s"] is not None, r
-        lurches.append(r)
-    bad = [r for r in lurches if r["lurch"]]
+        results.append(r)
+    bad = [r for r in results if r["lurch"]]
     if bad:
         # Open: after a hold with LINK_LOST (a stopped controller or hardware process, two
         # busy loops) the first law step from the measured pose saturates (24 V, zero
         # pose error, the estimates jump); bench_stop counts it. Seen, not yet mended.
-        pytest.xfail(f"{len(bad)} of {len(lurches)} resumes lurched: "
+        pytest.xfail(f"{len(bad)} of {len(results)} resumes lurched: "
                      f"{[r['figures'] for r in bad]} {[r.get('trace', [])[:12] for r in bad]}")
