@@ -124,12 +124,15 @@ def alive(pid):
 class Listener:
     """An in-process rclpy node on ``domain_id`` that records topics with stamps.
 
-    ``records[topic]`` is a list of ``(receive_time_s, msg)``. A reliable topic
-    silent for ``resubscribe_s`` while its publisher is matched is subscribed
-    anew (`omni_polar_control.nodes.resubscribe`); ``recreations()`` counts them.
+    ``records[topic]`` is a list of ``(receive_time_s, msg)``. With
+    ``resubscribe_s`` [s], a reliable topic silent that long while its
+    publisher is matched is subscribed anew
+    (`omni_polar_control.nodes.resubscribe`; ``recreations()`` counts them);
+    None (default): never (a reader made while its publisher's process was
+    stopped stayed unheard, and the deadlines judged on it failed).
     """
 
-    def __init__(self, domain_id, topics, resubscribe_s=1.0):
+    def __init__(self, domain_id, topics, resubscribe_s=None):
         import threading
 
         import rclpy
@@ -146,21 +149,22 @@ class Listener:
         # and a deadline judged on the first one seen looked late (seen in a soak).
         sensor = QoSProfile(depth=1000, reliability=qos_profile_sensor_data.reliability,
                             durability=qos_profile_sensor_data.durability)
-        # Reliable ones as the controller's reference: silent while matched, subscribed anew
-        # (a stopped process of the graph sometimes left a reliable reader deaf for good).
+        # resubscribe_s: the reliable ones silent while matched subscribed anew (class doc).
         from omni_polar_control.nodes.resubscribe import Resubscribed
 
         self.kept = {}
         for topic, msg_type in topics.items():
-            if topic == "wheel_states":
+            if topic == "wheel_states" or resubscribe_s is None:
+                qos = sensor if topic == "wheel_states" else QoSProfile(depth=1000)
                 self.node.create_subscription(
-                    msg_type, topic, lambda m, t=topic: self._on(t, m), sensor)
+                    msg_type, topic, lambda m, t=topic: self._on(t, m), qos)
             else:
                 self.kept[topic] = Resubscribed(
                     self.node, msg_type, topic, lambda m, t=topic: self._on(t, m),
                     QoSProfile(depth=1000), resubscribe_s, time.monotonic,
                     log=lambda text: print(f"test_listener: {text}", flush=True))
-        self.node.create_timer(resubscribe_s / 4.0, self._check)
+        if resubscribe_s is not None:
+            self.node.create_timer(resubscribe_s / 4.0, self._check)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)

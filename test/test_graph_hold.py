@@ -16,8 +16,8 @@ Then, with two busy loops beside the graph (`benchmarks.stop_runs`), the
 controller process is stopped for ``HOLD`` s three times, the hardware and the
 trajectory processes once each: every time the controller drives again within
 3 s of SIGCONT, judged on its own ``controller_state`` stamps (a reliable
-reader left deaf by such a stop once held 0 V for good: the nodes subscribe
-anew, `core.control.silence`), with no lurch (the bounds above). A lurch
+reader left deaf by such a stop once held 0 V for good), with no lurch (the
+bounds above). A lurch
 is reported as an expected failure with its trace for now: on a machine
 loaded far beyond its two cores, the first law steps after such a hold
 (and after an e-stop) were seen to saturate at 24 V, the cause not yet

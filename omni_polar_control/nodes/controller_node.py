@@ -137,7 +137,8 @@ class ControllerNode(Node):
         # The reference stays reliable and ten deep: best-effort and one deep, a CI run saw
         # 24 V on resuming after a 3 s SIGSTOP of this process, and commands for 1 s after the
         # trajectory node was killed. Reliable, a reader sometimes heard nothing more after
-        # such a stop (0 V for good): silent while matched, it is subscribed anew (resubscribe).
+        # such a stop (0 V for good). With resubscribe_after > 0, silent while matched, it is
+        # subscribed anew (off by default: docs/results.md, stopped-processes).
         after = built.resubscribe_s
         self.reference_input = None
         if after > 0.0:

@@ -64,9 +64,10 @@ FIXED = (
           choices=SYNC_CHOICES),
     Param("input_timeout_s", 0.1, "inputs that arrived longer ago than this give 0 V", "s",
           0.001, 10.0),
-    Param("resubscribe_after", 10.0, "a reliable input (reference) silent this many "
+    Param("resubscribe_after", 0.0, "a reliable input (reference) silent this many "
           "input_timeout_s while its publisher is matched is subscribed anew "
-          "(core.control.silence); 0: never", "-", 0.0, 1000.0, True),
+          "(core.control.silence; 10: after 1 s); 0: never (a reader made while its "
+          "publisher's process was stopped stayed unheard)", "-", 0.0, 1000.0, True),
     Param("stamp_tolerance_s", 0.75, "inputs stamped further than this from their arrival "
           "give 0 V; wider than clock offsets between hosts (0.5 s)", "s", 0.001, 60.0),
     Param("stamp_offset_s", 0.0, "for tests only: shifts this node's outgoing header stamps "

@@ -77,7 +77,7 @@ FUSION = (
           "on the floor)", "rad", 1e-3, 3.0, True),
     Param("fusion.max_dz_m", 0.05, "height change beyond which a sample is refused", "m",
           1e-4, 10.0, True),
-    Param("fusion.resubscribe_s", 1.0, "mocap/pose (reliable) silent this long while its "
+    Param("fusion.resubscribe_s", 0.0, "mocap/pose (reliable) silent this long while its "
           "publisher is matched: subscribed anew (core.control.silence); 0: never", "s",
           0.0, 3600.0, True),
 )

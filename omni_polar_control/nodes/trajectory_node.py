@@ -90,7 +90,7 @@ PARAMS = (
           "as a clock that far ahead would", "s", -10.0, 10.0),
     Param("input_timeout_s", 0.2, "controller_state silent this long: the reference waits",
           "s", 0.01, 10.0),
-    Param("resubscribe_after", 5.0, "controller_state silent this many input_timeout_s "
+    Param("resubscribe_after", 0.0, "controller_state silent this many input_timeout_s "
           "while its publisher is matched: subscribed anew (core.control.silence); 0: never",
           "-", 0.0, 1000.0, True),
     Param("tick_between_samples", True,
