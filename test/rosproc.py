@@ -15,6 +15,9 @@ import sys
 import time
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
+# As the nodes (nodes/ros_shutdown.TRANSPORTS): no shared memory, for a benchmark's
+# listener too (a stopped process left shared-memory pairs deaf).
+os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
 INSTALL = pathlib.Path(os.environ.get("OMNI_POLAR_INSTALL", REPO / "install"))
 
 
