@@ -69,9 +69,12 @@ class RecoveryGraph:
             self.procs[name] = start(
                 [executable(name), "--ros-args", "--params-file", REPO_PARAMS, *extra],
                 self.domain, log_path=os.path.join(self.log_dir, f"{name}.log"), **self.env)
+        # Its reliable readers made anew when silent while matched (1 s): without, the
+        # listener went deaf to every topic after a controller stop beside busy loops.
         self.listener = Listener(self.domain, {
             "sim/true_pose": Odometry, "reference": PolarReference,
-            "controller_state": ControllerState, "wheel_voltage_cmd": WheelVoltages})
+            "controller_state": ControllerState, "wheel_voltage_cmd": WheelVoltages},
+            resubscribe_s=1.0)
         # Service calls from a node of their own, spun here: calls made on the
         # listener's node (spun by its thread) left that thread stuck.
         import rclpy
