@@ -37,8 +37,6 @@ Writes its section ``mocap-benchmark`` of docs/results.md unless
 """
 
 import argparse
-import contextlib
-import fcntl
 import math
 import os
 import pathlib
@@ -50,7 +48,6 @@ REPO = pathlib.Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "test"))
 sys.path.insert(0, str(REPO))
 
-LOCK = os.environ.get("OMNI_GRAPH_LOCK", os.path.join(tempfile.gettempdir(), "omni_graph.lock"))
 OFFSET = "[0.5,-0.3,0.3]"
 TARGETS = ("Done when: fused true RMS <= half the no-fusion one and <= max(0.5 mm, 1.5 x "
            "tracking RMS against the fused pose); 0 ms feed within 10 % of 20 ms; the factor "
@@ -68,15 +65,6 @@ CASES = (
 )
 
 
-@contextlib.contextmanager
-def graph_lock():
-    """Hold the machine's graph lock (the one ``flock`` takes in the test runs)."""
-    with open(LOCK, "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def command(case, duration, bag):
@@ -125,7 +113,7 @@ def one_run(case, duration, settle_s, workdir, domain):
     import subprocess
 
     from omni_polar_control.cli.report import read_bag, run_from_bag
-    from rosproc import ros_env
+    from rosproc import graph_lock, ros_env
 
     bag = workdir / f"bag_{case[0]}"
     log = workdir / f"bringup_{case[0]}.log"

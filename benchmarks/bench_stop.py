@@ -20,10 +20,7 @@ as the ``stopped-processes`` section of docs/results.md.
 """
 
 import argparse
-import contextlib
-import fcntl
 import json
-import os
 import pathlib
 import signal
 import sys
@@ -34,25 +31,15 @@ sys.path.insert(0, str(REPO / "test"))
 sys.path.insert(0, str(REPO))
 
 PROCS = ("controller", "hardware", "trajectory")
-LOCK = os.path.join(tempfile.gettempdir(), "omni_graph.lock")
 
 
-@contextlib.contextmanager
-def graph_lock():
-    """Hold the machine's graph lock (the one the tests take with flock)."""
-    with open(LOCK, "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def run_chunk(proc, count, args, log_dir):
     """Start a graph and its busy loops, stop ``proc`` ``count`` times; return the results."""
     from benchmarks.recovery_runs import RecoveryGraph
     from benchmarks.stop_runs import busy_loops, stop_once
-    from rosproc import stop
+    from rosproc import graph_lock, stop
 
     k = args.resubscribe_after
     params = {} if k is None else {"controller_node": [f"resubscribe_after:={k}"],

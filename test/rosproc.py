@@ -66,6 +66,27 @@ def stop(proc, sig=signal.SIGINT, timeout=10.0):
 
 
 @contextlib.contextmanager
+def graph_lock():
+    """Hold the machine's graph lock while inside.
+
+    The lock is ``$OMNI_GRAPH_LOCK``, else ``omni_graph.lock`` in the temporary
+    directory: the one ``flock`` takes around graph test runs. A benchmark takes it
+    per graph run, so other graphs interleave but never overlap it.
+    """
+    import fcntl
+    import tempfile
+
+    path = os.environ.get("OMNI_GRAPH_LOCK",
+                          os.path.join(tempfile.gettempdir(), "omni_graph.lock"))
+    with open(path, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+@contextlib.contextmanager
 def running(*procs):
     """Context manager that stops every child on exit, even on failure."""
     try:
