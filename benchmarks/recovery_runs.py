@@ -46,11 +46,9 @@ def _stamp(msg):
 class RecoveryGraph:
     """The four nodes as processes on ``domain`` and a listener; use as a context manager."""
 
-    def __init__(self, domain, log_dir, params=None, env=None):
+    def __init__(self, domain, log_dir):
         self.domain = domain
         self.log_dir = log_dir
-        self.params = params or {}   # node -> ["name:=value", ...] beside the params file
-        self.env = env or {}         # extra environment of the four processes
         self.procs = {}
         self.listener = None
         self.clients = {}
@@ -63,18 +61,13 @@ class RecoveryGraph:
         from rosproc import Listener, executable, start
 
         for name in NODES:
-            given = (["auto_activate:=true"] if name == "hardware_node" else []) \
-                + list(self.params.get(name, ()))
-            extra = [a for p in given for a in ("-p", p)]
+            extra = ["-p", "auto_activate:=true"] if name == "hardware_node" else []
             self.procs[name] = start(
                 [executable(name), "--ros-args", "--params-file", REPO_PARAMS, *extra],
-                self.domain, log_path=os.path.join(self.log_dir, f"{name}.log"), **self.env)
-        # Its reliable readers made anew when silent while matched (1 s): without, the
-        # listener went deaf to every topic after a controller stop beside busy loops.
+                self.domain, log_path=os.path.join(self.log_dir, f"{name}.log"))
         self.listener = Listener(self.domain, {
             "sim/true_pose": Odometry, "reference": PolarReference,
-            "controller_state": ControllerState, "wheel_voltage_cmd": WheelVoltages},
-            resubscribe_s=1.0)
+            "controller_state": ControllerState, "wheel_voltage_cmd": WheelVoltages})
         # Service calls from a node of their own, spun here: calls made on the
         # listener's node (spun by its thread) left that thread stuck.
         import rclpy

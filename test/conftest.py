@@ -5,8 +5,6 @@ import pathlib
 
 # Set before anything imports rclpy: discovery must never leave the loopback.
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-# The nodes' transports (nodes/ros_shutdown.TRANSPORTS) for the test's own listeners too.
-os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
 os.environ.setdefault("ROS_DOMAIN_ID", "42")
 os.environ.setdefault("MPLBACKEND", "Agg")
 

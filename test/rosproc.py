@@ -15,9 +15,6 @@ import sys
 import time
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
-# As the nodes (nodes/ros_shutdown.TRANSPORTS): no shared memory, for a benchmark's
-# listener too (a stopped process left shared-memory pairs deaf).
-os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
 INSTALL = pathlib.Path(os.environ.get("OMNI_POLAR_INSTALL", REPO / "install"))
 
 
@@ -148,15 +145,10 @@ def alive(pid):
 class Listener:
     """An in-process rclpy node on ``domain_id`` that records topics with stamps.
 
-    ``records[topic]`` is a list of ``(receive_time_s, msg)``. With
-    ``resubscribe_s`` [s], a reliable topic silent that long while its
-    publisher is matched is subscribed anew
-    (`omni_polar_control.nodes.resubscribe`; ``recreations()`` counts them);
-    None (default): never (a reader made while its publisher's process was
-    stopped stayed unheard, and the deadlines judged on it failed).
+    ``records[topic]`` is a list of ``(receive_time_s, msg)``.
     """
 
-    def __init__(self, domain_id, topics, resubscribe_s=None):
+    def __init__(self, domain_id, topics):
         import threading
 
         import rclpy
@@ -173,35 +165,15 @@ class Listener:
         # and a deadline judged on the first one seen looked late (seen in a soak).
         sensor = QoSProfile(depth=1000, reliability=qos_profile_sensor_data.reliability,
                             durability=qos_profile_sensor_data.durability)
-        # resubscribe_s: the reliable ones silent while matched subscribed anew (class doc).
-        from omni_polar_control.nodes.resubscribe import Resubscribed
-
-        self.kept = {}
         for topic, msg_type in topics.items():
-            if topic == "wheel_states" or resubscribe_s is None:
-                qos = sensor if topic == "wheel_states" else QoSProfile(depth=1000)
-                self.node.create_subscription(
-                    msg_type, topic, lambda m, t=topic: self._on(t, m), qos)
-            else:
-                self.kept[topic] = Resubscribed(
-                    self.node, msg_type, topic, lambda m, t=topic: self._on(t, m),
-                    QoSProfile(depth=1000), resubscribe_s, time.monotonic,
-                    log=lambda text: print(f"test_listener: {text}", flush=True))
-        if resubscribe_s is not None:
-            self.node.create_timer(resubscribe_s / 4.0, self._check)
+            qos = sensor if topic == "wheel_states" else QoSProfile(depth=1000)
+            self.node.create_subscription(
+                msg_type, topic, lambda m, t=topic: self._on(t, m), qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._run = True
         self._thread.start()
-
-    def _check(self):
-        for kept in self.kept.values():
-            kept.check()
-
-    def recreations(self):
-        """Return ``{topic: subscriptions recreated}`` of the reliable topics."""
-        return {t: k.recreations for t, k in self.kept.items()}
 
     def _on(self, topic, msg):
         with self.lock:

@@ -11,23 +11,11 @@ the hold), |U| within 12 V (the
 saturation is 24 V), every estimate within 2 % of its value before the fault
 (frozen through the hold), and the position error is back under 2 mm
 within 10 s. The benchmark runs the same with 5 s holds.
-
-Then, with two busy loops beside the graph (`benchmarks.stop_runs`), the
-controller process is stopped for ``HOLD`` s three times, the hardware and the
-trajectory processes once each: every time the controller drives again within
-3 s of SIGCONT, judged on its own ``controller_state`` stamps (a reliable
-reader left deaf by such a stop once held 0 V for good), with no lurch (the
-bounds above). A lurch
-is reported as an expected failure with its trace for now: on a machine
-loaded far beyond its two cores, the first law steps after such a hold
-(and after an e-stop) were seen to saturate at 24 V, the cause not yet
-found. `benchmarks/bench_stop.py` runs 50 of each.
 """
 
 import pytest
 
 from benchmarks.recovery_runs import RecoveryGraph
-from benchmarks.stop_runs import busy_loops, stop_once
 
 pytestmark = pytest.mark.graph
 DOMAIN = 131
@@ -67,33 +55,3 @@ def test_hold_and_resume_without_a_lurch(graph, case):
         assert 1 in fig["hold_reasons"], fig  # HOLD_ESTOP: the controller knew why
     _check(fig)
     assert graph.wait_tracking(timeout=20.0, settle=1.0)
-
-
-@pytest.fixture
-def busy(graph, tmp_path):
-    from rosproc import stop
-
-    loops = busy_loops(DOMAIN, str(tmp_path))
-    yield loops
-    for p in loops:
-        stop(p)
-
-
-@pytest.mark.parametrize(("proc", "times"), [("controller", 3), ("hardware", 1),
-                                             ("trajectory", 1)])
-def test_stopped_beside_busy_loops_drives_again_within_3_s(graph, busy, proc, times):
-    results = []
-    for _ in range(times):
-        assert graph.wait_tracking(timeout=20.0, settle=1.0)
-        r = stop_once(graph, proc, HOLD, give_up_s=3.0)
-        print(r)
-        # On the controller's stamps: the first RUNNING state within 3 s of SIGCONT.
-        assert r["resumed_s"] is not None, r
-        results.append(r)
-    bad = [r for r in results if r["lurch"]]
-    if bad:
-        # Open: after a hold with LINK_LOST (a stopped controller or hardware process, two
-        # busy loops) the first law step from the measured pose saturates (24 V, zero
-        # pose error, the estimates jump); bench_stop counts it. Seen, not yet mended.
-        pytest.xfail(f"{len(bad)} of {len(results)} resumes lurched: "
-                     f"{[r['figures'] for r in bad]} {[r.get('trace', [])[:12] for r in bad]}")

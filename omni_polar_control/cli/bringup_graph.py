@@ -1,6 +1,5 @@
 """The multi-process graph of `omni_polar_control.cli.bringup`: children and a monitor node."""
 
-import os
 import shutil
 import sys
 import tempfile
@@ -17,7 +16,7 @@ from std_srvs.srv import Trigger
 from omni_polar_control.cli.bringup_args import child_param_args, executable, processes
 from omni_polar_control.cli.processes import exit_reason, record_command, spawn, stop_process
 from omni_polar_control.cli.service_calls import CallBudget, ServiceCaller
-from omni_polar_control.nodes.ros_shutdown import TRANSPORTS, try_shutdown
+from omni_polar_control.nodes.ros_shutdown import try_shutdown
 from omni_polar_msgs.msg import ControllerState, PolarPose, WheelState
 
 STATUS_NAMES = {ControllerState.STATUS_IDLE: "idle", ControllerState.STATUS_RUNNING: "running",
@@ -139,9 +138,7 @@ class Graph:
 
     def run(self, stop):
         """Start, supervise until stop or death; return the exit code."""
-        # bringup owns SIGINT/SIGTERM (its safe stop needs a live context). Its children
-        # inherit the transports (ros_shutdown.TRANSPORTS: no shared memory).
-        os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", TRANSPORTS)
+        # bringup owns SIGINT/SIGTERM (its safe stop needs a live context).
         rclpy.init(args=["bringup", "--ros-args", *self.ros_args],
                    signal_handler_options=SignalHandlerOptions.NO)
         self.monitor = Monitor()

@@ -38,7 +38,6 @@ its bound), every second and at once when the level or the hold changes.
 
 import math
 import sys
-import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -65,7 +64,6 @@ from omni_polar_control.core.sampling import SyncMode
 from omni_polar_control.nodes import controller_params as cp
 from omni_polar_control.nodes import conversions as conv
 from omni_polar_control.nodes import conversions_view, realtime, wire
-from omni_polar_control.nodes.resubscribe import Resubscribed
 from omni_polar_control.nodes.ros_params import check_update, declare_all, given_values
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_msgs.msg import (
@@ -136,17 +134,8 @@ class ControllerNode(Node):
                                                    qos_profile_sensor_data)
         # The reference stays reliable and ten deep: best-effort and one deep, a CI run saw
         # 24 V on resuming after a 3 s SIGSTOP of this process, and commands for 1 s after the
-        # trajectory node was killed. Reliable, a reader sometimes heard nothing more after
-        # such a stop (0 V for good). With resubscribe_after > 0, silent while matched, it is
-        # subscribed anew (off by default: docs/results.md, stopped-processes).
-        after = built.resubscribe_s
-        self.reference_input = None
-        if after > 0.0:
-            self.reference_input = Resubscribed(self, PolarReference, "reference",
-                                                self.on_reference, 10, after, time.monotonic)
-            self.create_timer(after / 4.0, self.reference_input.check)
-        else:
-            self.create_subscription(PolarReference, "reference", self.on_reference, 10)
+        # trajectory node was killed (reliable, once in a dozen such stops: 0 V for good).
+        self.create_subscription(PolarReference, "reference", self.on_reference, 10)
         if self.sync is SyncMode.SAMPLE_TRIGGERED:
             self.create_timer(fixed["input_timeout_s"] / 4.0, self.supervisor.watchdog)
         else:

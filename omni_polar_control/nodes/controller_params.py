@@ -64,10 +64,6 @@ FIXED = (
           choices=SYNC_CHOICES),
     Param("input_timeout_s", 0.1, "inputs that arrived longer ago than this give 0 V", "s",
           0.001, 10.0),
-    Param("resubscribe_after", 0.0, "a reliable input (reference) silent this many "
-          "input_timeout_s while its publisher is matched is subscribed anew "
-          "(core.control.silence; 10: after 1 s); 0: never (a reader made while its "
-          "publisher's process was stopped stayed unheard)", "-", 0.0, 1000.0, True),
     Param("stamp_tolerance_s", 0.75, "inputs stamped further than this from their arrival "
           "give 0 V; wider than clock offsets between hosts (0.5 s)", "s", 0.001, 60.0),
     Param("stamp_offset_s", 0.0, "for tests only: shifts this node's outgoing header stamps "
@@ -190,9 +186,6 @@ class ControllerNodeConfig:
     frame_id, base_frame : str
     pose_source : str
         ``odom`` or ``fused`` (`POSE_TOPICS`).
-    resubscribe_s : float
-        [s] the reference silent this long while matched is subscribed anew
-        (``input_timeout_s`` x ``resubscribe_after``; 0: never).
     control : ControllerConfig
         The law's (its ``platform`` set for ``ControllerKind.PLATFORM``).
     excite : excitation.ExcitationConfig or None
@@ -212,7 +205,6 @@ class ControllerNodeConfig:
     control: ControllerConfig
     excite: object = None
     pose_source: str = "odom"
-    resubscribe_s: float = 0.0
 
 
 def law_config(base, kind, values, sync, model=None):
@@ -260,5 +252,4 @@ def build(values):
         stamp_tolerance_s=float(v["stamp_tolerance_s"]),
         stamp_offset_s=float(v["stamp_offset_s"]), frame_id=v["frame_id"],
         base_frame=v["base_frame"], control=control, excite=ex,
-        pose_source=v["pose_source"],
-        resubscribe_s=float(v["input_timeout_s"]) * float(v["resubscribe_after"]))
+        pose_source=v["pose_source"])

@@ -36,7 +36,6 @@ x and y [m] and the heading in ``z`` [rad].
 """
 
 import math
-import time
 
 from omni_polar_control.core.fusion.filter import FusionConfig, PoseFusion
 from omni_polar_control.core.fusion.mocap import SampleVerdict, WorldAlignment
@@ -46,7 +45,6 @@ from omni_polar_control.core.params.param_table import Param
 from omni_polar_control.nodes import conversions as conv
 from omni_polar_control.nodes import wire
 from omni_polar_control.nodes.conversions_fields import innovation_msg, pose_stamped_fields
-from omni_polar_control.nodes.resubscribe import Resubscribed
 
 #: The fusion's rows of the odometry node's table (all applied at start: read-only).
 FUSION = (
@@ -83,9 +81,6 @@ FUSION = (
           "on the floor)", "rad", 1e-3, 3.0, True),
     Param("fusion.max_dz_m", 0.05, "height change beyond which a sample is refused", "m",
           1e-4, 10.0, True),
-    Param("fusion.resubscribe_s", 0.0, "mocap/pose (reliable) silent this long while its "
-          "publisher is matched: subscribed anew (core.control.silence); 0: never", "s",
-          0.0, 3600.0, True),
 )
 NAMES = tuple(p.name for p in FUSION)
 
@@ -140,13 +135,7 @@ class FusionLink:
         self.pub = node.create_publisher(Odometry, "odometry/fused", 10)
         self.polar_pub = node.create_publisher(PolarPose, "fused/polar_pose", 10)
         self.innovation_pub = node.create_publisher(Vector3Stamped, "fused/innovation", 10)
-        after = values["fusion.resubscribe_s"]
-        if after > 0.0:  # reliable: a reader deaf after a stopped process is made anew
-            self.mocap_input = Resubscribed(node, PoseStamped, "mocap/pose", self.on_mocap, 50,
-                                            after, time.monotonic)
-            node.create_timer(after / 4.0, self.mocap_input.check)
-        else:
-            self.sub = node.create_subscription(PoseStamped, "mocap/pose", self.on_mocap, 50)
+        self.sub = node.create_subscription(PoseStamped, "mocap/pose", self.on_mocap, 50)
 
     def on_mocap(self, msg):
         """Check and fuse one motion-capture sample."""

@@ -16,7 +16,6 @@ exactly that as done.
 """
 
 import gc
-import os
 import signal
 
 import rclpy
@@ -47,22 +46,8 @@ class StopRequest:
         return self.signum is not None
 
 
-#: Fast DDS's transports for the graph's processes unless the environment names its own
-#: (``FASTDDS_BUILTIN_TRANSPORTS``): UDP (the loopback on one host) without shared
-#: memory. The shared-memory transport's watchdog marks the port of a process that did
-#: not read for its health check (1 s: SIGSTOP, a starved core) broken, and sender and
-#: reader each make it anew; after a 3 s stop of the controller a sender sometimes kept
-#: pushing into a port nobody read: the controller heard no reference for good, while the
-#: poses of other senders came (docs/results.md, ``stopped-processes``).
-TRANSPORTS = "UDPv4"
-
-
 def init(args=None):
-    """``rclpy.init(args)`` without rclpy's signal handlers; return the `StopRequest`.
-
-    Sets `TRANSPORTS` first unless the environment chose Fast DDS's transports.
-    """
-    os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", TRANSPORTS)
+    """``rclpy.init(args)`` without rclpy's signal handlers; return the `StopRequest`."""
     stop = StopRequest().install()  # first: a signal during init is then a request too
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     return stop

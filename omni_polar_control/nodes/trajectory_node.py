@@ -51,7 +51,6 @@ from omni_polar_control.nodes import (
     trajectory_teleop,
     trajectory_view,
 )
-from omni_polar_control.nodes.resubscribe import Resubscribed
 from omni_polar_control.nodes.ros_params import Param, check_update, declare_all
 from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
 from omni_polar_control.sim.scenarios import SCENARIOS
@@ -90,9 +89,6 @@ PARAMS = (
           "as a clock that far ahead would", "s", -10.0, 10.0),
     Param("input_timeout_s", 0.2, "controller_state silent this long: the reference waits",
           "s", 0.01, 10.0),
-    Param("resubscribe_after", 0.0, "controller_state silent this many input_timeout_s "
-          "while its publisher is matched: subscribed anew (core.control.silence); 0: never",
-          "-", 0.0, 1000.0, True),
     Param("tick_between_samples", True,
           "tick between two controller_states (at its rate on average; the timer "
           "ticks when none came for a period), so the reference's publish and its "
@@ -156,13 +152,7 @@ class TrajectoryNode(trajectory_view.ReferenceView, trajectory_teleop.Teleop, No
                                       log=self.get_logger(), **_settings(self.params))
         self.phase = TickPhase(self.period)
         self.pub = self.create_publisher(PolarReference, "reference", 10)
-        after = self.params["input_timeout_s"] * self.params["resubscribe_after"]
-        if after > 0.0:  # reliable: a reader deaf after a stopped process is made anew
-            self.state_input = Resubscribed(self, ControllerState, "controller_state",
-                                            self.on_state, 10, after, time.monotonic)
-            self.create_timer(after / 4.0, self.state_input.check)
-        else:
-            self.create_subscription(ControllerState, "controller_state", self.on_state, 10)
+        self.create_subscription(ControllerState, "controller_state", self.on_state, 10)
         self.create_service(Trigger, "~/start", self.on_start)
         self.create_service(Trigger, "~/pause", self.on_pause)
         self.create_service(Trigger, "~/restart", self.on_restart)

@@ -15,7 +15,4 @@ states
     What it reads and reports: `ControllerStatus`, `WheelFault`, `InputLimits`, `CycleReport`.
 health
     The controller's ``/diagnostics`` status from its cycle reports (`ControllerHealth`).
-silence
-    `SilentInput`: when a reliable input silent while its publisher is matched is
-    subscribed anew (the nodes' ``resubscribe_after``).
 """
