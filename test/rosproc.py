@@ -212,20 +212,38 @@ class Listener:
         rclpy.try_shutdown(context=self.context)
 
 
+def call_idempotent(node, srv_type, name, request, timeout=10.0, resend_s=2.0):
+    """Call service ``name`` from ``node`` (spun by another thread); return the response.
+
+    The request is sent again every ``resend_s`` [s] until ``timeout`` [s]: a
+    service that has just appeared can lose the first response (its response
+    writer has not matched this client's reader yet, though the request reader
+    has), and waiting longer does not bring it back. Only for requests that may
+    be applied twice (getting or setting parameters to the same values).
+    """
+    client = node.create_client(srv_type, name)
+    try:
+        assert client.wait_for_service(timeout_sec=timeout), f"{name} never appeared"
+        deadline = time.monotonic() + timeout
+        while True:
+            future = client.call_async(request)
+            left = deadline - time.monotonic()
+            if wait_for(future.done, max(0.0, min(resend_s, left))):
+                return future.result()
+            client.remove_pending_request(future)
+            assert time.monotonic() < deadline, f"{name} did not answer in {timeout} s"
+    finally:
+        node.destroy_client(client)
+
+
 def get_params(listener, node, names):
     """Return ``{name: value}`` of ``node`` over its ``get_parameters`` service."""
     from rcl_interfaces.msg import Parameter as ParameterMsg
     from rcl_interfaces.srv import GetParameters
     from rclpy.parameter import Parameter
 
-    client = listener.node.create_client(GetParameters, f"/{node}/get_parameters")
-    try:
-        assert client.wait_for_service(timeout_sec=10.0), f"{node} has no parameter service"
-        future = client.call_async(GetParameters.Request(names=list(names)))
-        assert wait_for(future.done, 10.0), f"{node} did not answer"
-        values = future.result().values
-    finally:
-        listener.node.destroy_client(client)
+    values = call_idempotent(listener.node, GetParameters, f"/{node}/get_parameters",
+                             GetParameters.Request(names=list(names))).values
     return {n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
             for n, v in zip(names, values)}
 

@@ -24,7 +24,7 @@ from std_srvs.srv import Trigger
 
 from omni_polar_msgs.msg import PolarPose, PolarReference, WheelState
 from omni_polar_msgs.srv import SetPose
-from rosproc import Listener, executable, start, stop, wait_for
+from rosproc import Listener, call_idempotent, executable, start, stop, wait_for
 
 pytestmark = pytest.mark.graph
 
@@ -58,13 +58,13 @@ def set_params(listener, node, atomically=False, **values):
     req = srv.Request(parameters=[Parameter(k, value=v).to_parameter_msg()
                                   for k, v in values.items()])
     suffix = "set_parameters_atomically" if atomically else "set_parameters"
-    res = call(listener, srv, f"/{node}/{suffix}", req)
+    res = call_idempotent(listener.node, srv, f"/{node}/{suffix}", req)
     return [res.result] if atomically else list(res.results)
 
 
 def get_param(listener, node, name):
-    res = call(listener, GetParameters, f"/{node}/get_parameters",
-               GetParameters.Request(names=[name]))
+    res = call_idempotent(listener.node, GetParameters, f"/{node}/get_parameters",
+                          GetParameters.Request(names=[name]))
     return Parameter.from_parameter_msg(ParameterMsg(name=name, value=res.values[0])).value
 
 

@@ -19,7 +19,7 @@ import pytest
 
 from omni_polar_control.core.kinematics import polar_to_cartesian
 from omni_polar_msgs.msg import ControllerState, PolarReference
-from rosproc import Listener, executable, start, stop, wait_for
+from rosproc import Listener, call_idempotent, executable, start, stop, wait_for
 
 pytestmark = pytest.mark.graph
 DOMAIN = 103
@@ -64,21 +64,12 @@ def distances(truths, refs):
 
 
 def get_parameter(node, target, name, timeout=10.0):
-    """Return the value of parameter ``name`` of node ``target`` (a double), or None."""
+    """Return the value of parameter ``name`` of node ``target`` (a double)."""
     from rcl_interfaces.srv import GetParameters
 
-    client = node.create_client(GetParameters, f"{target}/get_parameters")
-    try:
-        if not client.wait_for_service(timeout_sec=timeout):
-            return None
-        future = client.call_async(GetParameters.Request(names=[name]))
-        deadline = time.monotonic() + timeout
-        while not future.done() and time.monotonic() < deadline:
-            time.sleep(0.02)  # the listener's thread spins the node
-        res = future.result() if future.done() else None
-        return res.values[0].double_value if res and res.values else None
-    finally:
-        node.destroy_client(client)
+    res = call_idempotent(node, GetParameters, f"{target}/get_parameters",
+                          GetParameters.Request(names=[name]), timeout)
+    return res.values[0].double_value if res.values else None
 
 
 def test_two_robots_in_one_domain_keep_to_their_own(tmp_path):
