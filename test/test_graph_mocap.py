@@ -164,3 +164,7 @@ def test_the_fusion_rows_build_the_source_and_a_given_alignment_needs_no_samples
         SampleVerdict.WRONG_FRAME
     with pytest.raises(ParameterError, match="alignment_samples"):
         make_fusion({**values, "fusion.alignment_samples": 0})
+    # fusion.latency_compensation reaches the filter (test_fusion: what it is worth).
+    assert source.fusion.config.compensate_latency is True
+    off = make_fusion({**values, "fusion.latency_compensation": False})
+    assert off.fusion.config.compensate_latency is False

@@ -43,6 +43,8 @@ TOPICS = {
     "sim/true_pose": "nav_msgs/msg/Odometry",
     "mocap/pose": "geometry_msgs/msg/PoseStamped",  # motion capture (or the sim's)
     "odometry/fused": "nav_msgs/msg/Odometry",      # the odometry node's fusion.enabled
+    "fused/polar_pose": "omni_polar_msgs/msg/PolarPose",  # its pose for pose_source fused
+    "fused/innovation": "geometry_msgs/msg/Vector3Stamped",  # its samples' innovations
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "reference_path": "nav_msgs/msg/Path",          # the reference's curve (transient-local)
     "desired_pose": "geometry_msgs/msg/PoseStamped",

@@ -8,7 +8,10 @@ One row per ``controller_state`` message while the law ran; at each row the
 latest ``polar_pose`` (measured), ``wheel_states`` (applied voltage, wheel
 speeds) and ``reference`` before it, and, on the sim backend, the
 ``sim/true_pose`` of the pose's hardware cycle (same stamp). The "true" pose
-is ``sim/true_pose`` where recorded, else the odometry's; the metrics hold
+is ``sim/true_pose`` where recorded, else the motion capture's ``mocap/pose``
+moved into ``odom`` (`omni_polar_control.cli.report_truth`; ``--truth``
+chooses, ``truth_source`` in metrics.json says which was used, and
+``mocap.png`` draws it), else the odometry's; the metrics hold
 the error of both poses and the odometry's drift from the true one
 (``odometry_drift_*``: slip that the encoders cannot see). The reference is
 taken at the pose's stamp, extrapolated from its own with its derivatives
@@ -159,10 +162,21 @@ def _timing_traces(msgs):
     return {"latency_trace_s": lat, "interval_trace_s": tuple(intervals)}
 
 
-def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace="", data=None):
-    """Build a `SimResult` from a bag (see module doc); ``data``: `read_bag` done already."""
+def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace="", data=None,
+                 pose_topic="polar_pose", truth="auto", mocap_options=None):
+    """Build a `SimResult` from a bag (see module doc); ``data``: `read_bag` done already.
+
+    ``pose_topic`` is the measured pose: ``polar_pose`` (the odometry's) or
+    ``fused/polar_pose`` (the fusion's, what the law used with ``pose_source: fused``).
+    ``truth`` (auto, sim, mocap) and ``mocap_options`` (`report_truth.mocap_in_odom`'s
+    keywords) choose the true pose; rows without one (a capture dropout) are left out.
+    ``metrics`` gain ``truth_source``, ``t0_stamp_s`` and, from mocap, ``world_from_odom``.
+    """
+    from omni_polar_control.cli.report_truth import ODOMETRY, truth_lookup
+
     if data is None:
         data = read_bag(path, namespace)
+    source, true_at, alignment = truth_lookup(data, truth, **(mocap_options or {}))
     states = [(t, m) for t, m in data["controller_state"] if m.status == 1]
     if not states:
         raise ValueError(f"bag {path}: no controller_state with the law running")
@@ -174,22 +188,21 @@ def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace=""
     name, kind = "", ReferenceKind.TRACKING
     phi_true = None
     for t, st in states:
-        t_pose, pose = _latest(*series["polar_pose"], t)
+        t_pose, pose = _latest(*series[pose_topic], t)
         t_ref, ref = _latest(*series["reference"], t)
         _, wheels = _latest(*series["wheel_states"], t)
         if ref is None or pose is None or wheels is None:
             continue
-        _, truth = _latest(*series["sim/true_pose"], t_pose)
+        true_pose = true_at(t_pose)
         z_meas = [pose.r, pose.phi, pose.theta]
-        if truth is not None:
-            p, q = truth.pose.pose.position, truth.pose.pose.orientation
-            yaw = math.atan2(2 * q.w * q.z, 1 - 2 * q.z * q.z)
-            r, phi_true = cartesian_to_polar(p.x, p.y, polar_origin,
+        if true_pose is not None:
+            r, phi_true = cartesian_to_polar(true_pose[0], true_pose[1], polar_origin,
                                              pose.phi if phi_true is None else phi_true)
-            yaw = unwrap_near(yaw, pose.theta)
-            z = [r, phi_true, yaw]
-        else:
+            z = [r, phi_true, unwrap_near(true_pose[2], pose.theta)]
+        elif source == ODOMETRY:
             z = z_meas
+        else:
+            continue  # no capture around this instant: no truth
         rows["t"].append(t)
         rows["z"].append(z)
         rows["z_meas"].append(z_meas)
@@ -208,17 +221,23 @@ def run_from_bag(path, settle_time_s=10.0, polar_origin=(0.0, 0.0), namespace=""
         for n, v in zip(st.estimate_names, st.estimate_values):
             estimates.setdefault(n, []).append(v)
         name, kind = ref.name, ReferenceKind(ref.kind)
+    if not rows["t"]:
+        raise ValueError(f"bag {path}: no row with a pose, a reference and a {source} truth")
     t0 = rows["t"][0]
     arrays = {k: np.asarray(v) for k, v in rows.items()}
     arrays["t"] = arrays["t"] - t0
     ctrl = states[-1][1]
     n = len(arrays["t"])
     estimates = {k: v for k, v in estimates.items() if len(v) == n}
-    return SimResult.from_arrays(
+    run = SimResult.from_arrays(
         arrays.pop("t"), arrays.pop("z"), arrays.pop("z_d"), arrays.pop("voltage"),
         **arrays, estimates=estimates, name=name, controller=ctrl.controller,
         preset=ctrl.preset, kind=kind, curve=curve_of(name), settle_time_s=settle_time_s,
         rate_hz=(n - 1) / (states[-1][0] - states[0][0]) if n > 1 else math.nan)
+    run.metrics.update(truth_source=source, t0_stamp_s=float(t0))
+    if alignment is not None:
+        run.metrics["world_from_odom"] = [float(v) for v in alignment]
+    return run
 
 
 def main(argv=None):
@@ -233,6 +252,18 @@ def main(argv=None):
     p.add_argument("--namespace", default=None,
                    help="namespace the graph ran in (bringup --namespace); default: the one "
                         "the bag's controller_state topic is in")
+    p.add_argument("--truth", choices=("auto", "sim", "mocap"), default="auto",
+                   help="true path: sim/true_pose, mocap/pose (motion capture; sim/true_pose "
+                        "ignored), auto: sim where recorded, else mocap (default auto)")
+    p.add_argument("--measured", choices=("odom", "fused"), default="odom",
+                   help="measured pose: polar_pose (the odometry's) or fused/polar_pose "
+                        "(the fusion's: what the law used with pose_source fused)")
+    p.add_argument("--marker-offset", type=float, nargs=3, default=(0.0, 0.0, 0.0),
+                   metavar=("X", "Y", "YAW"), help="mocap: the marker set's pose in base_link "
+                   "[m, m, rad] (the fusion's fusion.marker_offset; default 0 0 0)")
+    p.add_argument("--world-from-odom", type=float, nargs=3, default=None,
+                   metavar=("X", "Y", "YAW"), help="mocap: odom's pose in the capture's world "
+                   "[m, m, rad]; default: aligned from the first 50 captures at rest")
     args = p.parse_args(argv)
     if not (args.bag / "metadata.yaml").is_file():
         p.error(f"bag: {args.bag} is not a rosbag2 folder (no metadata.yaml)")
@@ -242,8 +273,12 @@ def main(argv=None):
         if args.namespace is None:
             args.namespace = detect_namespace(args.bag)
         data = read_bag(args.bag, args.namespace)
+        mocap = {"marker_offset": tuple(args.marker_offset),
+                 "world_from_odom": args.world_from_odom and tuple(args.world_from_odom)}
         run = run_from_bag(args.bag, args.settle_time, tuple(args.polar_origin),
-                           args.namespace, data=data)
+                           args.namespace, data=data, truth=args.truth, mocap_options=mocap,
+                           pose_topic="fused/polar_pose" if args.measured == "fused"
+                           else "polar_pose")
     except ValueError as exc:
         print(f"bag_report: {exc}", file=sys.stderr)
         return 1
@@ -257,9 +292,15 @@ def main(argv=None):
                             f"{run.name}: counter read → DAC write, {clock['cycles']} cycles, "
                             f"{clock['missed_samples']} missed")
     m = run.metrics
-    truth = (f" (true pose; measured {m['rms_position_error_measured_m'] * 1000:.2f} mm, "
+    if m["truth_source"] != "odometry":
+        from omni_polar_control.cli.report_truth import mocap_figure
+
+        mocap_figure(run, data, m["truth_source"], args.out / "mocap.png", m["t0_stamp_s"])
+    truth = (f" (true pose from {m['truth_source']}; measured "
+             f"{m['rms_position_error_measured_m'] * 1000:.2f} mm, "
              f"odometry drift {m['odometry_drift_final_m'] * 1000:.2f} mm at the end)"
-             if data["sim/true_pose"] else " (odometry's pose: no sim/true_pose)")
+             if m["truth_source"] != "odometry" else " (odometry's pose: no sim/true_pose, "
+             "no mocap/pose)")
     print(f"bag_report: {len(run.t)} rows, rms position error "
           f"{m.get('rms_position_error_m', math.nan) * 1000:.2f} mm{truth}, max "
           f"{m.get('max_position_error_m', math.nan) * 1000:.2f} mm, read->write latency "

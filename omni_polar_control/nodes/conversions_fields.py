@@ -113,3 +113,18 @@ def pose_stamped_fields(msg):
     p, q = msg.pose.position, msg.pose.orientation
     return (stamp_to_seconds(msg.header.stamp), msg.header.frame_id, (p.x, p.y, p.z),
             (q.x, q.y, q.z, q.w))
+
+
+def innovation_msg(t, nu, frame_id):
+    """Return ``geometry_msgs/Vector3Stamped`` of a fusion innovation at capture time ``t`` [s].
+
+    ``nu`` is ``(x, y, theta)`` of sample minus prediction [m, m, rad]: x and y
+    go to ``vector.x`` / ``.y``, the heading to ``vector.z``.
+    """
+    from geometry_msgs.msg import Vector3Stamped
+
+    msg = Vector3Stamped()
+    msg.header.stamp = seconds_to_stamp(t)
+    msg.header.frame_id = frame_id
+    msg.vector.x, msg.vector.y, msg.vector.z = (float(v) for v in nu)
+    return msg

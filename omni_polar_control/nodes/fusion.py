@@ -29,7 +29,10 @@ references stay in ``odom`` and sample-triggered stepping works as on the
 raw pose. That is on the sample path: `FusionLink.on_pose`, right after the
 raw pose is out (the filter's odometry step and the fused pose: about 7 us
 of Python, plus the second pose's publish), only with ``fusion.enabled``.
-``odometry/fused`` and the TF are monitoring (`FusionLink.on_odometry`).
+``odometry/fused`` and the TF are monitoring (`FusionLink.on_odometry`), as is
+``fused/innovation`` (geometry_msgs/Vector3Stamped, stamped with each accepted
+sample's capture instant, in ``map``): the sample minus the filter's prediction,
+x and y [m] and the heading in ``z`` [rad].
 """
 
 import math
@@ -41,7 +44,7 @@ from omni_polar_control.core.kinematics import cartesian_to_polar, unwrap_near
 from omni_polar_control.core.params.param_table import Param
 from omni_polar_control.nodes import conversions as conv
 from omni_polar_control.nodes import wire
-from omni_polar_control.nodes.conversions_fields import pose_stamped_fields
+from omni_polar_control.nodes.conversions_fields import innovation_msg, pose_stamped_fields
 
 #: The fusion's rows of the odometry node's table (all applied at start: read-only).
 FUSION = (
@@ -71,6 +74,9 @@ FUSION = (
           "odometry sample", "m", 1e-6, 1.0, True),
     Param("fusion.max_step_rad", 0.001, "largest turn of the published correction per "
           "odometry sample", "rad", 1e-6, 1.0, True),
+    Param("fusion.latency_compensation", True, "apply each sample at its capture stamp "
+          "(true) or as captured at its arrival, the newest odometry (false: the latency "
+          "becomes error; for comparison)", "-", read_only=True),
     Param("fusion.max_tilt_rad", 0.1, "roll/pitch beyond which a sample is refused (not "
           "on the floor)", "rad", 1e-3, 3.0, True),
     Param("fusion.max_dz_m", 0.05, "height change beyond which a sample is refused", "m",
@@ -88,7 +94,8 @@ def make_fusion(values):
     config = FusionConfig(position_sigma_m=v["fusion.position_sigma_m"],
                           heading_sigma_rad=v["fusion.heading_sigma_rad"],
                           gate_chi2=v["fusion.gate_chi2"], max_step_m=v["fusion.max_step_m"],
-                          max_step_rad=v["fusion.max_step_rad"])
+                          max_step_rad=v["fusion.max_step_rad"],
+                          compensate_latency=bool(v["fusion.latency_compensation"]))
     given = tuple(v["fusion.world_from_odom"]) if v["fusion.alignment_given"] else None
     alignment = WorldAlignment(count=v["fusion.alignment_samples"],
                                tolerance_m=v["fusion.alignment_tolerance_m"], given=given)
@@ -111,7 +118,7 @@ class FusionLink:
     """
 
     def __init__(self, node, tf, odom_frame, base_frame):
-        from geometry_msgs.msg import PoseStamped
+        from geometry_msgs.msg import PoseStamped, Vector3Stamped
         from nav_msgs.msg import Odometry
 
         from omni_polar_msgs.msg import PolarPose
@@ -127,11 +134,15 @@ class FusionLink:
         self.fused_sinks = []  # bringup --single-process: the controller's, with pose_source fused
         self.pub = node.create_publisher(Odometry, "odometry/fused", 10)
         self.polar_pub = node.create_publisher(PolarPose, "fused/polar_pose", 10)
+        self.innovation_pub = node.create_publisher(Vector3Stamped, "fused/innovation", 10)
         self.sub = node.create_subscription(PoseStamped, "mocap/pose", self.on_mocap, 50)
 
     def on_mocap(self, msg):
         """Check and fuse one motion-capture sample."""
         verdict = self.source.add(*pose_stamped_fields(msg))
+        if verdict is SampleVerdict.ACCEPTED and self.fusion.last_innovation is not None:
+            t, nu = self.fusion.last_innovation
+            self.innovation_pub.publish(innovation_msg(t, nu, self.map_frame))
         if verdict is SampleVerdict.OUTLIER:
             self._log.warn(f"mocap sample refused by the gate (d^2 = "
                            f"{self.fusion.last_distance2:.1f})", throttle_duration_sec=1.0)
