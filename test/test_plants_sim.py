@@ -105,7 +105,7 @@ def _bag_data(n=100, true_y=0.003):
         data["polar_pose"].append((t, SimpleNamespace(r=1.0, phi=0.0, theta=0.0)))
         data["wheel_states"].append((t, SimpleNamespace(applied_voltage=vec(), velocity=vec())))
         pose = SimpleNamespace(position=SimpleNamespace(x=1.0, y=true_y),
-                               orientation=SimpleNamespace(z=0.0, w=1.0))
+                               orientation=SimpleNamespace(x=0.0, y=0.0, z=0.0, w=1.0))
         data["sim/true_pose"].append((t, SimpleNamespace(pose=SimpleNamespace(pose=pose))))
         data["controller_state"].append((t, SimpleNamespace(
             status=1, voltage=vec(), omega_star=vec(), eta=vec(), pose_error=vec(), flags=0,
