@@ -13,7 +13,12 @@ from omni_polar_control.core.reference.references import (
     PathFollowingReference,
     TrackingReference,
 )
-from omni_polar_control.core.reference.time_base import FRESH_S, ReferenceTimeBase, RunState
+from omni_polar_control.core.reference.time_base import (
+    AHEAD_S,
+    FRESH_S,
+    ReferenceTimeBase,
+    RunState,
+)
 from omni_polar_control.core.types import HoldReason, ReferenceKind
 
 P = 0.01
@@ -130,6 +135,26 @@ def test_the_pose_is_fresh_when_it_arrives_as_quickly_as_the_quickest():
     assert base.pose_fresh
     base.on_state(None, 1.0, False, HoldReason.NONE)  # no pose: kept as it was
     assert base.pose_z == (0.32, 1.02, 0.5)
+
+
+def test_a_pose_stamped_far_ahead_is_refused_and_a_hold_still_resumes():
+    base, clock, _ = _base()
+    _run(base, clock, 0.1, pose=None)
+    # Stamped 10^6 s ahead (a bad state): taken, no later pose would look fresh (their
+    # arrival - stamp all 10^6 s above its), and the hold below would never end.
+    base.on_state((clock[0] + 1e6, (0.3, 1.0, 0.5)), 1.0, False, HoldReason.NONE)
+    base.on_state((clock[0] + AHEAD_S + 0.01, (0.3, 1.0, 0.5)), 1.0, False, HoldReason.NONE)
+    base.on_state((float("nan"), (0.3, 1.0, 0.5)), 1.0, False, HoldReason.NONE)
+    assert base.refused_poses == 3 and base.pose_z is None
+    _run(base, clock, 0.5, drive=False)
+    assert base.state is RunState.HELD
+    # Driving again, with poses 2 ms old: the first is fresh and the reference resumes.
+    clock[0] += P
+    base.on_state((clock[0] - 0.002, (0.3, 1.0, 0.5)), 1.0, False, HoldReason.NONE)
+    assert base.pose_fresh and base.state is RunState.RUNNING
+    # Within AHEAD_S ahead (another host's clock a little ahead): taken.
+    base.on_state((clock[0] + 0.5, (0.31, 1.0, 0.5)), 1.0, False, HoldReason.NONE)
+    assert base.pose_z == (0.31, 1.0, 0.5) and base.refused_poses == 3
 
 
 def test_resumed_it_rejoins_the_path_where_the_robot_coasted_to():

@@ -31,7 +31,8 @@ def reference_health(base, hold_reason=HoldReason.NONE):
     ----------
     base : ReferenceTimeBase
         Its ``state``, ``ref_time`` [s], ``name``, ``reference.kind``,
-        ``speed_scale``, ``holds`` and ``controller_holds`` are read.
+        ``speed_scale``, ``holds``, ``controller_holds`` and ``refused_poses``
+        are read.
     hold_reason : HoldReason or int
         The controller's last hold reason (NONE while it drives).
 
@@ -43,7 +44,8 @@ def reference_health(base, hold_reason=HoldReason.NONE):
     mode = kind.name.lower() if kind is not None else "unknown"
     values = {"state": base.state.name.lower(), "reference_time_s": f"{base.ref_time:.3f}",
               "mode": mode, "reference": base.name, "speed_scale": f"{base.speed_scale:.3f}",
-              "holds": str(base.holds), "controller_holds": str(bool(base.controller_holds))}
+              "holds": str(base.holds), "controller_holds": str(bool(base.controller_holds)),
+              "refused_poses": str(getattr(base, "refused_poses", 0))}
     text = f"{_TEXT[base.state]}: {base.name} at t = {base.ref_time:.3f} s"
     if base.state is RunState.HELD:
         why = _reason_name(hold_reason) if hold_reason else "silent"

@@ -47,6 +47,9 @@ from omni_polar_control.core.reference.rejoin import rejoin
 from omni_polar_control.core.types import HoldReason, ReferenceKind, ReferenceSample
 
 FRESH_S = 0.05  # [s] a pose later than the quickest by more than this is an old one
+# [s] A pose stamped further ahead of this clock than this is refused: the controller's
+# default stamp_tolerance_s (it refuses such readings itself, so no real pose is).
+AHEAD_S = 0.75
 
 
 class RunState(enum.Enum):
@@ -119,6 +122,7 @@ class ReferenceTimeBase:
         self.pose_z = None             # the robot's latest pose (r, phi, theta)
         self.pose_fresh = False        # it arrived as quickly as poses can
         self._min_gap = math.inf       # least arrival - stamp of a pose [s]
+        self.refused_poses = 0         # poses stamped more than AHEAD_S ahead (not kept)
         self._resume_pending = False   # the controller drives; waiting for a fresh pose
         self._hold_since = None        # clock time the time base stopped (held or paused)
         self._stalled = None           # (last tick, wake-up) of the latest stall
@@ -206,12 +210,17 @@ class ReferenceTimeBase:
         from ``polar_pose``: a subscriber there woke with the controller at each
         sample and delayed its command (p99 2.6 against 2.0 ms, docs/results.md).
         """
+        gap = self._clock() - got[0]
+        if not gap >= -AHEAD_S:  # also NaN
+            # Taken, its gap would stay the least for good: no pose after it fresh, and a
+            # hold never resumed (a fuzzed state stamped 10^6 s ahead did it).
+            self.refused_poses += 1
+            return
         self.pose_z = got[1]
         # Fresh: arrived as soon as the quickest pose did (arrival minus stamp, the clock
         # offset between hosts cancelling). After a stall here the socket still holds
         # poses from the hold's start, read first: rejoined on one, the reference stayed
         # behind the robot (12.9 V).
-        gap = self._clock() - got[0]
         self._min_gap = min(self._min_gap, gap)
         self.pose_fresh = gap - self._min_gap <= FRESH_S
         if self.pose_fresh and self._resume_pending:
