@@ -43,6 +43,7 @@ import commissioning_runs  # noqa: E402
 from bench_family import run_all  # noqa: E402
 from commissioning_runs import SCENARIOS, cases, run_draw  # noqa: E402
 
+from omni_polar_control.plants.family import FAMILY_SEED  # noqa: E402
 from tools.results_doc import write_section  # noqa: E402
 
 SECTION = "commissioning-family"
@@ -175,7 +176,7 @@ def main(argv=None):
     ap.add_argument("--draws", type=int, default=12, help="draws 0..N-1")
     ap.add_argument("--draw", type=int, nargs="+", default=None,
                     help="only these draws (no write)")
-    ap.add_argument("--seed", type=int, default=2029)
+    ap.add_argument("--seed", type=int, default=FAMILY_SEED)
     ap.add_argument("--duration", type=float, default=90.0, help="[s] per law run")
     ap.add_argument("--excite", type=float, default=60.0,
                     help="[s] of excitation signal (excite.duration_s)")
