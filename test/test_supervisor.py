@@ -153,6 +153,30 @@ def test_leaving_a_hold_resets_the_law_with_one_period():
     assert law.resets[-1][1] is True  # estimates kept
 
 
+def test_a_stop_of_the_process_itself_restarts_the_law_on_fresh_inputs():
+    # Stopped 3 s (SIGSTOP): no watchdog ran, so no hold; the first cycle after it may come
+    # on a fresh pose with a fresh reference. It must not continue the 3 s old state.
+    rig = Rig()
+    rig.reference(rig.now)
+    rig.reading(1, rig.now, 0.2)
+    rig.now += T
+    rig.reading(2, rig.now, 0.2)
+    law = rig.sup.controller
+    assert len(law.resets) == 1
+    rig.now += 3.0
+    rig.reference(rig.now)
+    rig.reading(302, rig.now, 0.25)
+    assert len(law.resets) == 2 and law.resets[-1] == (rig.now, True)  # estimates kept
+    assert law.steps[-1][1] == pytest.approx(T)  # one period, as after a hold
+    assert rig.reports[-1].status is ControllerStatus.RUNNING
+    assert any("no cycle for 3.00 s" in text for text in rig.logs)
+    # A gap within input_timeout_s (a late sample) is no stop: no reset.
+    rig.now += 0.05
+    rig.reference(rig.now)
+    rig.reading(307, rig.now, 0.25)
+    assert len(law.resets) == 2
+
+
 @pytest.mark.parametrize("named", [256, 512])  # WheelState.FAULT_BOARD_RESET, FAULT_LINK_LOST
 def test_a_board_fault_being_mended_holds_then_the_law_restarts(named):
     # The hardware node flags each cycle of a board reset / lost link with BACKEND and

@@ -23,7 +23,10 @@ reason is a `HoldReason` (LINK_LOST when the hardware's samples came and
 stopped). Entering a hold freezes the law's adaptation and integrators
 (``freeze``); leaving it, or a reference restart (`ReceivedReference`), resets
 the law to the pose it then measures, keeping its estimates, with one period
-as the first ``dt`` (the whole hold as one step drove 24 V).
+as the first ``dt`` (the whole hold as one step drove 24 V). So does a cycle
+coming more than ``input_timeout_s`` after the previous one with no hold
+between (the process itself was stopped: its first step on fresh inputs
+continued a 3 s old state and drove 24 V).
 
 Each step is split as the law splits it (``step_voltage``, then
 ``finish_step``): the voltage goes out before the law's remaining work; if
@@ -103,6 +106,7 @@ class Supervisor:
         self._sample_arrival = None  # sample-triggered: arrival of the last reading stepped on
         self._pose_reading = None    # free-running: (stamp, cycle) of the latest pose
         self._last_start = None      # free-running: the last tick [s]
+        self._last_run = None        # the last cycle [s] (a longer gap restarts the law)
         self.wheel_faults = 0     # WheelFault bits of the latest wheel state
         self.refused = self.overruns = self.cycle = 0
         self.running = False
@@ -272,8 +276,15 @@ class Supervisor:
         """
         t_start = self._timer()
         self.cycle += 1
+        last, self._last_run = self._last_run, now
         stale = self.stale(now)
         hold = self.hold_reason(stale)
+        if self.running and hold is HoldReason.NONE and last is not None \
+                and now - last > self.limits.input_timeout_s:
+            # No cycle at all that long (this process stopped, a starved core): no hold was
+            # seen, but the law's state is that old. Restart it as after one (it drove 24 V).
+            self.running = False
+            self._say("gap", f"no cycle for {now - last:.2f} s: the law restarts", 1.0)
         out = None
         if hold is not HoldReason.NONE:
             status = ControllerStatus.HOLD_ZERO if self.running or self.cycle > 1 \
