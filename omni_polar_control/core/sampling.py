@@ -72,18 +72,24 @@ class SampleStep:
     first: bool
 
 
+def stamp_plausible(stamp, now, tolerance):
+    """Whether ``stamp`` [s] is finite and at most ``tolerance`` [s] ahead of ``now`` [s].
+
+    ``now`` is the arrival on the receiver's clock. A stamp from the future,
+    taken, makes every real one after it look old (or late) for good: the
+    receiver then drops them all, or never finds one fresh.
+    """
+    return math.isfinite(stamp) and stamp - now <= tolerance
+
+
 def reading_in_order(stamp, last, now, tolerance):
     """Whether a reading stamped ``stamp`` [s] may follow the last one taken.
 
     ``last`` is the stamp of the last reading taken (None: none yet), ``now``
-    the arrival [s] on the receiver's clock. Refused: a non-finite stamp, one
-    older than ``last``, and one further than ``tolerance`` [s] ahead of its
-    arrival: taken, a stamp from the future makes every real reading after it
-    look old, and the receiver drops them all.
+    the arrival [s] on the receiver's clock. Refused: a stamp `stamp_plausible`
+    refuses, and one older than ``last``.
     """
-    if not math.isfinite(stamp) or stamp - now > tolerance:
-        return False
-    return last is None or stamp >= last
+    return stamp_plausible(stamp, now, tolerance) and (last is None or stamp >= last)
 
 
 class SampleClock:

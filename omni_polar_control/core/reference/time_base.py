@@ -44,6 +44,7 @@ import time
 import numpy as np
 
 from omni_polar_control.core.reference.rejoin import rejoin
+from omni_polar_control.core.sampling import stamp_plausible
 from omni_polar_control.core.types import HoldReason, ReferenceKind, ReferenceSample
 
 FRESH_S = 0.05  # [s] a pose later than the quickest by more than this is an old one
@@ -210,12 +211,13 @@ class ReferenceTimeBase:
         from ``polar_pose``: a subscriber there woke with the controller at each
         sample and delayed its command (p99 2.6 against 2.0 ms, docs/results.md).
         """
-        gap = self._clock() - got[0]
-        if not gap >= -AHEAD_S:  # also NaN
+        now = self._clock()
+        if not stamp_plausible(got[0], now, AHEAD_S):
             # Taken, its gap would stay the least for good: no pose after it fresh, and a
             # hold never resumed (a fuzzed state stamped 10^6 s ahead did it).
             self.refused_poses += 1
             return
+        gap = now - got[0]
         self.pose_z = got[1]
         # Fresh: arrived as soon as the quickest pose did (arrival minus stamp, the clock
         # offset between hosts cancelling). After a stall here the socket still holds
