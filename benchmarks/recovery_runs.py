@@ -46,9 +46,10 @@ def _stamp(msg):
 class RecoveryGraph:
     """The four nodes as processes on ``domain`` and a listener; use as a context manager."""
 
-    def __init__(self, domain, log_dir):
+    def __init__(self, domain, log_dir, params=None):
         self.domain = domain
         self.log_dir = log_dir
+        self.params = params or {}   # node -> ["name:=value", ...] beside the params file
         self.procs = {}
         self.listener = None
         self.clients = {}
@@ -61,7 +62,9 @@ class RecoveryGraph:
         from rosproc import Listener, executable, start
 
         for name in NODES:
-            extra = ["-p", "auto_activate:=true"] if name == "hardware_node" else []
+            given = (["auto_activate:=true"] if name == "hardware_node" else []) \
+                + list(self.params.get(name, ()))
+            extra = [a for p in given for a in ("-p", p)]
             self.procs[name] = start(
                 [executable(name), "--ros-args", "--params-file", REPO_PARAMS, *extra],
                 self.domain, log_path=os.path.join(self.log_dir, f"{name}.log"))

@@ -120,6 +120,7 @@ def _sim_config(v, enc):
         encoder=enc, initial_pose=_vec3("sim.initial_pose", v["sim.initial_pose"]),
         slip=_vec3("sim.slip", v["sim.slip"]), accel_noise=float(v["sim.accel_noise"]),
         count_noise=int(v["sim.count_noise"]), seed=int(v["sim.seed"]),
+        drive_watchdog_s=float(v["sim.drive_watchdog_s"]),
         encoder_phase=float(v["sim.encoder_phase"]), plant_kind=kind, platform=platform,
         family_seed=int(v["sim.family_seed"]), family_draw=int(v["sim.family_draw"]),
         member=member,

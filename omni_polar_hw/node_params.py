@@ -151,6 +151,9 @@ PARAMETERS = (
       SAME, 10.0, when=SIM),
     P("sim.wheel_base", SAME, "plant's L, centre to wheel; -1 = robot.wheel_distance_l", "m",
       SAME, 10.0, when=SIM),
+    P("sim.drive_watchdog_s", 0.25, "the emulated drives' watchdog: no read for this long "
+      "(the node's process stopped) cuts them to 0 V and the robot coasts through the rest "
+      "of the gap; shorter gaps (stalls) are lost time; 0 = never", "s", 0.0, 60.0, when=SIM),
     P("sim.seed", 0, "noise seed", "-", 0, 2**31 - 1, when=SIM),
     P("sim.plant", PlantKind.RIGID_BODY.value, "plant model: rigid_body (one body on three "
       "motor-driven wheels, with slip), mujoco (multibody, passive rollers), both with the "

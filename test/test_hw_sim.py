@@ -86,11 +86,42 @@ def test_coulomb_friction_holds_small_voltages():
 
 def test_stall_is_capped():
     clk = FakeClock()
-    sim = SimBackend(SimConfig(max_step_s=0.05), STAGE, clock=clk)
+    sim = SimBackend(SimConfig(max_step_s=0.05, drive_watchdog_s=0.0), STAGE, clock=clk)
     sim.open()
     clk.t = 1.0
     sim.read_counts()
     assert sim.t == pytest.approx(0.05) and sim.lagged_s == pytest.approx(0.95)
+
+
+def test_a_stopped_process_lets_the_drives_watchdog_cut_them_and_the_robot_coasts():
+    cfg = SimConfig(max_step_s=0.05, drive_watchdog_s=0.25)
+    sim, _ = run(cfg, [6.0, -6.0, 0.0], 2.0)
+    hand, _ = run(cfg, [6.0, -6.0, 0.0], 2.0)
+    clk = sim.clock
+    # A stall shorter than the watchdog (0.2 s): 0.05 s driven, 0.15 s lost, 6 V held.
+    t0 = sim.t
+    clk.t += 0.2
+    sim.read_counts()
+    assert sim.t == pytest.approx(t0 + 0.05) and sim.lagged_s == pytest.approx(0.15)
+    assert np.any(sim.u)
+    # Stopped 3 s: 0.05 s driven, then 0 V from the watchdog's 0.25 s on: 2.75 s coasted,
+    # the time between (0.2 s) lost as a stall's, and 0 V held until the next write.
+    t0, lag0, moving = sim.t, sim.lagged_s, sim.omega[:2].copy()
+    clk.t += 3.0
+    sim.read_counts()
+    assert sim.t == pytest.approx(t0 + 0.05 + 2.75)
+    assert sim.lagged_s == pytest.approx(lag0 + 0.2) and not np.any(sim.u)
+    # The same by hand, read every 10 ms: 0.1 s at 6 V (the stall's 0.05 s and the
+    # stop's), 0 V written, 2.75 s more. The wheels end at its speeds, slowed down.
+    for _ in range(10):
+        hand.clock.t += 0.01
+        hand.read_counts()
+    hand.write_outputs(STAGE.encode([0.0, 0.0, 0.0]))
+    for _ in range(275):
+        hand.clock.t += 0.01
+        hand.read_counts()
+    assert np.allclose(sim.omega, hand.omega, rtol=1e-6, atol=1e-9)
+    assert np.all(np.abs(sim.omega[:2]) < 0.2 * np.abs(moving))
 
 
 def test_schedule_changes_alpha():

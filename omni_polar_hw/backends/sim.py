@@ -3,7 +3,11 @@
 Each `read_counts` advances the plant by the wall-clock time elapsed since
 the previous one (capped at ``max_step_s``, so a stalled process does not
 make the robot leap), with the voltages last written held constant (zero-
-order hold, as the DAC does). The physics is the plant's: by default
+order hold, as the DAC does). A gap longer than ``drive_watchdog_s`` is the
+node's process stopped, not a stall: the drives' own watchdog (as the serial
+board's) cuts them to 0 V at that age, and the robot coasts through the rest
+of the gap (up to `MAX_COAST_S`). Frozen instead, it resumed at full speed
+against a held reference and the law braked at 24 V. The physics is the plant's: by default
 `omni_polar_control.plants.eq11.Eq11Plant`, the same class the offline
 simulator drives (Eq. 11 drives, α, β from a schedule, Eq. 2 pose, slip,
 acceleration noise), or any `PlantKind` through
@@ -35,6 +39,7 @@ from omni_polar_hw.backends.base import Backend, BackendError, BackendHealth, Ba
 from omni_polar_hw.encoders import EncoderConfig
 
 _WRAP = 1 << 32
+MAX_COAST_S = 10.0  # [s] of a gap coasted at most (the robot is at rest long before)
 #: A read at most this long [s] after the instant an idle call took the plant to (the
 #: timer's wake-up) takes its counts from there to first order: angle + speed * lead.
 #: Its error, acceleration * lead**2 / 2, is 2.5e-5 rad at 50 rad/s² and 1 ms, a tenth
@@ -78,6 +83,9 @@ class SimConfig:
         See `omni_polar_control.sim.simulate.SimOptions.encoder_phase`.
     max_step_s, substep_s : float
         Cap on one advance and the integration substep [s].
+    drive_watchdog_s : float
+        A gap between advances longer than this [s] cuts the voltages to 0 V
+        for the rest of it (the module docstring); 0: never.
     seed : int
     plant_kind : PlantKind
         The plant model (default EQ11: the fields above; the others take ``platform``).
@@ -103,6 +111,7 @@ class SimConfig:
     encoder_phase: float = 0.5
     max_step_s: float = 0.05
     substep_s: float = 0.001
+    drive_watchdog_s: float = 0.25
     seed: int = 0
     plant_kind: PlantKind = PlantKind.EQ11
     platform: PlatformParams | None = None
@@ -231,9 +240,16 @@ class SimBackend(Backend):
         if dt <= 0.0:
             return  # already there (or ahead): the plant's time never goes back
         self._last = t
-        if dt > self.config.max_step_s:
-            self.lagged_s += dt - self.config.max_step_s
-            dt = self.config.max_step_s
+        c = self.config
+        if dt > c.max_step_s:
+            self.lagged_s += dt - c.max_step_s
+            self.advance(c.max_step_s)
+            if c.drive_watchdog_s > 0.0 and dt > c.drive_watchdog_s:
+                coast = min(dt - c.drive_watchdog_s, MAX_COAST_S)
+                self.lagged_s -= coast
+                self.u = np.zeros(3)  # the watchdog's 0 V, until the next write
+                self.plant.step(self.u, coast)
+            return
         self.advance(dt)
 
     apply_fraction = 0.0  # the written voltage acts from the instant write_outputs reads the clock

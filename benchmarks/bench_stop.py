@@ -1,0 +1,114 @@
+"""Benchmark 3 s stops of each graph process beside two busy loops: it drives again.
+
+Run from the repository root in the built environment::
+
+    source tools/env.sh; python benchmarks/bench_stop.py        # 50 stops each (~25 min)
+    python benchmarks/bench_stop.py --count 5 --no-doc           # a quick look
+
+For each of ``controller``, ``hardware`` and ``trajectory``: ``--count``
+SIGSTOPs of that process for ``--hold`` s on graphs of `RecoveryGraph`
+(``config/sim.yaml``, robot ellipse, sim backend), a new graph every
+``--per-graph`` stops, each under the machine's graph lock
+(`rosproc.graph_lock`), with two busy-loop processes beside it. Each stop is
+judged by `stop_runs.stop_once` on the hardware node's own write log: driving
+again within 3 s of SIGCONT (or not at all within 3 s), and the largest
+abs(U) from SIGCONT to 3 s after the resume (a lurch: above 12 V). Printed as
+a Markdown table and written as the ``stopped-processes`` section of
+docs/results.md unless ``--no-doc``.
+"""
+
+import argparse
+import os
+import pathlib
+import statistics
+import sys
+import tempfile
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "test"))
+sys.path.insert(0, str(REPO))
+
+from benchmarks.stop_runs import PROCESSES, U_MAX  # noqa: E402
+from tools.results_doc import write_section  # noqa: E402
+
+
+def run_chunk(proc, count, args, log_dir):
+    """Start a graph and its busy loops, stop ``proc`` ``count`` times; return the results."""
+    from benchmarks.recovery_runs import RecoveryGraph
+    from benchmarks.stop_runs import busy_loops, stop_once, wait_driving, write_log_params
+    from rosproc import graph_lock, stop
+
+    out = []
+    with graph_lock(), RecoveryGraph(args.domain, log_dir,
+                                     params=write_log_params(log_dir)) as g:
+        loops = busy_loops(args.domain, log_dir, args.busy)
+        try:
+            for _ in range(count):
+                if not wait_driving(g):
+                    print(f"{proc}: not driving before the stop; see {log_dir}",
+                          file=sys.stderr)
+                r = stop_once(g, proc, args.hold)
+                print(r, flush=True)
+                out.append(r)
+        finally:
+            for p in loops:
+                stop(p)
+    return out
+
+
+def row(proc, results):
+    """Return one table row of ``results`` (dicts of `stop_once`)."""
+    times = [r["resumed_s"] for r in results if r["resumed_s"] is not None]
+    never = len(results) - len(times)
+    lurches = sum(r["lurch"] for r in results)
+    peak = max((r["peak_v"] for r in results if r["resumed_s"] is not None), default=0.0)
+    med = f"{statistics.median(times):.3f}" if times else "-"
+    slow = f"{max(times):.3f}" if times else "-"
+    return (f"| {proc} | {len(results)} | {len(times)} | {never} | {med} | {slow} | "
+            f"{lurches} | {peak:.2f} |")
+
+
+def table(by_proc):
+    lines = ["| stopped | stops | drove again within 3 s | not within 3 s | median [s] | "
+             "slowest [s] | lurches (abs(U) > 12 V) | largest abs(U) after [V] |",
+             "|---|---|---|---|---|---|---|---|"]
+    lines += [row(p, r) for p, r in by_proc.items()]
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--count", type=int, default=50, help="stops per process")
+    ap.add_argument("--hold", type=float, default=3.0, help="length of a stop [s]")
+    ap.add_argument("--per-graph", type=int, default=10, help="stops per graph run")
+    ap.add_argument("--busy", type=int, default=2, help="busy-loop processes beside it")
+    ap.add_argument("--domain", type=int, default=137, help="ROS_DOMAIN_ID of the runs")
+    ap.add_argument("--only", choices=PROCESSES, nargs="+", default=list(PROCESSES),
+                    help="the processes stopped")
+    ap.add_argument("--no-doc", action="store_true", help="do not write docs/results.md")
+    args = ap.parse_args(argv)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    by_proc = {p: [] for p in args.only}
+    for proc in args.only:
+        while len(by_proc[proc]) < args.count:
+            n = min(args.per_graph, args.count - len(by_proc[proc]))
+            log_dir = tempfile.mkdtemp(prefix=f"stop_{proc}_")
+            by_proc[proc] += run_chunk(proc, n, args, log_dir)
+    text = table(by_proc)
+    load = os.getloadavg()[0]
+    intro = (f"Written by `python benchmarks/bench_stop.py --count {args.count}` (do not edit "
+             f"by hand; run it again): SIGSTOP of one process for {args.hold:g} s, "
+             f"{args.busy} busy loops beside the graph (`config/sim.yaml`, robot ellipse, sim "
+             f"backend, 2 cores), a new graph every {args.per_graph} stops; judged on the "
+             "hardware node's own write log: driving again = the first write after SIGCONT "
+             "that starts 0.3 s of writes all driving (the outputs hold 0 V while any process "
+             f"of the loop is stopped); a lurch: abs(U) above {U_MAX:g} V from SIGCONT to 3 s "
+             f"after the resume. Load average at the end: {load:.2f}.")
+    print(text)
+    if not args.no_doc:
+        body = "## Stopped processes\n\n" + intro + "\n\n" + text
+        print(f"wrote {write_section(REPO / 'docs' / 'results.md', 'stopped-processes', body)}")
+
+
+if __name__ == "__main__":
+    main()
