@@ -38,9 +38,12 @@ def run_chunk(proc, count, args, log_dir):
     from benchmarks.stop_runs import busy_loops, stop_once, wait_driving, write_log_params
     from rosproc import graph_lock, stop
 
+    params = write_log_params(log_dir)
+    for given in args.param:  # NODE:NAME:=VALUE
+        node, _, assignment = given.partition(":")
+        params.setdefault(node, []).append(assignment)
     out = []
-    with graph_lock(), RecoveryGraph(args.domain, log_dir,
-                                     params=write_log_params(log_dir)) as g:
+    with graph_lock(), RecoveryGraph(args.domain, log_dir, params=params) as g:
         loops = busy_loops(args.domain, log_dir, args.busy)
         try:
             for _ in range(count):
@@ -85,6 +88,9 @@ def main(argv=None):
     ap.add_argument("--domain", type=int, default=137, help="ROS_DOMAIN_ID of the runs")
     ap.add_argument("--only", choices=PROCESSES, nargs="+", default=list(PROCESSES),
                     help="the processes stopped")
+    ap.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
+                    help="a parameter of one node beside config/sim.yaml (repeatable), "
+                    "e.g. controller_node:executor:=single_threaded")
     ap.add_argument("--no-doc", action="store_true", help="do not write docs/results.md")
     args = ap.parse_args(argv)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -96,8 +102,9 @@ def main(argv=None):
             by_proc[proc] += run_chunk(proc, n, args, log_dir)
     text = table(by_proc)
     load = os.getloadavg()[0]
-    intro = (f"Written by `python benchmarks/bench_stop.py --count {args.count}` (do not edit "
-             f"by hand; run it again): SIGSTOP of one process for {args.hold:g} s, "
+    given = "".join(f" --param {p}" for p in args.param)
+    intro = (f"Written by `python benchmarks/bench_stop.py --count {args.count}{given}` "
+             f"(do not edit by hand; run it again): SIGSTOP of one process for {args.hold:g} s, "
              f"{args.busy} busy loops beside the graph (`config/sim.yaml`, robot ellipse, sim "
              f"backend, 2 cores), a new graph every {args.per_graph} stops; judged on the "
              "hardware node's own write log: driving again = the first write after SIGCONT "
