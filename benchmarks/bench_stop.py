@@ -93,6 +93,7 @@ def main(argv=None):
                     "e.g. controller_node:executor:=single_threaded")
     ap.add_argument("--no-doc", action="store_true", help="do not write docs/results.md")
     args = ap.parse_args(argv)
+    sys.argv[1:] = []  # rclpy.init reads sys.argv: --param's NODE:NAME:=VALUE is no remap
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     by_proc = {p: [] for p in args.only}
     for proc in args.only:
