@@ -28,7 +28,7 @@ from test_identify import negative_beta_run, written_files
 
 from omni_polar_hw.node_params import DEFAULTS
 from omni_polar_msgs.msg import WheelState
-from rosproc import REPO, Listener, executable, get_params, start, stop, wait_for
+from rosproc import REPO, Listener, call_idempotent, executable, get_params, start, stop, wait_for
 
 pytestmark = pytest.mark.graph
 
@@ -86,11 +86,10 @@ def test_excite_estop_and_identify_recovers_the_hidden_drives(tmp_path):
                                           for v in m.applied_voltage)
 
         assert wait_for(driving, 40.0), log.read_text()
-        cli = listener.node.create_client(Trigger, "/hardware_node/estop")
-        assert cli.wait_for_service(timeout_sec=10.0)
         time.sleep(12.0)
-        fut = cli.call_async(Trigger.Request())
-        assert wait_for(fut.done, 5.0) and fut.result().success
+        # The e-stop latches: sent again if its answer is lost, it is the same.
+        assert call_idempotent(listener.node, Trigger, "/hardware_node/estop",
+                               Trigger.Request()).success
         t_stop = time.time()  # latched by now (the service answered)
         time.sleep(0.6)
         # Within a cycle or two of the e-stop the DAC holds 0 V, whatever the excitation asks:

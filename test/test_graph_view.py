@@ -28,7 +28,7 @@ from omni_polar_control.core.reference.path_points import reference_points
 from omni_polar_control.nodes.conversions_fields import quaternion_to_yaw
 from omni_polar_control.sim.scenarios import SCENARIOS
 from omni_polar_msgs.msg import ControllerState, WheelState
-from rosproc import Listener, executable, start, stop, wait_for
+from rosproc import Listener, call_idempotent, executable, start, stop, wait_for
 
 pytestmark = pytest.mark.graph
 
@@ -48,14 +48,8 @@ def off_curve(x, y, curve=SCENARIO.curve):
 
 
 def call(listener, srv_type, name, request):
-    client = listener.node.create_client(srv_type, name)
-    try:
-        assert client.wait_for_service(timeout_sec=10.0), name
-        future = client.call_async(request)
-        assert wait_for(future.done, 10.0), name
-        return future.result()
-    finally:
-        listener.node.destroy_client(client)
+    # estop and set_parameters: the same if a lost answer makes it resend.
+    return call_idempotent(listener.node, srv_type, name, request)
 
 
 def late(listener, msg_type, topic, timeout=10.0):

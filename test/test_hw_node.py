@@ -15,7 +15,7 @@ import time
 import pytest
 
 from omni_polar_msgs.msg import WheelState, WheelVoltages
-from rosproc import REPO, Listener, start, stop, wait_for
+from rosproc import REPO, Listener, call_idempotent, start, stop, wait_for
 
 DOMAIN = 61
 pytestmark = pytest.mark.graph
@@ -146,12 +146,8 @@ def test_sigkill_of_commander_gives_zero(listener, tmp_path):
 def call(node, name, timeout=15.0):
     from std_srvs.srv import Trigger
 
-    cli = node.create_client(Trigger, name)
-    assert cli.wait_for_service(timeout_sec=timeout), f"{name} not offered"
-    fut = cli.call_async(Trigger.Request())
-    assert wait_for(fut.done, timeout)
-    node.destroy_client(cli)
-    return fut.result()
+    # estop and clear_estop: the same latch or release if a lost answer makes it resend.
+    return call_idempotent(node, Trigger, name, Trigger.Request(), timeout)
 
 
 def test_estop_latches_and_only_clear_releases(listener, tmp_path):
@@ -244,10 +240,9 @@ def test_bad_parameter_changes_refused_with_the_reason(listener, tmp_path):
                 v = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
             else:
                 v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
-            fut = cli.call_async(SetParameters.Request(parameters=[Parameter(name=name,
-                                                                             value=v)]))
-            assert wait_for(fut.done, 10.0)
-            return fut.result().results[0]
+            req = SetParameters.Request(parameters=[Parameter(name=name, value=v)])
+            return call_idempotent(listener.node, SetParameters,
+                                   "/hardware_node/set_parameters", req).results[0]
 
         # Ranges: rclpy's own check from the descriptor, naming parameter and value.
         res = set_param("command_timeout_s", math.nan)
