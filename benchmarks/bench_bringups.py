@@ -29,7 +29,6 @@ import pathlib
 import re
 import signal
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -39,7 +38,6 @@ sys.path.insert(0, str(REPO / "test"))
 sys.path.insert(0, str(REPO))
 
 DOMAIN = 148
-BUSY = "while True:\n    pass\n"
 FAILURE = re.compile(r"bringup: .*(failed|died|timed out)")
 TARGET = ("Done when: 20 back-to-back `bringup --sim --duration 5` runs with two busy loops "
           "on the cores all start and stop cleanly.")
@@ -121,7 +119,9 @@ def main(argv=None):
     if args.busy < 0:
         p.error(f"--busy must be >= 0, got {args.busy}")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    busy = [subprocess.Popen([sys.executable, "-c", BUSY]) for _ in range(args.busy)]
+    from rosproc import busy_loops, stop
+
+    busy = busy_loops(count=args.busy)
     results = []
     load0 = os.getloadavg()[0]
     try:
@@ -139,8 +139,7 @@ def main(argv=None):
                     print(r["log"].read_text(errors="replace")[-2000:], flush=True)
     finally:
         for b in busy:
-            b.kill()
-            b.wait()
+            stop(b, sig=signal.SIGKILL)
     load1 = os.getloadavg()[0]
     out = table(results, args.busy, (load0, load1))
     print()

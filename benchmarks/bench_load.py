@@ -51,7 +51,6 @@ sys.path.insert(0, str(REPO))
 DOMAIN = 147
 SETTLE_S = 2.0
 TARGET = "Done when: 0 hold entries and 0 stale-input events over 60 s with two busy loops."
-BUSY = "while True:\n    pass\n"
 # The monitoring tool: every topic of the graph, each message formatted (echo's work).
 ECHO_ALL = """
 import importlib, json, signal, sys, time
@@ -125,13 +124,11 @@ def run_case(case, seconds, workdir, controller=None):
     from diagnostic_msgs.msg import DiagnosticArray
 
     from omni_polar_msgs.msg import ControllerState, WheelState
-    from rosproc import Listener, executable, start, stop, wait_for
+    from rosproc import Listener, busy_loops, executable, start, stop, wait_for
 
     extra = []
     if case == "load":
-        for i in range(2):
-            extra.append(start([sys.executable, "-c", BUSY], DOMAIN,
-                               log_path=workdir / f"busy{i}.log"))
+        extra += busy_loops(str(workdir))
         extra.append(start([sys.executable, "-c", ECHO_ALL], DOMAIN,
                            log_path=workdir / "echo_all.log"))
     lis = Listener(DOMAIN, {"controller_state": ControllerState, "wheel_states": WheelState,

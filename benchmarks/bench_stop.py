@@ -35,8 +35,8 @@ from tools.results_doc import write_section  # noqa: E402
 def run_chunk(proc, count, args, log_dir):
     """Start a graph and its busy loops, stop ``proc`` ``count`` times; return the results."""
     from benchmarks.recovery_runs import RecoveryGraph
-    from benchmarks.stop_runs import busy_loops, stop_once, wait_driving, write_log_params
-    from rosproc import graph_lock, stop
+    from benchmarks.stop_runs import stop_once, wait_driving, write_log_params
+    from rosproc import busy_loops, graph_lock, stop
 
     params = write_log_params(log_dir)
     for given in args.param:  # NODE:NAME:=VALUE
@@ -44,7 +44,7 @@ def run_chunk(proc, count, args, log_dir):
         params.setdefault(node, []).append(assignment)
     out = []
     with graph_lock(), RecoveryGraph(args.domain, log_dir, params=params) as g:
-        loops = busy_loops(args.domain, log_dir, args.busy)
+        loops = busy_loops(log_dir, args.busy)
         try:
             for _ in range(count):
                 if not wait_driving(g):

@@ -3,7 +3,7 @@
 Shared by ``benchmarks/bench_stop.py`` (50 stops of each process) and
 ``test/test_graph_hold.py`` (a few). The graph is a `RecoveryGraph`
 (``config/sim.yaml``: robot ellipse, sim backend) whose hardware node logs
-every DAC write (``write_log_path``); `busy_loops` starts the two busy-loop
+every DAC write (``write_log_path``); `rosproc.busy_loops` starts the two busy-loop
 processes that load both cores beside it (as ``bench_load``).
 
 Judged on that write log, the product's own record (a test's listener on a
@@ -28,10 +28,8 @@ failed for the listener's sake): `stop_once` stops ``hardware``,
 
 import os
 import signal
-import sys
 import time
 
-BUSY = "while True:\n    pass\n"
 DRIVING_V = 0.05   # [V] a wheel above this drives (friction alone takes more)
 DRIVE_S = 0.3      # [s] driving that long without a 0 V write: driving again
 U_MAX = 12.0       # [V] the hold test's bound on the resume
@@ -40,17 +38,14 @@ PROCESSES = ("controller", "hardware", "trajectory")
 WRITE_LOG = "writes.log"
 
 
-def busy_loops(domain, log_dir, count=2):
-    """Start ``count`` busy-loop processes; return them (stop with `rosproc.stop`)."""
-    from rosproc import start
-
-    return [start([sys.executable, "-c", BUSY], domain,
-                  log_path=os.path.join(log_dir, f"busy{i}.log")) for i in range(count)]
-
-
 def write_log_params(log_dir):
     """Return `RecoveryGraph`'s ``params`` that make the hardware node log its writes."""
     return {"hardware_node": [f"write_log_path:={os.path.join(log_dir, WRITE_LOG)}"]}
+
+
+def _driving(volts):
+    """Return whether a write of ``volts`` [V] drives: some wheel above ``DRIVING_V``."""
+    return max(abs(v) for v in volts) > DRIVING_V
 
 
 def resumed_at(writes, t_cont):
@@ -59,7 +54,7 @@ def resumed_at(writes, t_cont):
     for t, volts in writes:
         if t < t_cont:
             continue
-        if max(abs(v) for v in volts) <= DRIVING_V:
+        if not _driving(volts):
             start = None
         elif start is None:
             start = t
@@ -71,7 +66,7 @@ def resumed_at(writes, t_cont):
 def _longest_still(writes, since):
     """Return the longest time [s] from ``since`` [s] or a driving write to the next."""
     driving = [since] + [t for t, volts in writes
-                         if t >= since and max(abs(v) for v in volts) > DRIVING_V]
+                         if t >= since and _driving(volts)]
     return max((b - a for a, b in zip(driving, driving[1:])), default=0.0)
 
 
@@ -124,5 +119,5 @@ def wait_driving(graph, seconds=2.0, timeout=40.0):
             return False
         recent = [v for t, v in writes if t >= writes[-1][0] - seconds]
         return writes[0][0] < writes[-1][0] - seconds and all(
-            DRIVING_V < max(abs(x) for x in v) <= U_MAX for v in recent)
+            _driving(v) and max(abs(x) for x in v) <= U_MAX for v in recent)
     return wait_for(driving, timeout, interval=0.1)

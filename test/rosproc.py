@@ -45,6 +45,21 @@ def start(cmd, domain_id, *, log_path=None, **extra_env):
     )
 
 
+BUSY = "while True:\n    pass\n"
+
+
+def busy_loops(log_dir=None, count=2):
+    """Start ``count`` busy-loop processes (one per core of a 2-core machine); return them.
+
+    The load the graph tests and benchmarks are judged beside. Stop each with
+    `stop` (``sig=signal.SIGKILL``: a busy loop ignores nothing else quicker).
+    """
+    # A busy loop joins no ROS graph: the domain it is given is never used.
+    return [start([sys.executable, "-c", BUSY], 0,
+                  log_path=os.path.join(log_dir, f"busy{i}.log") if log_dir else None)
+            for i in range(count)]
+
+
 def stop(proc, sig=signal.SIGINT, timeout=10.0):
     """Signal the child's group, wait, then SIGKILL what is left; return its code."""
     if proc.poll() is None:

@@ -25,7 +25,7 @@ runs 50 of each.
 import pytest
 
 from benchmarks.recovery_runs import RecoveryGraph
-from benchmarks.stop_runs import busy_loops, stop_once, wait_driving, write_log_params
+from benchmarks.stop_runs import stop_once, wait_driving, write_log_params
 
 pytestmark = pytest.mark.graph
 DOMAIN = 131
@@ -70,9 +70,9 @@ def test_hold_and_resume_without_a_lurch(graph, case):
 
 @pytest.fixture
 def busy(graph, tmp_path):
-    from rosproc import stop
+    from rosproc import busy_loops, stop
 
-    loops = busy_loops(DOMAIN, str(tmp_path))
+    loops = busy_loops(str(tmp_path))
     yield loops
     for p in loops:
         stop(p)

@@ -242,13 +242,13 @@ class SimBackend(Backend):
         self._last = t
         c = self.config
         if dt > c.max_step_s:
-            self.lagged_s += dt - c.max_step_s
             self.advance(c.max_step_s)
+            coast = 0.0
             if c.drive_watchdog_s > 0.0 and dt > c.drive_watchdog_s:
                 coast = min(dt - c.drive_watchdog_s, MAX_COAST_S)
-                self.lagged_s -= coast
                 self.u = np.zeros(3)  # the watchdog's 0 V, until the next write
                 self.plant.step(self.u, coast)
+            self.lagged_s += dt - c.max_step_s - coast  # the time the plant did not live
             return
         self.advance(dt)
 
