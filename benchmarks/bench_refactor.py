@@ -15,10 +15,11 @@ put back, so that the rest is compared alone.
 
 Printed per law: the runs; those bit-identical; those within 1e-9 over the
 whole run (each series' difference relative to its own largest magnitude);
-and for the others the first sample over 1e-9 and the difference one sample
-before. A law with a discontinuity (the robust term's sgn) turns a last-bit
-difference into the other branch at the sample where its argument crosses 0:
-that shows as a jump from ~1e-15 to a large difference in one sample.
+the earliest first difference and the largest one at a run's first
+difference (a rewritten formula's last bits: ~1e-16); and for the others the
+first sample over 1e-9. A closed loop can grow a last-bit difference: a
+discontinuous law (the robust term's sgn) takes the other branch where its
+argument is near 0, and contacts (the MuJoCo plant) amplify it.
 """
 
 import argparse
@@ -74,7 +75,7 @@ def dump(out, sweep_runs, controllers):
 
 
 def compare(before, after):
-    """Return ``{law: [(run, bit_identical, first_over_s, dev_before_it), ...]}``."""
+    """Return ``{law: [(run, bit_identical, first_over_s, (first_diff_s, its_dev)), ...]}``."""
     rows = {}
     for f in sorted(pathlib.Path(before).glob("*.npz")):
         a, b = np.load(f), np.load(pathlib.Path(after) / f.name)
@@ -85,22 +86,26 @@ def compare(before, after):
         for k in a.files:
             x, y = a[k].reshape(n, -1), b[k].reshape(n, -1)
             dev = np.maximum(dev, (np.abs(x - y) / max(np.max(np.abs(x)), 1e-300)).max(axis=1))
-        over = np.flatnonzero(dev > LIMIT)
+        over, differ = np.flatnonzero(dev > LIMIT), np.flatnonzero(dev)
         first = None if not over.size else float(a["t"][over[0]])
-        prior = None if not over.size or over[0] == 0 else float(dev[over[0] - 1])
+        start = None if not differ.size else (float(a["t"][differ[0]]), float(dev[differ[0]]))
         law = f.name.split("__")[0]
-        rows.setdefault(law, []).append((f.stem, not dev.any(), first, prior))
+        rows.setdefault(law, []).append((f.stem, not dev.any(), first, start))
     return rows
 
 
 def table(rows):
-    lines = ["| law | runs | bit-identical | within 1e-9 all run | the others: first sample over "
-             "1e-9 [s] (difference one sample before) |", "|---|---|---|---|---|"]
+    lines = ["| law | runs | bit-identical | within 1e-9 all run | first difference: earliest "
+             "[s], largest there | the others: first sample over 1e-9 [s] |",
+             "|---|---|---|---|---|---|"]
     for law, rs in sorted(rows.items()):
-        others = "; ".join(f"{r[0].split('__', 1)[1]} {r[2]:.2f} ({r[3]:.0e})"
+        starts = [r[3] for r in rs if r[3] is not None]
+        start = "-" if not starts else (f"{min(t for t, _ in starts):.2f}, "
+                                        f"{max(d for _, d in starts):.0e}")
+        others = "; ".join(f"{r[0].split('__', 1)[1]} {r[2]:.2f}"
                            for r in rs if r[2] is not None) or "-"
         lines.append(f"| {law} | {len(rs)} | {sum(r[1] for r in rs)} | "
-                     f"{sum(r[2] is None for r in rs)} | {others} |")
+                     f"{sum(r[2] is None for r in rs)} | {start} | {others} |")
     return "\n".join(lines)
 
 

@@ -26,8 +26,10 @@ def test_identical_within_and_diverged_runs_are_told_apart(tmp_path):
     _save(after, "adaptive__mujoco__limacon-x10__table_20.0", jump)
     rows = compare(before, after)
     assert [r[1:3] for r in rows["robust"]] == [(True, None), (False, None)]
-    (name, identical, first, prior), = rows["adaptive"]
-    assert not identical and abs(first - 0.41) < 1e-9 and 0 < prior < 1e-9
+    (name, identical, first, (t_diff, d_diff)), = rows["adaptive"]
+    assert not identical and abs(first - 0.41) < 1e-9
+    assert abs(t_diff - 0.40) < 1e-9 and abs(d_diff - 1e-15) < 1e-16  # 1e-14 / 10
     text = table(rows)
-    assert "| robust | 2 | 1 | 2 | - |" in text
-    assert "| adaptive | 1 | 0 | 0 | mujoco__limacon-x10__table_20.0 0.41 (1e-15) |" in text
+    # The within run differs from its first sample on: 1.0 * 1e-12 / 10 (the series' largest).
+    assert "| robust | 2 | 1 | 2 | 0.00, 1e-13 | - |" in text
+    assert "| adaptive | 1 | 0 | 0 | 0.40, 1e-15 | mujoco__limacon-x10__table_20.0 0.41 |" in text
