@@ -29,14 +29,21 @@ sys.path.insert(0, str(REPO / "test"))
 sys.path.insert(0, str(REPO))
 
 from benchmarks.stop_runs import PROCESSES, U_MAX  # noqa: E402
+from omni_polar_control.core.control.deafness import SELF_STOP  # noqa: E402
 from tools.results_doc import write_section  # noqa: E402
 
 
 def run_chunk(proc, count, args, log_dir):
     """Start a graph and its busy loops, stop ``proc`` ``count`` times; return the results."""
     from benchmarks.recovery_runs import RecoveryGraph
-    from benchmarks.stop_runs import stop_once, wait_driving, write_log_params
-    from rosproc import busy_loops, graph_lock, stop
+    from benchmarks.stop_runs import (
+        WRITE_LOG,
+        resumed_at,
+        stop_once,
+        wait_driving,
+        write_log_params,
+    )
+    from rosproc import busy_loops, graph_lock, read_writes, stop
 
     params = write_log_params(log_dir)
     for given in args.param:  # NODE:NAME:=VALUE
@@ -50,13 +57,33 @@ def run_chunk(proc, count, args, log_dir):
                 if not wait_driving(g):
                     print(f"{proc}: not driving before the stop; see {log_dir}",
                           file=sys.stderr)
+                before = self_stops(log_dir)
                 r = stop_once(g, proc, args.hold)
+                r["self_stops"] = self_stops(log_dir) - before
                 print(r, flush=True)
                 out.append(r)
+            # A stop that did not drive again within 3 s: when it did, if it did (the next
+            # stop waited for it; after the last one, wait here).
+            if out and out[-1]["resumed_s"] is None:
+                wait_driving(g, timeout=20.0)
+            writes = read_writes(os.path.join(log_dir, WRITE_LOG))
+            for r in out:
+                if r["resumed_s"] is None:
+                    got = resumed_at(writes, r["t_cont"])
+                    r["late_s"] = None if got is None else got - r["t_cont"]
         finally:
             for p in loops:
                 stop(p)
     return out
+
+
+def self_stops(log_dir):
+    """Return how often the controller stopped itself to hear again (its log's lines)."""
+    path = os.path.join(log_dir, "controller_node.log")
+    if not os.path.exists(path):
+        return 0
+    with open(path, errors="replace") as f:
+        return sum(SELF_STOP in line for line in f)
 
 
 def row(proc, results):
@@ -67,14 +94,18 @@ def row(proc, results):
     peak = max((r["peak_v"] for r in results if r["resumed_s"] is not None), default=0.0)
     med = f"{statistics.median(times):.3f}" if times else "-"
     slow = f"{max(times):.3f}" if times else "-"
+    selfs = sum(r.get("self_stops", 0) for r in results)
+    late = ", ".join("never" if r.get("late_s") is None else f"{r['late_s']:.1f}"
+                     for r in results if r["resumed_s"] is None) or "-"
     return (f"| {proc} | {len(results)} | {len(times)} | {never} | {med} | {slow} | "
-            f"{lurches} | {peak:.2f} |")
+            f"{lurches} | {peak:.2f} | {selfs} | {late} |")
 
 
 def table(by_proc):
     lines = ["| stopped | stops | drove again within 3 s | not within 3 s | median [s] | "
-             "slowest [s] | lurches (abs(U) > 12 V) | largest abs(U) after [V] |",
-             "|---|---|---|---|---|---|---|---|"]
+             "slowest [s] | lurches (abs(U) > 12 V) | largest abs(U) after [V] | "
+             "controller stopped itself (deaf) | the others drove again after [s] |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     lines += [row(p, r) for p, r in by_proc.items()]
     return "\n".join(lines)
 

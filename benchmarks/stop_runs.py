@@ -97,7 +97,7 @@ def stop_once(graph, proc, hold_s=3.0, give_up_s=3.0):
     after = [w for w in writes if t_cont <= w[0] <= end]
     peak = max((max(abs(v) for v in volts) for _, volts in after), default=0.0)
     held = [w for w in writes if t_stop <= w[0] <= end]
-    return dict(proc=proc, resumed_s=resumed, peak_v=peak,
+    return dict(proc=proc, resumed_s=resumed, peak_v=peak, t_cont=t_cont,
                 lurch=resumed is not None and peak > U_MAX, still_s=_longest_still(held, t_stop))
 
 

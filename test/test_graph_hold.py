@@ -78,8 +78,9 @@ def busy(graph, tmp_path):
         stop(p)
 
 
-# The controller once, not three times: about one stop in 30-50 leaves one of its
-# subscriptions deaf (docs/results.md, stopped-processes), and the suite must not hang on it.
+# The controller once, not three times: about one stop in 10-50 comes back deaf to one
+# other process, and its remedy (a stop of its own, core.control.deafness) drives again
+# after ~4.1 s, past this bound (docs/results.md, stopped-processes-self-stop).
 @pytest.mark.parametrize(("proc", "times"), [("controller", 1), ("hardware", 1),
                                              ("trajectory", 1)])
 def test_stopped_beside_busy_loops_drives_again_within_3_s(graph, busy, proc, times):

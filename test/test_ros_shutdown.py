@@ -1,12 +1,14 @@
 """Ctrl-C at any moment of a node's life ends it with code 0 (ros_shutdown.py)."""
 
+import os
 import signal
+import sys
 import time
 
 import pytest
 
 import omni_polar_control.nodes.ros_shutdown as rs
-from rosproc import executable, start, stop, wait_for
+from rosproc import REPO, executable, start, stop, wait_for
 
 
 def test_the_race_is_treated_as_done_and_real_failures_still_raise(monkeypatch):
@@ -94,3 +96,30 @@ def test_sigterm_while_the_hardware_loop_runs_exits_0(tmp_path):
         if codes[-1] or "fault" in text:
             logs[i] = text
     assert codes == [0] * len(codes) and not logs, (codes, logs)
+
+
+def test_pause_self_stops_the_process_and_a_helper_continues_it(tmp_path):
+    # The deafness remedy's stop (core.control.deafness): the process is stopped (not
+    # sleeping: its threads too) for the time asked, then runs on by itself.
+    script = tmp_path / "pause.py"
+    script.write_text(
+        "import time\n"
+        "from omni_polar_control.nodes.ros_shutdown import pause_self\n"
+        "t0 = time.monotonic()\n"
+        "pause_self(0.5)\n"
+        "print(time.monotonic() - t0, flush=True)\n")
+    proc = start([sys.executable, str(script)], 95, log_path=tmp_path / "pause.log",
+                 PYTHONPATH=f"{REPO}:{os.environ.get('PYTHONPATH', '')}")
+    # Seen stopped from outside (state T in /proc) while it waits for its helper.
+    seen = wait_for(lambda: _state(proc.pid) == "T", 5.0, interval=0.01)
+    assert proc.wait(20) == 0, (tmp_path / "pause.log").read_text()
+    assert seen
+    assert float((tmp_path / "pause.log").read_text().split()[-1]) >= 0.45
+
+
+def _state(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return None

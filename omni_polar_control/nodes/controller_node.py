@@ -52,6 +52,7 @@ from rclpy.qos import (
 )
 from std_msgs.msg import String
 
+from omni_polar_control.core.control.deafness import AFTER_S, SELF_STOP, DeafWatch
 from omni_polar_control.core.control.health import MIN_GAP_S, PERIOD_S, ControllerHealth
 from omni_polar_control.core.control.supervisor import InputLimits, Supervisor
 from omni_polar_control.core.controllers import make_controller
@@ -65,7 +66,7 @@ from omni_polar_control.nodes import controller_params as cp
 from omni_polar_control.nodes import conversions as conv
 from omni_polar_control.nodes import conversions_view, realtime, wire
 from omni_polar_control.nodes.ros_params import check_update, declare_all, given_values
-from omni_polar_control.nodes.ros_shutdown import init, spin, try_shutdown
+from omni_polar_control.nodes.ros_shutdown import init, pause_self, spin, try_shutdown
 from omni_polar_msgs.msg import (
     ControllerState,
     PolarPose,
@@ -135,11 +136,31 @@ class ControllerNode(Node):
         # The reference stays reliable and ten deep: best-effort and one deep, a CI run saw
         # 24 V on resuming after a 3 s SIGSTOP of this process, and commands for 1 s after the
         # trajectory node was killed (reliable, once in a dozen such stops: 0 V for good).
-        self.create_subscription(PolarReference, "reference", self.on_reference, 10)
+        self.sub_ref = self.create_subscription(PolarReference, "reference", self.on_reference,
+                                                10)
+        # Back from a stop deaf to a peer: stop once more (core.control.deafness).
+        self._deaf_stop_s = built.deaf_stop_s
+        self._deaf_watch = DeafWatch(built.input_timeout_s, AFTER_S if built.deaf_stop_s else 0.0)
+        if built.deaf_stop_s > 0.0:
+            self.create_timer(fixed["input_timeout_s"] / 4.0, self._listen)
         if self.sync is SyncMode.SAMPLE_TRIGGERED:
             self.create_timer(fixed["input_timeout_s"] / 4.0, self.supervisor.watchdog)
         else:
             self.create_timer(self.period, self.supervisor.tick)
+
+    def _listen(self):
+        """Stop this process once more when it came back deaf to an input (`DeafWatch`)."""
+        subs = {"pose": self.sub_pose, "wheels": self.sub_wheels, "ref": self.sub_ref}
+        now = self._clock_now.seconds()
+        deaf = self._deaf_watch.check(now, self.supervisor.arrived,
+                                      lambda name: subs[name].get_publisher_count() > 0)
+        if deaf:
+            self.get_logger().error(
+                f"nothing from {', '.join(subs[n].topic_name for n in deaf)} for {AFTER_S:g} s "
+                f"since this process resumed, its publisher matched: it {SELF_STOP} "
+                f"({self._deaf_stop_s:g} s, 0 V)")
+            self._command((0.0, 0.0, 0.0), 0, None, now)
+            pause_self(self._deaf_stop_s)
 
     def on_params(self, params):
         """Validate gain changes against the table and the core; apply or refuse."""

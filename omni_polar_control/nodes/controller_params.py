@@ -66,6 +66,10 @@ FIXED = (
           0.001, 10.0),
     Param("stamp_tolerance_s", 0.75, "inputs stamped further than this from their arrival "
           "give 0 V; wider than clock offsets between hosts (0.5 s)", "s", 0.001, 60.0),
+    Param("deaf_stop_s", 3.0, "after this process was stopped (no watchdog tick for "
+          "input_timeout_s), an input that flowed before and stays silent 1 s while its "
+          "publisher is matched: the process stops itself this long (0 V meanwhile) and "
+          "hears again (core.control.deafness; 0: never)", "s", 0.0, 10.0),
     Param("stamp_offset_s", 0.0, "for tests only: shifts this node's outgoing header stamps "
           "(commands, state), as a clock that far ahead would", "s", -10.0, 10.0),
     Param("frame_id", "odom", "frame the pose and reference must be in", "-", read_only=True),
@@ -181,8 +185,8 @@ class ControllerNodeConfig:
         None for the excitation.
     preset : Preset
     sync : SyncMode
-    rate_hz, input_timeout_s, stamp_tolerance_s, stamp_offset_s : float
-        [Hz], [s], [s], [s].
+    rate_hz, input_timeout_s, stamp_tolerance_s, stamp_offset_s, deaf_stop_s : float
+        [Hz], [s], [s], [s], [s].
     frame_id, base_frame : str
     pose_source : str
         ``odom`` or ``fused`` (`POSE_TOPICS`).
@@ -205,6 +209,7 @@ class ControllerNodeConfig:
     control: ControllerConfig
     excite: object = None
     pose_source: str = "odom"
+    deaf_stop_s: float = 0.0
 
 
 def law_config(base, kind, values, sync, model=None):
@@ -252,4 +257,4 @@ def build(values):
         stamp_tolerance_s=float(v["stamp_tolerance_s"]),
         stamp_offset_s=float(v["stamp_offset_s"]), frame_id=v["frame_id"],
         base_frame=v["base_frame"], control=control, excite=ex,
-        pose_source=v["pose_source"])
+        pose_source=v["pose_source"], deaf_stop_s=float(v["deaf_stop_s"]))

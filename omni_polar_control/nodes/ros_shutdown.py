@@ -16,7 +16,9 @@ exactly that as done.
 """
 
 import gc
+import os
 import signal
+import subprocess
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -116,3 +118,18 @@ def try_shutdown(context=None):
     except RuntimeError:  # rclpy's RCLError derives from it
         if rclpy.ok(context=context):
             raise  # not the race: the context is still up, so this is a real failure
+
+
+def pause_self(seconds):
+    """Stop this process for ``seconds`` [s]: SIGSTOP now, SIGCONT from a helper process.
+
+    The measured remedy for a process that came back deaf to another one after
+    a stop (`omni_polar_control.core.control.deafness`). The helper is a shell
+    started first, in a session of its own (a signal to this process's group
+    does not reach it), that sleeps and sends SIGCONT; a SIGINT or SIGTERM that
+    comes meanwhile is taken at the resume.
+    """
+    subprocess.Popen(["/bin/sh", "-c", f"sleep {float(seconds):.3f}; kill -CONT {os.getpid()}"],
+                     start_new_session=True, stdin=subprocess.DEVNULL,
+                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.kill(os.getpid(), signal.SIGSTOP)

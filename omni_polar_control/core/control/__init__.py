@@ -15,4 +15,7 @@ states
     What it reads and reports: `ControllerStatus`, `WheelFault`, `InputLimits`, `CycleReport`.
 health
     The controller's ``/diagnostics`` status from its cycle reports (`ControllerHealth`).
+deafness
+    `DeafWatch`: back from a stop of its process, a matched input that stays silent (the
+    controller then stops itself once more, the measured remedy).
 """

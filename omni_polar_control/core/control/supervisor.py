@@ -100,7 +100,7 @@ class Supervisor:
         self._timer = timer
         self._inputs = ("pose", "wheels") if reference is None else ("pose", "wheels", "ref")
         self.pose = self.wheels = self.ref = None   # (stamp, payload)
-        self._arrived = {"pose": None, "wheels": None, "ref": None}  # [s] on the clock
+        self.arrived = {"pose": None, "wheels": None, "ref": None}  # latest [s] on the clock
         self._offset_warned = set()
         self._said = {}             # log key -> when it was last said [s]
         self._sample_arrival = None  # sample-triggered: arrival of the last reading stepped on
@@ -165,12 +165,12 @@ class Supervisor:
                 self.run_cycle(self._now(), self.period)  # 0 V now, not at the watchdog
             return
         setattr(self, slot, got)
-        self._arrived[slot] = self._now()
+        self.arrived[slot] = self._now()
         self._check_offset(slot, got[0])
 
     def _check_offset(self, slot, stamp):
         """Warn once per input when its stamps sit far from its arrival (a clock offset)."""
-        gap = self._arrived[slot] - stamp
+        gap = self.arrived[slot] - stamp
         if abs(gap) > self.limits.input_timeout_s and slot not in self._offset_warned:
             self._offset_warned.add(slot)
             refused = abs(gap) > self.limits.stamp_tolerance_s
@@ -195,7 +195,7 @@ class Supervisor:
         timeout, tolerance = self.limits.input_timeout_s, self.limits.stamp_tolerance_s
         names = []
         for slot in self._inputs:
-            item, arrived = getattr(self, slot), self._arrived[slot]
+            item, arrived = getattr(self, slot), self.arrived[slot]
             if item is None or arrived is None or not (now - arrived <= timeout
                                                        and abs(arrived - item[0]) <= tolerance):
                 names.append(slot)
@@ -229,7 +229,7 @@ class Supervisor:
             # newest reading, a stamp from the future made every real one after it "older"
             # and the law held 0 V for good (a single bad pose did it).
             self.pose, self.wheels = got, wheels
-            self._arrived["pose"] = self._arrived["wheels"] = now
+            self.arrived["pose"] = self.arrived["wheels"] = now
             self.pairer.reset()
             self.run_cycle(now, self.period)
             self._check_offset("pose", got[0])
@@ -239,7 +239,7 @@ class Supervisor:
         if step is None:
             return  # seen already, or older than one seen
         self.pose, self.wheels = got, wheels
-        self._sample_arrival = self._arrived["pose"] = self._arrived["wheels"] = now
+        self._sample_arrival = self.arrived["pose"] = self.arrived["wheels"] = now
         self.run_cycle(now, step.dt, reading, step.skipped)
         # Only warnings: after the command is out (`stale` judges the same gaps for it).
         self._check_offset("pose", got[0])
