@@ -37,10 +37,13 @@ def listener():
 
 
 def start_node(tmp_path, name, board):
+    # serial.timeout_s 0.05: the emulated board answers from a thread of this (busy) test
+    # process; at 0.01 its CONFIGURE went unanswered 3 times once in CI. Both faults are
+    # named without a timeout (a reset's answer says so, an unplug's port is gone).
     log = tmp_path / f"{name}.writes"
     cmd = [sys.executable, "-m", "omni_polar_hw.hardware_node", "--ros-args",
            "-p", "backend:=serial", "-p", f"serial.port:={board.port}",
-           "-p", "auto_activate:=true", "-p", "serial.timeout_s:=0.01",
+           "-p", "auto_activate:=true", "-p", "serial.timeout_s:=0.05",
            "-p", f"serial.watchdog_ms:={int(WATCHDOG_S * 1000)}",
            "-p", f"serial.reconnect_backoff_s:={BACKOFF}", "-p", "diagnostics_period_s:=0.2",
            "-p", f"write_log_path:={log}"]
