@@ -138,19 +138,29 @@ class ControllerNode(Node):
         # trajectory node was killed (reliable, once in a dozen such stops: 0 V for good).
         self.sub_ref = self.create_subscription(PolarReference, "reference", self.on_reference,
                                                 10)
-        # Back from a stop deaf to a peer: stop once more (core.control.deafness).
+        # Back from a stop deaf to a peer: stop once more (core.control.deafness). Judged on
+        # the watchdog's ticks: one timer, not a second one waking the loop as often.
         self._deaf_stop_s = built.deaf_stop_s
-        self._deaf_watch = DeafWatch(built.input_timeout_s, AFTER_S if built.deaf_stop_s else 0.0)
-        if built.deaf_stop_s > 0.0:
-            self.create_timer(fixed["input_timeout_s"] / 4.0, self._listen)
+        self._deaf_watch = DeafWatch(built.input_timeout_s, AFTER_S) \
+            if built.deaf_stop_s > 0.0 else None
+        self._subs = {"pose": self.sub_pose, "wheels": self.sub_wheels, "ref": self.sub_ref}
+        tick = fixed["input_timeout_s"] / 4.0
         if self.sync is SyncMode.SAMPLE_TRIGGERED:
-            self.create_timer(fixed["input_timeout_s"] / 4.0, self.supervisor.watchdog)
+            self.create_timer(tick, self._watchdog)
         else:
             self.create_timer(self.period, self.supervisor.tick)
+            if self._deaf_watch is not None:
+                self.create_timer(tick, self._listen)
+
+    def _watchdog(self):
+        """Sample-triggered: the supervisor's watchdog, then the deafness check."""
+        self.supervisor.watchdog()
+        if self._deaf_watch is not None:
+            self._listen()
 
     def _listen(self):
         """Stop this process once more when it came back deaf to an input (`DeafWatch`)."""
-        subs = {"pose": self.sub_pose, "wheels": self.sub_wheels, "ref": self.sub_ref}
+        subs = self._subs
         now = self._clock_now.seconds()
         deaf = self._deaf_watch.check(now, self.supervisor.arrived,
                                       lambda name: subs[name].get_publisher_count() > 0)
