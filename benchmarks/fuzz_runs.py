@@ -22,10 +22,8 @@ gets goals with bad values. Judged from the product's own records:
 - a parameter value refused with an empty reason (``no_reason``), or a NaN,
   out-of-range or wrong-type value accepted (``accepted_bad``);
 - a goal that is not aborted with a message (``goal_ran``);
-- ``recovery_s``: from the fuzzer's last message to the first
-  ``controller_state`` stamped after it that is running with no hold, and the
-  first ``wheel_states`` stamped after it whose command was fresh (no timeout,
-  no refused command, no hold fault), the later of the two [s].
+- ``recovery_s``: from the fuzzer's last message to the first DAC write after
+  it that starts 0.3 s of writes all driving (the stop benchmark's rule) [s].
 """
 
 import math
@@ -59,7 +57,7 @@ class FuzzGraph:
         self.log = os.path.join(log_dir, "bringup.log")
         self.proc = None
         self.templates = {}
-        self.real = {"wheel_states": [], "controller_state": []}
+        self.real = {"wheel_states": []}
         self.lock = threading.Lock()
         self.windows = []  # (topic, wall start, wall end)
         self.limit = None
@@ -110,13 +108,12 @@ class FuzzGraph:
     def _watch_judged_topics(self):
         from rclpy.qos import QoSProfile, qos_profile_sensor_data
 
-        from omni_polar_msgs.msg import ControllerState, WheelState
+        from omni_polar_msgs.msg import WheelState
 
         sensor = QoSProfile(depth=1000, reliability=qos_profile_sensor_data.reliability)
-        for topic, kind, qos in (("wheel_states", WheelState, sensor),
-                                 ("controller_state", ControllerState, QoSProfile(depth=1000))):
-            self.node.create_subscription(kind, topic,
-                                          lambda m, info, t=topic: self._on_real(t, m, info), qos)
+        self.node.create_subscription(
+            WheelState, "wheel_states",
+            lambda m, info: self._on_real("wheel_states", m, info), sensor)
 
     def _on_real(self, topic, msg, info):
         # The writer's source timestamp [s] (wall clock, one machine): sorts the product's
@@ -387,31 +384,19 @@ class FuzzGraph:
     def recovery(self, t_stop, timeout=6.0):
         """Return the time [s] from ``t_stop`` (wall) until the graph drives again, or None.
 
-        On the product's stamps: the first running ``controller_state`` with no hold
-        stamped after ``t_stop``, the first ``wheel_states`` after it with a fresh command
-        applied; both written after ``t_stop`` (their source timestamps), so none is the
-        fuzzer's.
+        On the hardware node's own DAC log, as the stop benchmark judges it
+        (`benchmarks.stop_runs.resumed_at`): the first write after ``t_stop`` that
+        starts 0.3 s of writes all driving. A listener of this busy process was seen to
+        go deaf to a node after a burst; the product's record cannot.
         """
-        from omni_polar_msgs.msg import ControllerState as State
-        from omni_polar_msgs.msg import WheelState as Wheels
-        from rosproc import wait_for
-
-        off = (Wheels.FAULT_COMMAND_TIMEOUT | Wheels.FAULT_COMMAND_INVALID | Wheels.FAULT_ESTOP
-               | Wheels.FAULT_INACTIVE | Wheels.FAULT_BACKEND | Wheels.FAULT_LINK_LOST)
+        from benchmarks.stop_runs import DRIVE_S, resumed_at
+        from rosproc import read_writes, wait_for
 
         def first():
-            with self.lock:
-                states = [m for t, m in self.real["controller_state"] if t > t_stop]
-                wheels = [m for t, m in self.real["wheel_states"] if t > t_stop]
-            s = next((_stamp(m) for m in states if _stamp(m) > t_stop
-                      and m.status == State.STATUS_RUNNING
-                      and m.hold_reason == State.HOLD_NONE), None)
-            w = next((_stamp(m) for m in wheels if _stamp(m) > t_stop
-                      and not m.faults & off and m.answered_cycle > 0
-                      and all(math.isfinite(v) for v in m.applied_voltage)), None)
-            return None if s is None or w is None else max(s, w) - t_stop
+            t = resumed_at(read_writes(self.write_log), t_stop)
+            return None if t is None else max(0.0, t - t_stop)
 
-        wait_for(lambda: first() is not None, timeout)
+        wait_for(lambda: first() is not None, timeout + DRIVE_S)
         return first()
 
     def run(self, count, action_goals, log=print):

@@ -11,14 +11,13 @@ on; no DAC write (the hardware node's write log) nor product ``wheel_states``
 applies a non-finite voltage or one beyond ``output.model_limit_v``; every
 refused value has a reason and none that must be refused is taken; every bad
 goal is aborted with a message; after each topic's burst the graph drives
-again (a running, hold-free ``controller_state`` and a fresh command applied
-in ``wheel_states``, both stamped after the burst) within 2 s. The benchmark
+again within 2 s (the hardware node's DAC log: 0.3 s of driving writes). The benchmark
 (``benchmarks/bench_fuzz.py``) runs 5000 messages per topic.
 """
 
 import pytest
 
-from benchmarks.fuzz_runs import KNOWN_INPUTS, FuzzGraph, table
+from benchmarks.fuzz_runs import KNOWN_INPUTS, RECOVERY_LIMIT_S, FuzzGraph, table
 
 pytestmark = pytest.mark.graph
 DOMAIN = 166
@@ -66,3 +65,10 @@ def test_bad_goals_are_aborted_with_a_message(fuzzed):
     a = fuzzed[0]["action"]
     assert a["sent"] == GOALS and a["goal_ran"] == 0, a
     assert a["aborted"] + a["rejected"] == GOALS, a
+
+
+def test_after_each_burst_the_graph_drives_again_within_2_s(fuzzed):
+    fig, _ = fuzzed
+    late = {t: row["recovery_s"] for t, row in fig["topics"].items()
+            if row["recovery_s"] is None or row["recovery_s"] > RECOVERY_LIMIT_S}
+    assert not late, (late, fig["topics"])
