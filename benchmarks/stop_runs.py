@@ -1,10 +1,25 @@
 """Stops of one process of the graph (SIGSTOP, hold, SIGCONT), judged on the DAC writes.
 
 Shared by ``benchmarks/bench_stop.py`` (50 stops of each process) and
-``test/test_graph_hold.py`` (a few). The graph is a `RecoveryGraph`
-(``config/sim.yaml``: robot ellipse, sim backend) whose hardware node logs
-every DAC write (``write_log_path``); `rosproc.busy_loops` starts the two busy-loop
-processes that load both cores beside it (as ``bench_load``).
+``test/test_graph_stops.py`` (a few). The graph (``config/sim.yaml``: robot
+ellipse, sim backend) has its hardware node log every DAC write
+(``write_log_path``); `rosproc.busy_loops` starts the two busy-loop processes
+that load both cores beside it (as ``bench_load``). It runs one of two ways
+(`TRANSPORTS`):
+
+``udp``
+    `StopGraph`: the four nodes in a network namespace of their own with only
+    its loopback, SUBNET discovery and Fast DDS on UDP alone
+    (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``), as bringup runs the robot;
+``shm``
+    the same with Fast DDS's default transports, shared memory among them;
+``localhost``
+    `RecoveryGraph` under ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` on this
+    machine's loopback, where rmw_fastrtps adds shared memory whatever is set.
+
+After a stop of more than a second or two, shared memory sometimes leaves the
+stopped process deaf to one peer for good (docs/results.md,
+stopped-processes-transports); UDP alone does not.
 
 Judged on that write log, the product's own record (a test's listener on a
 starved machine went deaf after such stops, and a deadline judged on it
@@ -29,6 +44,8 @@ failed for the listener's sake): `stop_once` stops ``hardware``,
 import os
 import signal
 import time
+
+TRANSPORTS = {"udp": "UDPv4", "shm": "DEFAULT", "localhost": None}
 
 DRIVING_V = 0.05   # [V] a wheel above this drives (friction alone takes more)
 DRIVE_S = 0.3      # [s] driving that long without a 0 V write: driving again
@@ -121,3 +138,59 @@ def wait_driving(graph, seconds=2.0, timeout=40.0):
         return writes[0][0] < writes[-1][0] - seconds and all(
             _driving(v) and max(abs(x) for x in v) <= U_MAX for v in recent)
     return wait_for(driving, timeout, interval=0.1)
+
+
+class StopGraph:
+    """The four nodes in a `netns.Loopback` namespace on ``transports``; a context manager.
+
+    No listener: stops are judged on the write log (``log_dir``). ``procs``
+    maps node names to their processes, as `RecoveryGraph`'s.
+    """
+
+    def __init__(self, domain, log_dir, params=None, transports="UDPv4"):
+        self.domain, self.log_dir, self.transports = domain, log_dir, transports
+        self.params = params or {}
+        self.procs = {}
+        self.host = None
+
+    def __enter__(self):
+        from benchmarks.recovery_runs import NODES, REPO_PARAMS
+        from netns import Loopback, support
+        from rosproc import executable
+
+        mode, why = support()
+        if mode is None:
+            raise RuntimeError(f"no network namespace for the UDP graph: {why}")
+        self.host = Loopback(mode)
+        try:
+            for name in NODES:
+                given = (["auto_activate:=true"] if name == "hardware_node" else []) \
+                    + list(self.params.get(name, ()))
+                extra = [a for p in given for a in ("-p", p)]
+                self.procs[name] = self.host.start(
+                    "host", [executable(name), "--ros-args", "--params-file", REPO_PARAMS,
+                             *extra], self.domain,
+                    log_path=os.path.join(self.log_dir, f"{name}.log"),
+                    FASTDDS_BUILTIN_TRANSPORTS=self.transports)
+        except BaseException:
+            self.host.close()
+            raise
+        return self
+
+    def __exit__(self, *exc):
+        for p in self.procs.values():
+            try:
+                os.kill(p.pid, signal.SIGCONT)
+            except OSError:
+                pass
+        self.host.close()
+        return False
+
+
+def stop_graph(transport, domain, log_dir, params=None):
+    """Return the graph of ``transport`` (a key of `TRANSPORTS`; module doc), not entered."""
+    if transport == "localhost":
+        from benchmarks.recovery_runs import RecoveryGraph
+
+        return RecoveryGraph(domain, log_dir, params=params)
+    return StopGraph(domain, log_dir, params=params, transports=TRANSPORTS[transport])

@@ -169,6 +169,9 @@ def test_sigkilled_bringup_children_stop_within_a_second_motors_at_zero(tmp_path
         assert wait_for(driving, 40.0, interval=0.1), (tmp_path / "bringup.log").read_text()
         kids = children_of(proc.pid)
         assert len(kids) == 4, kids  # three node processes and the recorder
+        for pid in kids:  # Fast DDS on UDP alone (cli/processes.child_env): none was chosen
+            with open(f"/proc/{pid}/environ", "rb") as f:
+                assert b"FASTDDS_BUILTIN_TRANSPORTS=UDPv4" in f.read().split(b"\0"), kids[pid]
         time.sleep(max(0.0, t_start + KILL_AFTER_S - time.time()))  # a run worth keeping
         t_kill = time.time()
         os.kill(proc.pid, signal.SIGKILL)

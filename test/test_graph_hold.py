@@ -12,20 +12,13 @@ saturation is 24 V), every estimate within 2 % of its value before the fault
 (frozen through the hold), and the position error is back under 2 mm
 within 10 s. The benchmark runs the same with 5 s holds.
 
-Then, with two busy loops beside the graph (`benchmarks.stop_runs`), the
-controller, the hardware and the trajectory processes are stopped for ``HOLD`` s
-once each. Judged on the hardware node's own write log
-(a test listener on such a starved machine was seen to go deaf after a stop):
-every time the graph drives again within 3 s of SIGCONT, and no write from
-SIGCONT to 3 s after the resume is above ``U_MAX`` (its first law step once
-continued the 3 s old state and wrote 24 V). ``benchmarks/bench_stop.py``
-runs 50 of each.
+The same stops beside two busy loops: ``test/test_graph_stops.py``.
 """
 
 import pytest
 
 from benchmarks.recovery_runs import RecoveryGraph
-from benchmarks.stop_runs import stop_once, wait_driving, write_log_params
+from benchmarks.stop_runs import write_log_params
 
 pytestmark = pytest.mark.graph
 DOMAIN = 131
@@ -66,28 +59,3 @@ def test_hold_and_resume_without_a_lurch(graph, case):
         assert 1 in fig["hold_reasons"], fig  # HOLD_ESTOP: the controller knew why
     _check(fig)
     assert graph.wait_tracking(timeout=20.0, settle=1.0)
-
-
-@pytest.fixture
-def busy(graph, tmp_path):
-    from rosproc import busy_loops, stop
-
-    loops = busy_loops(str(tmp_path))
-    yield loops
-    for p in loops:
-        stop(p)
-
-
-# The controller once, not three times: about one stop in 10-50 comes back deaf to one
-# other process, and its remedy (a stop of its own, core.control.deafness) drives again
-# after ~4.1 s, past this bound (docs/results.md, stopped-processes-self-stop).
-@pytest.mark.parametrize(("proc", "times"), [("controller", 1), ("hardware", 1),
-                                             ("trajectory", 1)])
-def test_stopped_beside_busy_loops_drives_again_within_3_s(graph, busy, proc, times):
-    for _ in range(times):
-        assert wait_driving(graph), "not driving before the stop"
-        r = stop_once(graph, proc, HOLD, give_up_s=3.0)
-        print(r)
-        assert r["still_s"] >= 0.5 * HOLD, r  # the stop was seen: the outputs held
-        assert r["resumed_s"] is not None, r
-        assert r["peak_v"] <= U_MAX, r

@@ -7,6 +7,12 @@ on Linux each one is therefore started with a parent-death signal
 (``prctl(PR_SET_PDEATHSIG, SIGTERM)``, `_die_with_parent`), kept across its
 ``exec``. SIGTERM is the children's own clean stop: the hardware node writes
 0 V on it and releases the device, the recorder closes its bag.
+
+The children run Fast DDS on UDP alone (`child_env`) unless the user chose its
+transports: after a process of the graph was stopped for a second or more
+(SIGSTOP, a starved core, a debugger), Fast DDS's shared-memory transport
+sometimes left that process deaf to one peer for good, where UDP did not
+(docs/results.md, stopped-processes-transports).
 """
 
 import ctypes
@@ -19,6 +25,31 @@ import sys
 import time
 
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+#: Fast DDS's transports for bringup's children when the user has not chosen them.
+DDS_TRANSPORTS = "UDPv4"
+
+
+def child_env(environ=None):
+    """Return the environment of bringup's children: ``environ``, Fast DDS on UDP alone.
+
+    ``FASTDDS_BUILTIN_TRANSPORTS`` is set to `DDS_TRANSPORTS` when it is not set
+    and the RMW is Fast DDS (``RMW_IMPLEMENTATION`` unset, the default, or
+    ``rmw_fastrtps_*``); set it yourself to choose (``DEFAULT`` keeps shared
+    memory). Under ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` rmw_fastrtps
+    configures its own transports, shared memory among them, and the variable
+    changes nothing: the controller's own remedy for a deaf input
+    (``deaf_stop_s``) is then what heals.
+
+    Parameters
+    ----------
+    environ : mapping, optional
+        The environment to start from (default: this process's).
+    """
+    env = dict(os.environ if environ is None else environ)
+    rmw = env.get("RMW_IMPLEMENTATION", "")
+    if "FASTDDS_BUILTIN_TRANSPORTS" not in env and (not rmw or rmw.startswith("rmw_fastrtps")):
+        env["FASTDDS_BUILTIN_TRANSPORTS"] = DDS_TRANSPORTS
+    return env
 
 
 def _parent_death_hook():
@@ -51,7 +82,7 @@ def spawn(cmd, log_dir=None, name=None):
     if log_dir is not None:
         out = open(pathlib.Path(log_dir) / f"{name}.log", "wb")  # noqa: SIM115
     return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT if out else None,
-                            start_new_session=True, env=dict(os.environ),
+                            start_new_session=True, env=child_env(),
                             preexec_fn=_parent_death_hook())
 
 

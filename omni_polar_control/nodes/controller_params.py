@@ -66,8 +66,8 @@ FIXED = (
           0.001, 10.0),
     Param("stamp_tolerance_s", 0.75, "inputs stamped further than this from their arrival "
           "give 0 V; wider than clock offsets between hosts (0.5 s)", "s", 0.001, 60.0),
-    Param("deaf_stop_s", 3.0, "after this process was stopped (no watchdog tick for "
-          "input_timeout_s), an input that flowed before and stays silent 1 s while its "
+    Param("deaf_stop_s", 2.5, "after this process was stopped (no watchdog tick for "
+          "input_timeout_s), an input that flowed before and stays silent 0.4 s while its "
           "publisher is matched: the process stops itself this long (0 V meanwhile) and "
           "hears again (core.control.deafness; 0: never)", "s", 0.0, 10.0),
     Param("stamp_offset_s", 0.0, "for tests only: shifts this node's outgoing header stamps "

@@ -1,12 +1,15 @@
 """When a process that was stopped stays deaf to an input: it stops itself once more.
 
 After a stop of the controller's process (SIGSTOP, a starved core), about one
-stop in 10-50 leaves it hearing nothing more from one other process while that
+stop in 10-30 leaves it hearing nothing more from one other process while that
 process goes on publishing and stays matched: every topic of that process,
-reliable or best effort, for any executor (docs/results.md,
-stopped-processes-findings). A subscription made anew, a new DDS participant
-in the same process and the process started anew under its PID all stayed
-deaf; another stop of 3 s healed it, where stops of 0.5 s and 1 s did not
+reliable or best effort, for any executor. It is Fast DDS's shared-memory
+transport: the same stops over UDP alone never did (docs/results.md,
+stopped-processes-transports), and bringup runs its nodes so. Where shared
+memory stays (rmw_fastrtps adds it itself under LOCALHOST discovery), a
+subscription made anew, a new DDS participant in the same process and the
+process started anew under its PID all stayed deaf; another stop of 2.5-3 s
+healed it, where stops of 0.5 s and 1 s did not, and 2 s only half the time
 (measured). So the remedy is that stop: `DeafWatch` says when, and the node
 stops its own process for ``deaf_stop_s`` (0 V meanwhile: the hardware's
 command timeout), a helper process continuing it.
@@ -31,8 +34,9 @@ __all__ = ["AFTER_S", "SELF_STOP", "DeafWatch"]
 
 #: What the node's log says when it stops itself (benchmarks count these lines).
 SELF_STOP = "stops itself to hear again"
-#: [s] Silence after the resume before an input is judged deaf (resumes take 0.02-0.5 s).
-AFTER_S = 1.0
+#: [s] Silence after the resume before an input is judged deaf: resumes drove again within
+#: 0.03-0.38 s beside two busy loops (bench_stop); a verdict too early costs one more stop.
+AFTER_S = 0.4
 
 
 @dataclasses.dataclass
