@@ -43,6 +43,30 @@ def _stamp(msg):
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
+def node_commands(params):
+    """Yield ``(name, command)`` of each of `NODES` on `REPO_PARAMS`.
+
+    ``params``: node -> ``["name:=value", ...]`` beside the file; the hardware
+    node activates itself.
+    """
+    from rosproc import executable
+
+    for name in NODES:
+        given = (["auto_activate:=true"] if name == "hardware_node" else []) \
+            + list(params.get(name, ()))
+        extra = [a for p in given for a in ("-p", p)]
+        yield name, [executable(name), "--ros-args", "--params-file", REPO_PARAMS, *extra]
+
+
+def continue_all(procs):
+    """SIGCONT each of ``procs`` (a stopped process would not stop on its signal)."""
+    for p in procs:
+        try:
+            os.kill(p.pid, signal.SIGCONT)
+        except OSError:
+            pass
+
+
 class RecoveryGraph:
     """The four nodes as processes on ``domain`` and a listener; use as a context manager."""
 
@@ -59,15 +83,11 @@ class RecoveryGraph:
         from std_srvs.srv import Trigger
 
         from omni_polar_msgs.msg import ControllerState, PolarReference, WheelVoltages
-        from rosproc import Listener, executable, start
+        from rosproc import Listener, start
 
-        for name in NODES:
-            given = (["auto_activate:=true"] if name == "hardware_node" else []) \
-                + list(self.params.get(name, ()))
-            extra = [a for p in given for a in ("-p", p)]
-            self.procs[name] = start(
-                [executable(name), "--ros-args", "--params-file", REPO_PARAMS, *extra],
-                self.domain, log_path=os.path.join(self.log_dir, f"{name}.log"))
+        for name, cmd in node_commands(self.params):
+            self.procs[name] = start(cmd, self.domain,
+                                     log_path=os.path.join(self.log_dir, f"{name}.log"))
         self.listener = Listener(self.domain, {
             "sim/true_pose": Odometry, "reference": PolarReference,
             "controller_state": ControllerState, "wheel_voltage_cmd": WheelVoltages})
@@ -89,11 +109,7 @@ class RecoveryGraph:
     def __exit__(self, *exc):
         from rosproc import stop
 
-        for p in self.procs.values():
-            try:
-                os.kill(p.pid, signal.SIGCONT)
-            except OSError:
-                pass
+        continue_all(self.procs.values())
         if self.listener is not None:
             self.listener.close()
         if getattr(self, "_caller", None) is not None:

@@ -154,23 +154,17 @@ class StopGraph:
         self.host = None
 
     def __enter__(self):
-        from benchmarks.recovery_runs import NODES, REPO_PARAMS
+        from benchmarks.recovery_runs import node_commands
         from netns import Loopback, support
-        from rosproc import executable
 
         mode, why = support()
         if mode is None:
             raise RuntimeError(f"no network namespace for the UDP graph: {why}")
         self.host = Loopback(mode)
         try:
-            for name in NODES:
-                given = (["auto_activate:=true"] if name == "hardware_node" else []) \
-                    + list(self.params.get(name, ()))
-                extra = [a for p in given for a in ("-p", p)]
+            for name, cmd in node_commands(self.params):
                 self.procs[name] = self.host.start(
-                    "host", [executable(name), "--ros-args", "--params-file", REPO_PARAMS,
-                             *extra], self.domain,
-                    log_path=os.path.join(self.log_dir, f"{name}.log"),
+                    "host", cmd, self.domain, log_path=os.path.join(self.log_dir, f"{name}.log"),
                     FASTDDS_BUILTIN_TRANSPORTS=self.transports)
         except BaseException:
             self.host.close()
@@ -178,11 +172,9 @@ class StopGraph:
         return self
 
     def __exit__(self, *exc):
-        for p in self.procs.values():
-            try:
-                os.kill(p.pid, signal.SIGCONT)
-            except OSError:
-                pass
+        from benchmarks.recovery_runs import continue_all
+
+        continue_all(self.procs.values())
         self.host.close()
         return False
 
