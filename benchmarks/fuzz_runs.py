@@ -42,10 +42,6 @@ FUZZER = "graph_fuzzer"
 RECOVERY_LIMIT_S = 2.0
 
 
-def _stamp(msg):
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-
-
 class FuzzGraph:
     """``bringup --sim`` and the fuzzer's node on ``domain``; use as a context manager."""
 
@@ -57,7 +53,7 @@ class FuzzGraph:
         self.log = os.path.join(log_dir, "bringup.log")
         self.proc = None
         self.templates = {}
-        self.real = {"wheel_states": []}
+        self.states = []  # (source timestamp [s], WheelState) of the product's wheel_states
         self.lock = threading.Lock()
         self.windows = []  # (topic, wall start, wall end)
         self.limit = None
@@ -111,15 +107,13 @@ class FuzzGraph:
         from omni_polar_msgs.msg import WheelState
 
         sensor = QoSProfile(depth=1000, reliability=qos_profile_sensor_data.reliability)
-        self.node.create_subscription(
-            WheelState, "wheel_states",
-            lambda m, info: self._on_real("wheel_states", m, info), sensor)
+        self.node.create_subscription(WheelState, "wheel_states", self._on_state, sensor)
 
-    def _on_real(self, topic, msg, info):
+    def _on_state(self, msg, info):
         # The writer's source timestamp [s] (wall clock, one machine): sorts the product's
         # messages from the fuzzer's own (all written before the fuzzer's stop).
         with self.lock:
-            self.real[topic].append((info["source_timestamp"] * 1e-9, msg))
+            self.states.append((info["source_timestamp"] * 1e-9, msg))
 
     def wait_driving(self, timeout=40.0):
         """Wait until wheel_states carry non-zero voltages; return whether they did."""
@@ -127,7 +121,7 @@ class FuzzGraph:
 
         def driving():
             with self.lock:
-                recs = self.real["wheel_states"][-5:]
+                recs = self.states[-5:]
             return len(recs) == 5 and any(abs(v) > 0.05 for _, m in recs
                                           for v in m.applied_voltage)
         return wait_for(driving, timeout)
@@ -372,7 +366,7 @@ class FuzzGraph:
             if bad(volts):
                 out[window(t)] = out.get(window(t), 0) + 1
         with self.lock:
-            states = list(self.real["wheel_states"])
+            states = list(self.states)
         fuzzed = [(t0, t1) for topic, t0, t1 in self.windows if topic == "/wheel_states"]
         for t, m in states:
             if any(t0 <= t <= t1 + 0.5 for t0, t1 in fuzzed):

@@ -18,7 +18,6 @@ The same stops beside two busy loops: ``test/test_graph_stops.py``.
 import pytest
 
 from benchmarks.recovery_runs import RecoveryGraph
-from benchmarks.stop_runs import write_log_params
 
 pytestmark = pytest.mark.graph
 DOMAIN = 131
@@ -38,7 +37,7 @@ WINDOW = 5.0
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
     log_dir = str(tmp_path_factory.mktemp("hold"))
-    with RecoveryGraph(DOMAIN, log_dir, params=write_log_params(log_dir)) as g:
+    with RecoveryGraph(DOMAIN, log_dir) as g:
         assert g.wait_tracking(), "the graph never ran 4 s without a hold"
         yield g
 
